@@ -19,7 +19,7 @@ from solvers.registry import SOLVERS, get_solver
 from solvers.validator import validate
 
 from . import __version__
-from .instance_files import read_instance
+from .library.readers import read_instance
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,7 +94,7 @@ def cmd_solve(args) -> int:
             print(f"  UAV {u}: {' '.join(map(str, route))}   ({length:.4f} m)")
         print("valid" if report.valid else "INVALID:\n  " + "\n  ".join(report.violations))
     if args.plot:
-        from .plot import plot_routes
+        from .report.plot import plot_routes
 
         plot_routes(problem, result.routes, args.plot,
                     f"{inst.name} · {args.solver} · N_v={args.uavs} · f1={report.f1:.2f} f2={report.f2:.2f}")
@@ -114,8 +114,8 @@ def cmd_quality(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .runner import run
-    from .summary import print_summary
+    from .runner.run import run
+    from .runner.summary import print_summary
 
     name, db = run(args.experiment, args.executor, args.jobs, args.scheduler, args.force, args.results,
                    progress=not args.no_progress)
@@ -132,8 +132,8 @@ def cmd_report(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from .runner import experiment_store
-    from .store import JSON_COLUMNS
+    from .runner.run import experiment_store
+    from .runner.store import JSON_COLUMNS
 
     df = experiment_store(args.experiment, args.results).frame(args.experiment)
     for col in JSON_COLUMNS:  # nested fields as JSON text: every reader can load them
@@ -148,7 +148,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_generate(args) -> int:
-    from .generate import generate
+    from .library.generate import generate
 
     w, h = args.map
     text = generate(args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet))
@@ -175,7 +175,7 @@ def _map_size(text: str) -> tuple[float, float]:
 
 
 def cmd_worker(args) -> int:
-    from .worker import worker_main
+    from .runner.worker import worker_main
 
     return worker_main()
 

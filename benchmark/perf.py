@@ -10,25 +10,16 @@ import time
 import numpy as np
 import shapely
 
-from solvers.geometry import Obstacles
-from solvers.grid import Grid, GridCosts, astar_matrix, dijkstra_matrix
+from solvers.costs.geometry import Obstacles
+from solvers.costs.grid import Grid, GridCosts, astar_matrix, dijkstra_matrix
 from solvers.instance import Fleet, Instance
 from solvers.interface import Budget
 from solvers.problem import Problem
 from solvers.registry import get_solver
 
-from .instance_files import read_instance
-from .references import INSTANCES
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+from .library.readers import read_instance
+from .library.references import INSTANCES
+from .runner.metadata import machine
 
 
 def random_obstacle_map(n_waypoints: int, n_obstacles: int, size: float, seed: int = 0) -> Instance:

@@ -16,9 +16,9 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 from solvers.validator import validate
 
-from .instance_files import read_instance
-from .perf import machine
-from .references import INSTANCES, load_references
+from .library.readers import read_instance
+from .runner.metadata import machine
+from .library.references import INSTANCES, load_references
 
 SUITES = ("mtsplib", "mils200", "seed")
 

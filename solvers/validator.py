@@ -2,7 +2,7 @@
 
 Trusts nothing a solver says. Checks: N_v routes; each from the start to the end depot (eqs. 6, 7);
 every other waypoint visited exactly once (eqs. 4, 5, 8); every leg finite and its path clear of the
-obstacles under the cost model's reading (`solvers.geometry`) and as long as its cost; f1 (eq. 2),
+obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost; f1 (eq. 2),
 f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the flight-time limit; and the
 solver's claimed f1, f2 against the recomputed ones.
 """
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import Obstacles, polyline_segments
+from .costs.geometry import Obstacles, polyline_segments
 from .problem import Problem
 
 REL_TOL = 1e-6

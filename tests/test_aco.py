@@ -3,7 +3,7 @@ import pytest
 from conftest import SEED, run_cli
 from tiny import enumerated, tiny_problem
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from solvers import aco
 from solvers.errors import InputError
 from solvers.interface import Budget

@@ -5,12 +5,12 @@ import pytest
 import shapely
 from conftest import DATA, SEED, SMALL
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from benchmark.perf import random_obstacle_map
 from solvers import costs as costs_module
-from solvers.euclidean import distance_matrix
-from solvers.geometry import Obstacles, polyline_segments
-from solvers.grid import Grid, GridCosts, astar_matrix, dijkstra_matrix
+from solvers.costs.euclidean import distance_matrix
+from solvers.costs.geometry import Obstacles, polyline_segments
+from solvers.costs.grid import Grid, GridCosts, astar_matrix, dijkstra_matrix
 from solvers.problem import Problem
 
 

@@ -4,7 +4,7 @@ import pytest
 from conftest import SEED
 from tiny import enumerated, tiny_problem
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from conftest import DATA, SEED, SMALL
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from solvers.errors import InputError
 from solvers.problem import Problem
 

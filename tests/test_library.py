@@ -6,10 +6,10 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, run_cli
 
-from benchmark.certificates import all_certificates, load_certificate
-from benchmark.generate import generate
-from benchmark.instance_files import read_instance
-from benchmark.references import INSTANCES, load_references
+from benchmark.library.certificates import all_certificates, load_certificate
+from benchmark.library.generate import generate
+from benchmark.library.readers import read_instance
+from benchmark.library.references import INSTANCES, load_references
 from solvers.problem import Problem
 from solvers.validator import validate
 

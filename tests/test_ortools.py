@@ -3,7 +3,7 @@ import pytest
 from conftest import DATA, SEED
 from tiny import tiny_problem
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from solvers.bruteforce import optimum
 from solvers.errors import InputError
 from solvers.interface import Budget

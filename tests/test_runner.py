@@ -145,7 +145,7 @@ def test_export_csv_and_parquet(tmp_path):
 
 
 def test_quick_experiment_is_shipped_and_valid():
-    from benchmark.experiment import load_experiment
+    from benchmark.runner.experiment import load_experiment
 
     for name in ("quick", "default", "scaling"):
         spec, jobs = load_experiment(name)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import SEED
 
-from benchmark.instance_files import read_instance
+from benchmark.library.readers import read_instance
 from solvers.interface import Budget
 from solvers.problem import Problem
 from solvers.registry import get_solver

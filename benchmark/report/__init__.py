@@ -16,10 +16,10 @@ from jinja2 import Environment, FileSystemLoader, select_autoescape
 from solvers.errors import InputError
 from solvers.problem import Problem
 
-from ..experiment import ROOT
-from ..instance_files import read_instance
-from ..plot import plot_routes
-from ..runner import experiment_store
+from .. import ROOT
+from ..library.readers import read_instance
+from .plot import plot_routes
+from ..runner.run import experiment_store
 from . import analysis, figures
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..references import load_references
+from ..library.references import load_references
 
 CONFIG = ["instance_name", "model", "n_uavs"]
 OK = ("optimal", "feasible")

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
-from ..jobs import expand  # noqa: E402
+from ..runner.jobs import expand  # noqa: E402
 from .analysis import mean_ci  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")

@@ -2,7 +2,7 @@
 
 Nodes lie every `resolution` metres inside `bounds`; a move to one of the 8 neighbours costs r or r·√2
 and is allowed only if the closed move segment keeps `clearance` from every obstacle (strict reading of
-`solvers.geometry`). A waypoint that is not on a node is joined to its nearest node by a straight
+`solvers.costs.geometry`). A waypoint that is not on a node is joined to its nearest node by a straight
 connector, which must be clear too. The octile heuristic is consistent, so A* paths are shortest paths
 of the grid graph.
 
@@ -23,8 +23,8 @@ from numba import njit, prange
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from .costs import CostModel
-from .errors import InputError
+from . import CostModel
+from ..errors import InputError
 from .geometry import Obstacles
 
 # the 8 moves; the first 4 are the canonical directions E, N, NE, NW, the last 4 their reverses

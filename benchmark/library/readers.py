@@ -17,7 +17,7 @@ import vrplib
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from solvers.errors import InputError
-from solvers.geometry import Obstacles
+from solvers.costs.geometry import Obstacles
 from solvers.instance import Fleet, Instance, Reference
 
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]

@@ -1,7 +1,7 @@
 """Exact Euclidean shortest paths around the obstacles: Dijkstra on a visibility graph.
 
 Graph nodes are the waypoints and the obstacle vertices inside the map bounds; an edge joins two nodes
-when the straight segment between them is free in the grazing reading of `solvers.geometry` (it may
+when the straight segment between them is free in the grazing reading of `solvers.costs.geometry` (it may
 touch an obstacle but not cross it). Shortest paths in the plane around polygonal obstacles bend only at
 obstacle vertices, so this is exact for clearance 0: the length the grid approaches as its resolution
 goes to 0. With clearance c > 0 the obstacles are first grown by c into polygons whose edges all stay at
@@ -18,7 +18,7 @@ import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .costs import CostModel
+from . import CostModel
 from .geometry import Obstacles
 
 QUAD_SEGS = 8

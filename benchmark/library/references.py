@@ -7,7 +7,8 @@ from pathlib import Path
 
 from solvers.instance import Reference
 
-INSTANCES = Path(__file__).resolve().parent.parent / "instances"
+from .. import INSTANCES
+
 
 
 def load_references(objective: str = "max", path: Path = INSTANCES / "references.csv") -> dict[tuple[str, int], Reference]:

@@ -13,8 +13,8 @@ import numpy as np
 import shapely
 
 from solvers.errors import InputError
-from solvers.geometry import Obstacles
-from solvers.grid import Grid
+from solvers.costs.geometry import Obstacles
+from solvers.costs.grid import Grid
 
 LAYOUTS = ("uniform", "clustered")
 

@@ -1,15 +1,13 @@
 """`uavbench bench`: run an experiment's jobs (local process pool or Dask) into the results store.
 
 Jobs already stored are skipped (resume) unless `force`. Each job runs in an isolated worker process
-(`benchmark.worker`); its row is written when it finishes, in one transaction, by this process only.
+(`benchmark.runner.worker`); its row is written when it finishes, in one transaction, by this process only.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import os
-import subprocess
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -19,13 +17,11 @@ from tqdm import tqdm
 
 from solvers.errors import InputError
 
-from .experiment import ROOT, load_experiment
-from .perf import machine
+from .. import ROOT
+from .experiment import load_experiment
+from .metadata import metadata
 from .store import Store
 from .worker import WorkerProcess
-
-PACKAGES = ("numpy", "scipy", "numba", "shapely", "highspy", "pulp", "cvxpy", "ortools", "pandas")
-
 
 def results_dir(path: str | Path | None = None) -> Path:
     return Path(path or os.environ.get("UAVBENCH_RESULTS") or ROOT / "results")
@@ -37,22 +33,6 @@ def experiment_store(experiment: str, results: str | Path | None = None) -> Stor
     if not db.is_file():
         raise InputError(str(db), "", f"no results for experiment {experiment!r} (run `uavbench bench` first)")
     return Store(db)
-
-
-def metadata(experiment_file: Path) -> dict:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
-                                timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit = ""
-    versions = {}
-    for pkg in PACKAGES:
-        try:
-            versions[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            versions[pkg] = None
-    return {"machine": machine(), "cores": os.cpu_count(), "commit": commit, "versions": versions,
-            "experiment_file": str(experiment_file), "experiment_text": experiment_file.read_text()}
 
 
 _local = threading.local()

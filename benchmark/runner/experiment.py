@@ -23,11 +23,10 @@ from solvers.errors import InputError
 from solvers.instance import MODELS
 from solvers.registry import get_solver
 
-from . import __version__
-from .instance_files import read_instance, schema_error
+from .. import ROOT, __version__
+from ..library.readers import read_instance, schema_error
 
-ROOT = Path(__file__).resolve().parent.parent
-EXPERIMENTS = Path(__file__).resolve().parent / "experiments"
+EXPERIMENTS = ROOT / "benchmark" / "experiments"
 OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (ILP solvers only)
 
 

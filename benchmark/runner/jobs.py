@@ -10,9 +10,9 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 from solvers.validator import validate
 
-from .instance_files import read_instance
+from .. import ROOT
+from ..library.readers import read_instance
 
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def improvements(history) -> list[list[float]]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .costs import CostModel
+from . import CostModel
 
 
 def distance_matrix(xy: np.ndarray, metric: str = "exact") -> np.ndarray:

@@ -2,8 +2,8 @@
 
 `load_costs(instance, model)` builds the model's matrix (or reads it from the on-disk cache, keyed by a
 hash of the instance content, the model, its parameters and `COST_VERSION`) and checks that every
-waypoint is reachable from the start depot. Models: `grid` (A*, `solvers.grid`), `visibility`
-(`solvers.visibility`), `euclidean` (`solvers.euclidean`).
+waypoint is reachable from the start depot. Models: `grid` (A*, `solvers.costs.grid`), `visibility`
+(`solvers.costs.visibility`), `euclidean` (`solvers.costs.euclidean`).
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .instance import MODELS, Instance
+from ..errors import InputError
+from ..instance import MODELS, Instance
 
 COST_VERSION = 1  # bump when a model's numbers change
-_MODULES = {"grid": "solvers.grid:GridCosts", "visibility": "solvers.visibility:VisibilityCosts",
-            "euclidean": "solvers.euclidean:EuclideanCosts"}
+_MODULES = {"grid": "solvers.costs.grid:GridCosts", "visibility": "solvers.costs.visibility:VisibilityCosts",
+            "euclidean": "solvers.costs.euclidean:EuclideanCosts"}
 
 
 class CostModel:
@@ -32,7 +32,7 @@ class CostModel:
     """
 
     name = ""
-    grazing = False  # paths may touch obstacles (see solvers.geometry)
+    grazing = False  # paths may touch obstacles (see solvers.costs.geometry)
 
     def __init__(self, instance: Instance, state: dict, params: dict):
         self.instance, self.state, self.params = instance, state, params
