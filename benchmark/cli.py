@@ -51,8 +51,10 @@ def cmd_check(args) -> int:
             print(e, file=sys.stderr)
             failed += 1
             continue
-        print(f"{file}: ok ({inst.n} waypoints, {len(inst.obstacles)} obstacles, {inst.model} model, "
-              f"fleet sizes {list(inst.fleet.sizes)})")
+        print(
+            f"{file}: ok ({inst.n} waypoints, {len(inst.obstacles)} obstacles, {inst.model} model, "
+            f"fleet sizes {list(inst.fleet.sizes)})"
+        )
     return 2 if failed else 0
 
 
@@ -78,17 +80,29 @@ def cmd_solve(args) -> int:
     result = solver.solve(problem, args.uavs, args.objective, budget, args.seed)
     report = validate(problem, result.routes, args.uavs, result.f1, result.f2)
     out = {
-        "instance": inst.name, "solver": args.solver, "model": problem.costs.name, "n_uavs": args.uavs,
-        "objective": args.objective, "status": result.status, "f1": report.f1, "f2": report.f2,
-        "t_max": report.t_max, "bound": result.bound, "gap": result.info.get("gap"),
-        "routes": problem.to_ids(result.routes), "wall_time": result.wall_time,
-        "valid": report.valid, "violations": report.violations,
+        "instance": inst.name,
+        "solver": args.solver,
+        "model": problem.costs.name,
+        "n_uavs": args.uavs,
+        "objective": args.objective,
+        "status": result.status,
+        "f1": report.f1,
+        "f2": report.f2,
+        "t_max": report.t_max,
+        "bound": result.bound,
+        "gap": result.info.get("gap"),
+        "routes": problem.to_ids(result.routes),
+        "wall_time": result.wall_time,
+        "valid": report.valid,
+        "violations": report.violations,
     }
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{inst.name} · {args.solver} · {problem.costs.name} model · N_v = {args.uavs} · "
-              f"objective {args.objective} · status {result.status} · {result.wall_time * 1e3:.1f} ms")
+        print(
+            f"{inst.name} · {args.solver} · {problem.costs.name} model · N_v = {args.uavs} · "
+            f"objective {args.objective} · status {result.status} · {result.wall_time * 1e3:.1f} ms"
+        )
         print(f"f1 = {report.f1:.4f} m   f2 = {report.f2:.4f} m   T_max = {report.t_max:.2f} s")
         for u, (route, length) in enumerate(zip(out["routes"], report.route_lengths), 1):
             print(f"  UAV {u}: {' '.join(map(str, route))}   ({length:.4f} m)")
@@ -96,8 +110,12 @@ def cmd_solve(args) -> int:
     if args.plot:
         from .report.plot import plot_routes
 
-        plot_routes(problem, result.routes, args.plot,
-                    f"{inst.name} · {args.solver} · N_v={args.uavs} · f1={report.f1:.2f} f2={report.f2:.2f}")
+        plot_routes(
+            problem,
+            result.routes,
+            args.plot,
+            f"{inst.name} · {args.solver} · N_v={args.uavs} · f1={report.f1:.2f} f2={report.f2:.2f}",
+        )
     return 0 if report.valid else 1
 
 
@@ -117,8 +135,15 @@ def cmd_bench(args) -> int:
     from .runner.run import run
     from .runner.summary import print_summary
 
-    name, db = run(args.experiment, args.executor, args.jobs, args.scheduler, args.force, args.results,
-                   progress=not args.no_progress)
+    name, db = run(
+        args.experiment,
+        args.executor,
+        args.jobs,
+        args.scheduler,
+        args.force,
+        args.results,
+        progress=not args.no_progress,
+    )
     print_summary(db, name)
     return 0
 
@@ -151,7 +176,9 @@ def cmd_generate(args) -> int:
     from .library.generate import generate
 
     w, h = args.map
-    text = generate(args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet))
+    text = generate(
+        args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet)
+    )
     if args.out:
         with open(args.out, "w") as f:
             f.write(text)
@@ -209,13 +236,20 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", metavar="FILE")
     c.add_argument("--solver", required=True, help=f"solver name ({', '.join(sorted(SOLVERS))})")
     c.add_argument("--uavs", type=_positive(int), required=True, help="fleet size N_v")
-    c.add_argument("--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)")
+    c.add_argument(
+        "--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)"
+    )
     c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--time-limit", type=_positive(float), metavar="T", help="wall-clock budget in seconds")
     c.add_argument("--iterations", type=_positive(int), metavar="N", help="iteration budget (ACO)")
-    c.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE",
-                   help="solver parameter, e.g. --param q0=0.8 (repeatable)")
+    c.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        metavar="KEY=VALUE",
+        help="solver parameter, e.g. --param q0=0.8 (repeatable)",
+    )
     c.add_argument("--balance", action="store_true", help="enforce eq. 9: f1 >= (N_v / 2) f2")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument("--plot", metavar="FILE.png", help="draw the map and the routes")
@@ -223,8 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("perf", help="performance benchmarks (what `make perf` runs)")
     c.add_argument("--repeats", type=_positive(int), default=5, help="runs per figure; medians are reported")
-    c.add_argument("--exact-limit", type=_positive(float), default=60.0, metavar="T",
-                   help="seconds per solve in the exact-frontier table (default 60)")
+    c.add_argument(
+        "--exact-limit",
+        type=_positive(float),
+        default=60.0,
+        metavar="T",
+        help="seconds per solve in the exact-frontier table (default 60)",
+    )
     c.set_defaults(run=cmd_perf)
 
     c = sub.add_parser("quality", help="min-max gaps of a solver to the best known values (a benchmark)")
@@ -236,11 +275,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(run=cmd_quality)
 
     c = sub.add_parser("bench", help="run an experiment into the results store (what `make bench` runs)")
-    c.add_argument("experiment", nargs="?", default="default",
-                   help="experiment name in benchmark/experiments/ or a TOML file (default: default)")
+    c.add_argument(
+        "experiment",
+        nargs="?",
+        default="default",
+        help="experiment name in benchmark/experiments/ or a TOML file (default: default)",
+    )
     c.add_argument("-j", "--jobs", type=_positive(int), help="jobs at a time (default: all cores)")
     c.add_argument("--executor", choices=("local", "dask"), default="local")
-    c.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (with --executor dask)")
+    c.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (with --executor dask)"
+    )
     c.add_argument("--force", action="store_true", help="rerun jobs already stored")
     c.add_argument("--results", metavar="DIR", help="results folder (default: results/ or $UAVBENCH_RESULTS)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")

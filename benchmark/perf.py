@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import time
 
@@ -31,8 +29,14 @@ def random_obstacle_map(n_waypoints: int, n_obstacles: int, size: float, seed: i
         if k % 2:
             a = rng.uniform(0, np.pi)
             half = rng.uniform(0.02, 0.08) * size
-            geoms.append(shapely.LineString([(x - half * np.cos(a), y - half * np.sin(a)),
-                                             (x + half * np.cos(a), y + half * np.sin(a))]))
+            geoms.append(
+                shapely.LineString(
+                    [
+                        (x - half * np.cos(a), y - half * np.sin(a)),
+                        (x + half * np.cos(a), y + half * np.sin(a)),
+                    ]
+                )
+            )
         else:
             w, h = rng.uniform(0.01, 0.05, 2) * size
             geoms.append(shapely.box(x, y, x + w, y + h))
@@ -43,11 +47,22 @@ def random_obstacle_map(n_waypoints: int, n_obstacles: int, size: float, seed: i
     xy = []
     while len(xy) < n_waypoints:  # free nodes of the main component only: all reachable
         p = rng.integers(0, int(size) + 1, 2)
-        if labels[grid.nearest_node(p[None].astype(float))[0]] == main and not obstacles.point_blocked(p[None])[0]:
+        if (
+            labels[grid.nearest_node(p[None].astype(float))[0]] == main
+            and not obstacles.point_blocked(p[None])[0]
+        ):
             xy.append(p)
-    return Instance(name=f"perf{n_waypoints}", ids=tuple(range(1, n_waypoints + 1)), xy=np.array(xy, float),
-                    start=0, end=0, fleet=Fleet((2,)), model="grid", bounds=(0, 0, size, size),
-                    obstacles=tuple(geoms))
+    return Instance(
+        name=f"perf{n_waypoints}",
+        ids=tuple(range(1, n_waypoints + 1)),
+        xy=np.array(xy, float),
+        start=0,
+        end=0,
+        fleet=Fleet((2,)),
+        model="grid",
+        bounds=(0, 0, size, size),
+        obstacles=tuple(geoms),
+    )
 
 
 def _median_time(fn, repeats: int) -> tuple[float, object]:
@@ -61,8 +76,15 @@ def _median_time(fn, repeats: int) -> tuple[float, object]:
 
 def random_euclidean(n_waypoints: int, seed: int = 0) -> Instance:
     xy = np.random.default_rng(seed).uniform(0, 1000, (n_waypoints, 2))
-    return Instance(name=f"rand{n_waypoints}", ids=tuple(range(1, n_waypoints + 1)), xy=xy, start=0,
-                    end=n_waypoints - 1, fleet=Fleet((10,)), model="euclidean")
+    return Instance(
+        name=f"rand{n_waypoints}",
+        ids=tuple(range(1, n_waypoints + 1)),
+        xy=xy,
+        start=0,
+        end=n_waypoints - 1,
+        fleet=Fleet((10,)),
+        model="euclidean",
+    )
 
 
 def aco_figures(repeats: int) -> None:
@@ -70,18 +92,27 @@ def aco_figures(repeats: int) -> None:
     big = Problem.from_instance(random_euclidean(200), cache=False)
     print("MOACS, paper parameters (N_g = 24), 1000 iterations, one core, after compilation")
     print(f"  {'solver':<8} {'instance':<26} {'N_v':>3} {'ms a run':>10} {'ms / iteration':>15}")
+    budget = Budget(iterations=1000)
     for name in ("aco", "aco-ls"):
         solver = get_solver(name)
-        for label, problem, m, runs in (("seed map (grid)", seed_map, 4, repeats), ("200 random, start != end", big, 10, 1)):
+        for label, problem, m, runs in (
+            ("seed map (grid)", seed_map, 4, repeats),
+            ("200 random, start != end", big, 10, 1),
+        ):
             solver.solve(problem, m, "max", Budget(iterations=2))  # compile / load the cache
-            t, _ = _median_time(lambda: solver.solve(problem, m, "max", Budget(iterations=1000)), runs)
-            print(f"  {name:<8} {label:<26} {m:>3} {t * 1e3:>10.1f} {t:>15.3f}" + ("   (1 run)" if runs == 1 else ""))
+            t, _ = _median_time(lambda s=solver, p=problem, m=m: s.solve(p, m, "max", budget), runs)
+            print(
+                f"  {name:<8} {label:<26} {m:>3} {t * 1e3:>10.1f} {t:>15.3f}"
+                + ("   (1 run)" if runs == 1 else "")
+            )
     print("  targets: seed map <= 50 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 10 s\n")
 
 
 def exact_frontier(seconds: float) -> None:
     """The largest random Euclidean instance (N_v = 3, start != end) proven optimal within `seconds`."""
-    print(f"Exact frontier: ilp-highs (compact model, aco-ls start, 1 thread), N_v = 3, {seconds:g} s a solve")
+    print(
+        f"Exact frontier: ilp-highs (compact model, aco-ls start, 1 thread), N_v = 3, {seconds:g} s a solve"
+    )
     print(f"  {'objective':<9} {'waypoints':>9} {'status':>9} {'seconds':>8} {'gap %':>7}")
     sizes = {"max": (10, 15, 20, 22, 25, 28, 30), "sum": (20, 30, 40, 50, 60, 70, 80, 100)}
     for objective, ns in sizes.items():
@@ -90,8 +121,11 @@ def exact_frontier(seconds: float) -> None:
             problem = Problem.from_instance(random_euclidean(n, seed=1), cache=False)
             r = get_solver("ilp-highs").solve(problem, 3, objective, Budget(time_limit=seconds))
             gap = r.info.get("gap")
-            print(f"  {'f2' if objective == 'max' else 'f1':<9} {n:>9} {r.status:>9} {r.wall_time:>8.1f} "
-                  f"{'' if gap is None else f'{100 * gap:.2f}':>7}", flush=True)
+            print(
+                f"  {'f2' if objective == 'max' else 'f1':<9} {n:>9} {r.status:>9} {r.wall_time:>8.1f} "
+                f"{'' if gap is None else f'{100 * gap:.2f}':>7}",
+                flush=True,
+            )
             if r.status != "optimal":
                 break
             largest = n

@@ -17,8 +17,8 @@ from solvers.registry import get_solver
 from solvers.validator import validate
 
 from .library.readers import read_instance
-from .runner.metadata import machine
 from .library.references import INSTANCES, load_references
+from .runner.metadata import machine
 
 SUITES = ("mtsplib", "mils200", "seed")
 
@@ -45,18 +45,28 @@ def run_job(file: str, m: int, solver: str, params: dict, seconds: float) -> dic
 def seed_suite(solver: str, params: dict, seeds: int = 20, iterations: int = 1000) -> None:
     inst = read_instance(INSTANCES / "seed" / "aguiar16.toml")
     problem = Problem.from_instance(inst, "grid")
-    print(f"seed map (grid), {solver}, {seeds} seeds x {iterations} iterations, best f2 against the exact optimum")
-    print(f"{'N_v':>3} {'optimum':>9} {'median f2':>10} {'median gap %':>13} {'runs at optimum':>16} {'ms a run':>9}")
+    print(
+        f"seed map (grid), {solver}, {seeds} seeds x {iterations} iterations, "
+        "best f2 against the exact optimum"
+    )
+    print(
+        f"{'N_v':>3} {'optimum':>9} {'median f2':>10} {'median gap %':>13} "
+        f"{'runs at optimum':>16} {'ms a run':>9}"
+    )
     for m in inst.fleet.sizes:
         opt = get_solver("ilp-highs").solve(problem, m, "max")
         assert opt.status == "optimal"
-        runs = [get_solver(solver, **params).solve(problem, m, "max", Budget(iterations=iterations), seed=k)
-                for k in range(seeds)]
+        runs = [
+            get_solver(solver, **params).solve(problem, m, "max", Budget(iterations=iterations), seed=k)
+            for k in range(seeds)
+        ]
         f2 = [validate(problem, r.routes, m, r.f1, r.f2).f2 for r in runs]
         gaps = [max(0.0, (v - opt.f2) / opt.f2 * 100) for v in f2]  # noise below 0 is 0
         hits = sum(g < 1e-6 for g in gaps)
-        print(f"{m:>3} {opt.f2:>9.4f} {statistics.median(f2):>10.4f} {statistics.median(gaps):>13.3f} "
-              f"{hits:>10} / {seeds} {statistics.median(r.wall_time for r in runs) * 1e3:>9.1f}")
+        print(
+            f"{m:>3} {opt.f2:>9.4f} {statistics.median(f2):>10.4f} {statistics.median(gaps):>13.3f} "
+            f"{hits:>10} / {seeds} {statistics.median(r.wall_time for r in runs) * 1e3:>9.1f}"
+        )
 
 
 def main(args) -> int:
@@ -67,8 +77,10 @@ def main(args) -> int:
     jobs = [job for suite in args.suite if suite != "seed" for job in suite_jobs(suite)]
     if not jobs:
         return 0
-    print(f"uavbench quality · {args.solver} {params or ''} · {args.time_limit:g} s a run · {args.jobs} "
-          f"parallel · {machine()}")
+    print(
+        f"uavbench quality · {args.solver} {params or ''} · {args.time_limit:g} s a run · {args.jobs} "
+        f"parallel · {machine()}"
+    )
     print(f"{'instance':<12} {'m':>3} {'reference':>12} {'f2':>12} {'gap %':>8} {'time s':>7}")
     gaps = []
     with ProcessPoolExecutor(args.jobs) as pool:
@@ -80,8 +92,13 @@ def main(args) -> int:
             if ref and r["valid"]:
                 gaps.append(gap)
             mark = "*" if ref and ref.proven else " "
-            print(f"{r['instance']:<12} {r['m']:>3} {ref.value if ref else float('nan'):>11.4f}{mark} "
-                  f"{r['f2']:>12.4f} {gap:>8.2f} {r['time']:>7.1f}" + ("" if r["valid"] else "  INVALID"), flush=True)
+            print(
+                f"{r['instance']:<12} {r['m']:>3} {ref.value if ref else float('nan'):>11.4f}{mark} "
+                f"{r['f2']:>12.4f} {gap:>8.2f} {r['time']:>7.1f}" + ("" if r["valid"] else "  INVALID"),
+                flush=True,
+            )
     if gaps:
-        print(f"median gap {statistics.median(gaps):.2f} % over {len(gaps)} runs (* = proven optimal reference)")
+        print(
+            f"median gap {statistics.median(gaps):.2f} % over {len(gaps)} runs (* = proven optimal reference)"
+        )
     return 0

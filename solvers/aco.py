@@ -28,9 +28,9 @@ Readings of what the paper leaves open (parameters where a reader may want the o
   and return from to the end depot within the limit, and only such ants are chosen in eq. 10.
 
 `aco-ls` is the same colony plus local search on each iteration's best constructed solution (on all 24
-constructions, 1000 iterations at 200 waypoints took 84 s instead of 5.7 s): 2-opt inside routes and relocate / swap between routes, first
-improvement, aimed at the active objective (f1 for `sum`; for `max`, a move must lower the longer of
-the two routes it touches). It assumes a symmetric cost matrix
+constructions, 1000 iterations at 200 waypoints took 84 s instead of 5.7 s): 2-opt inside routes and
+relocate / swap between routes, first improvement, aimed at the active objective (f1 for `sum`; for
+`max`, a move must lower the longer of the two routes it touches). It assumes a symmetric cost matrix
 (all of uavbench's cost models are symmetric).
 
 The whole iteration loop runs in compiled code; numba's generator is seeded inside it from the run's
@@ -47,7 +47,7 @@ from numba import njit, objmode
 
 from .errors import InputError
 from .greedy import greedy_routes
-from .interface import Budget, SolveResult, Solver
+from .interface import Budget, Solver, SolveResult
 from .problem import Problem
 
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
@@ -62,7 +62,9 @@ def _clock():
 
 
 @njit(cache=True)
-def _construct(c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1, a2, p0, rho, limit, rt, cnt, length):
+def _construct(
+    c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1, a2, p0, rho, limit, rt, cnt, length
+):
     """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck."""
     nt = len(tasks)
     free = np.ones(nt, dtype=np.bool_)
@@ -85,7 +87,9 @@ def _construct(c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1,
         if r < q0 + q1:
             best = -1
             for a in range(m):
-                if can[a] and (best < 0 or (length[a] < length[best] if r < q0 else length[a] > length[best])):
+                if can[a] and (
+                    best < 0 or (length[a] < length[best] if r < q0 else length[a] > length[best])
+                ):
                     best = a
             a = best
         else:
@@ -101,8 +105,11 @@ def _construct(c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1,
             values[j] = 0.0
             if free[j] and (limit == np.inf or length[a] + c[i, tasks[j]] + c[tasks[j], t] <= limit):
                 k = tasks[j]
-                v = eta_b[i, k] * (tau1[i, k] if a1 == 1.0 else tau1[i, k] ** a1) * (
-                    tau2[i, k] if a2 == 1.0 else tau2[i, k] ** a2)
+                v = (
+                    eta_b[i, k]
+                    * (tau1[i, k] if a1 == 1.0 else tau1[i, k] ** a1)
+                    * (tau2[i, k] if a2 == 1.0 else tau2[i, k] ** a2)
+                )
                 v = max(v, 1e-300)
                 values[j] = v
                 total += v
@@ -171,7 +178,7 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
                     p, q = _node(rt, a, n, i - 1, s, t), _node(rt, a, n, j + 1, s, t)
                     d = c[p, rt[a, j]] + c[rt[a, i], q] - c[p, rt[a, i]] - c[rt[a, j], q]
                     if d < -1e-9:
-                        rt[a, i:j + 1] = rt[a, i:j + 1][::-1].copy()
+                        rt[a, i : j + 1] = rt[a, i : j + 1][::-1].copy()
                         length[a] += d
                         improved = True
         for a in range(m):  # relocate rt[a, i] into route b before position j
@@ -189,9 +196,9 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
                         pb, qb = _node(rt, b, nb, j - 1, s, t), _node(rt, b, nb, j, s, t)
                         add = c[pb, x] + c[x, qb] - c[pb, qb]
                         if _better(length[a], length[b], length[a] + drop, length[b] + add, max_mode, limit):
-                            rt[a, i:cnt[a] - 1] = rt[a, i + 1:cnt[a]].copy()
+                            rt[a, i : cnt[a] - 1] = rt[a, i + 1 : cnt[a]].copy()
                             cnt[a] -= 1
-                            rt[b, j + 1:nb + 1] = rt[b, j:nb].copy()
+                            rt[b, j + 1 : nb + 1] = rt[b, j:nb].copy()
                             rt[b, j] = x
                             cnt[b] += 1
                             length[a] += drop
@@ -266,8 +273,31 @@ def _global_update(tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arc
 
 
 @njit(cache=True)
-def _colony(c, s, t, tasks, m, n_groups, iterations, time_limit, q0, q1, a1, a2, beta, p0, rho, deposit_p,
-            depot_links, limit, ls_mode, seed, init_rt, init_cnt, archive_size):
+def _colony(
+    c,
+    s,
+    t,
+    tasks,
+    m,
+    n_groups,
+    iterations,
+    time_limit,
+    q0,
+    q1,
+    a1,
+    a2,
+    beta,
+    p0,
+    rho,
+    deposit_p,
+    depot_links,
+    limit,
+    ls_mode,
+    seed,
+    init_rt,
+    init_cnt,
+    archive_size,
+):
     np.random.seed(seed)
     n, nt = c.shape[0], len(tasks)
     eta_b = np.empty_like(c)
@@ -298,8 +328,28 @@ def _colony(c, s, t, tasks, m, n_groups, iterations, time_limit, q0, q1, a1, a2,
     done = 0
     for it in range(iterations):
         for g in range(n_groups):
-            ok[g] = _construct(c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1, a2, p0, rho,
-                               limit, g_rt[g], g_cnt[g], g_len[g])
+            ok[g] = _construct(
+                c,
+                eta_b,
+                tau1,
+                tau2,
+                tau0_1,
+                tau0_2,
+                s,
+                t,
+                tasks,
+                m,
+                q0,
+                q1,
+                a1,
+                a2,
+                p0,
+                rho,
+                limit,
+                g_rt[g],
+                g_cnt[g],
+                g_len[g],
+            )
         if ls_mode > 0:  # local search on the iteration's best construction (by the active objective)
             best, best_v = -1, np.inf
             for g in range(n_groups):
@@ -310,9 +360,12 @@ def _colony(c, s, t, tasks, m, n_groups, iterations, time_limit, q0, q1, a1, a2,
                 _local_search(c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit)
         for g in range(n_groups):
             if ok[g]:
-                size = _archive_insert(g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt,
-                                       arch_cnt, size)
-        _global_update(tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size)
+                size = _archive_insert(
+                    g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
+                )
+        _global_update(
+            tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size
+        )
         elapsed = _clock() - t0
         if it == len(hist):
             grown = np.empty((2 * len(hist), 3))
@@ -333,19 +386,42 @@ class AcoSolver(Solver):
     name = "aco"
     local_search = False
 
-    def __init__(self, n_groups: int = PAPER["n_groups"], q0: float = PAPER["q0"], q1: float = PAPER["q1"],
-                 alpha1: float = PAPER["alpha1"], alpha2: float = PAPER["alpha2"], beta: float = PAPER["beta"],
-                 p0: float = PAPER["p0"], rho: float = PAPER["rho"], deposit_probability: float = 1.0,
-                 reinforce_depot_links: bool = True, archive_size: int = 1000):
-        super().__init__(n_groups=n_groups, q0=q0, q1=q1, alpha1=alpha1, alpha2=alpha2, beta=beta, p0=p0, rho=rho,
-                         deposit_probability=deposit_probability, reinforce_depot_links=reinforce_depot_links,
-                         archive_size=archive_size)
+    def __init__(
+        self,
+        n_groups: int = PAPER["n_groups"],
+        q0: float = PAPER["q0"],
+        q1: float = PAPER["q1"],
+        alpha1: float = PAPER["alpha1"],
+        alpha2: float = PAPER["alpha2"],
+        beta: float = PAPER["beta"],
+        p0: float = PAPER["p0"],
+        rho: float = PAPER["rho"],
+        deposit_probability: float = 1.0,
+        reinforce_depot_links: bool = True,
+        archive_size: int = 1000,
+    ):
+        super().__init__(
+            n_groups=n_groups,
+            q0=q0,
+            q1=q1,
+            alpha1=alpha1,
+            alpha2=alpha2,
+            beta=beta,
+            p0=p0,
+            rho=rho,
+            deposit_probability=deposit_probability,
+            reinforce_depot_links=reinforce_depot_links,
+            archive_size=archive_size,
+        )
         checks = [
             ("n_groups", isinstance(n_groups, int) and n_groups >= 1, "must be an integer >= 1"),
-            ("q0", 0 <= q0 <= 1, "must lie in [0, 1]"), ("q1", 0 <= q1 <= 1, "must lie in [0, 1]"),
+            ("q0", 0 <= q0 <= 1, "must lie in [0, 1]"),
+            ("q1", 0 <= q1 <= 1, "must lie in [0, 1]"),
             ("q0", q0 + q1 <= 1, f"q0 + q1 must not exceed 1 (got {q0 + q1:g})"),
-            ("alpha1", alpha1 >= 0, "must not be negative"), ("alpha2", alpha2 >= 0, "must not be negative"),
-            ("beta", beta >= 0, "must not be negative"), ("p0", 0 <= p0 <= 1, "must lie in [0, 1]"),
+            ("alpha1", alpha1 >= 0, "must not be negative"),
+            ("alpha2", alpha2 >= 0, "must not be negative"),
+            ("beta", beta >= 0, "must not be negative"),
+            ("p0", 0 <= p0 <= 1, "must lie in [0, 1]"),
             ("rho", 0 <= rho <= 1, "must lie in [0, 1]"),
             ("deposit_probability", 0 <= deposit_probability <= 1, "must lie in [0, 1]"),
             ("archive_size", isinstance(archive_size, int) and archive_size >= 1, "must be an integer >= 1"),
@@ -354,8 +430,9 @@ class AcoSolver(Solver):
             if not ok:
                 raise InputError(self.name, field, f"{reason}, got {self.params[field]!r}")
 
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult:
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
@@ -367,22 +444,52 @@ class AcoSolver(Solver):
         limit = problem.max_route_length
         ls_mode = 0 if not self.local_search else (2 if objective == "max" else 1)
         arch_f, arch_rt, arch_cnt, hist = _colony(
-            np.ascontiguousarray(problem.matrix, dtype=np.float64), problem.start, problem.end, tasks, n_uavs,
-            p["n_groups"], iterations, float(budget.time_limit or 0.0), p["q0"], p["q1"], p["alpha1"], p["alpha2"],
-            p["beta"], p["p0"], p["rho"], p["deposit_probability"], p["reinforce_depot_links"],
-            np.inf if limit is None else float(limit), ls_mode, int(rng.integers(2**31 - 1)), init_rt, init_cnt,
-            p["archive_size"])
+            np.ascontiguousarray(problem.matrix, dtype=np.float64),
+            problem.start,
+            problem.end,
+            tasks,
+            n_uavs,
+            p["n_groups"],
+            iterations,
+            float(budget.time_limit or 0.0),
+            p["q0"],
+            p["q1"],
+            p["alpha1"],
+            p["alpha2"],
+            p["beta"],
+            p["p0"],
+            p["rho"],
+            p["deposit_probability"],
+            p["reinforce_depot_links"],
+            np.inf if limit is None else float(limit),
+            ls_mode,
+            int(rng.integers(2**31 - 1)),
+            init_rt,
+            init_cnt,
+            p["archive_size"],
+        )
         history = [tuple(h) for h in hist.tolist()]
         if not len(arch_f):
-            return SolveResult([], "infeasible", history=history, info={
-                "iterations": len(hist), "reason": "no ant found routes within max_flight_time"})
+            return SolveResult(
+                [],
+                "infeasible",
+                history=history,
+                info={"iterations": len(hist), "reason": "no ant found routes within max_flight_time"},
+            )
         order = np.lexsort((arch_f[:, 0], arch_f[:, 1]))  # by f2, then f1: the best-f2 solution first
         archive = [self._routes(problem, arch_rt[k], arch_cnt[k]) for k in order]
         best_f1 = archive[int(np.lexsort((arch_f[order, 1], arch_f[order, 0]))[0])]
         best = best_f1 if objective == "sum" else archive[0]
         f1, f2 = problem.objectives(best)
-        return SolveResult(best, "feasible", f1=f1, f2=f2, archive=archive, history=history,
-                           info={"iterations": len(hist), "best_f1_routes": best_f1, "best_f2_routes": archive[0]})
+        return SolveResult(
+            best,
+            "feasible",
+            f1=f1,
+            f2=f2,
+            archive=archive,
+            history=history,
+            info={"iterations": len(hist), "best_f1_routes": best_f1, "best_f2_routes": archive[0]},
+        )
 
     @staticmethod
     def _routes(problem: Problem, rt: np.ndarray, cnt: np.ndarray) -> list[list[int]]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .interface import Budget, SolveResult, Solver
+from .interface import Budget, Solver, SolveResult
 from .problem import Problem
 
 MAX_TASKS = 10
@@ -94,7 +94,9 @@ def pareto_front(problem: Problem, n_uavs: int) -> list[tuple[float, float, list
     cost, routes = subset_routes(problem)
     n = len(problem.tasks)
     if n > MAX_PARETO_TASKS:
-        raise InputError("--solver", "bruteforce", f"{n} tasks; Pareto enumeration is limited to {MAX_PARETO_TASKS}")
+        raise InputError(
+            "--solver", "bruteforce", f"{n} tasks; Pareto enumeration is limited to {MAX_PARETO_TASKS}"
+        )
     points = {}
 
     def blocks(items, k):  # set partitions of items into at most k blocks (as masks)
@@ -104,7 +106,7 @@ def pareto_front(problem: Problem, n_uavs: int) -> list[tuple[float, float, list
         first, rest = items[0], items[1:]
         for part in blocks(rest, k):
             for i in range(len(part)):
-                yield part[:i] + [part[i] | 1 << first] + part[i + 1:]
+                yield part[:i] + [part[i] | 1 << first] + part[i + 1 :]
             if len(part) < k:
                 yield part + [1 << first]
 
@@ -126,8 +128,9 @@ class BruteForceSolver(Solver):
 
     name = "bruteforce"
 
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult:
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
         value, routes = optimum(problem, n_uavs, objective)
         f1, f2 = problem.objectives(routes)
         return SolveResult(routes, "optimal", f1=f1, f2=f2, bound=value)

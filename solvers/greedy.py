@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .interface import Budget, SolveResult, Solver
+from .interface import Budget, Solver, SolveResult
 from .problem import Problem
 
 
@@ -42,8 +42,9 @@ def balanced_routes(problem: Problem, n_uavs: int) -> list[list[int]]:
 class GreedySolver(Solver):
     name = "greedy"
 
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult:
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
         routes = greedy_routes(problem, n_uavs, rng)
         f1, f2 = problem.objectives(routes)
         return SolveResult(routes, "feasible", f1=f1, f2=f2)

@@ -44,8 +44,9 @@ class Solver(ABC):
     def __init__(self, **params):
         self.params = params
 
-    def solve(self, problem: Problem, n_uavs: int, objective: str = "sum", budget: Budget = Budget(),
-              seed: int = 0) -> SolveResult:
+    def solve(
+        self, problem: Problem, n_uavs: int, objective: str = "sum", budget: Budget = Budget(), seed: int = 0
+    ) -> SolveResult:
         if objective not in OBJECTIVES:
             raise InputError("--objective", "objective", f"unknown objective {objective!r} (known: sum, max)")
         if n_uavs < 1:
@@ -57,5 +58,6 @@ class Solver(ABC):
         return result
 
     @abstractmethod
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult: ...
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult: ...

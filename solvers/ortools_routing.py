@@ -31,11 +31,16 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from .errors import InputError
 from .greedy import balanced_routes
-from .interface import Budget, SolveResult, Solver
+from .interface import Budget, Solver, SolveResult
 from .problem import Problem
 
-STRATEGIES = ("PATH_CHEAPEST_ARC", "SAVINGS", "PARALLEL_CHEAPEST_INSERTION", "LOCAL_CHEAPEST_INSERTION",
-              "CHRISTOFIDES")
+STRATEGIES = (
+    "PATH_CHEAPEST_ARC",
+    "SAVINGS",
+    "PARALLEL_CHEAPEST_INSERTION",
+    "LOCAL_CHEAPEST_INSERTION",
+    "CHRISTOFIDES",
+)
 MINMAX_STRATEGIES = ("BALANCED_GREEDY", "PARALLEL_CHEAPEST_INSERTION", "PATH_CHEAPEST_ARC")
 BALANCED = "BALANCED_GREEDY"
 _FIRST = routing_enums_pb2.FirstSolutionStrategy
@@ -52,16 +57,33 @@ def cost_scale(matrix: np.ndarray) -> float:
 class OrToolsSolver(Solver):
     name = "ortools"
 
-    def __init__(self, first_solution=None, metaheuristic: str = "GUIDED_LOCAL_SEARCH",
-                 solution_limit: int | None = None, weight: float | None = None, span_coefficient: int = 100,
-                 default_time_limit: float = 10.0):
-        super().__init__(first_solution=first_solution, metaheuristic=metaheuristic, solution_limit=solution_limit,
-                         weight=weight, span_coefficient=span_coefficient, default_time_limit=default_time_limit)
-        self.strategies = [first_solution] if isinstance(first_solution, str) else (
-            None if first_solution is None else list(first_solution))
+    def __init__(
+        self,
+        first_solution=None,
+        metaheuristic: str = "GUIDED_LOCAL_SEARCH",
+        solution_limit: int | None = None,
+        weight: float | None = None,
+        span_coefficient: int = 100,
+        default_time_limit: float = 10.0,
+    ):
+        super().__init__(
+            first_solution=first_solution,
+            metaheuristic=metaheuristic,
+            solution_limit=solution_limit,
+            weight=weight,
+            span_coefficient=span_coefficient,
+            default_time_limit=default_time_limit,
+        )
+        self.strategies = (
+            [first_solution]
+            if isinstance(first_solution, str)
+            else (None if first_solution is None else list(first_solution))
+        )
         for s in self.strategies or []:
             if s != BALANCED and s not in _FIRST.Value.keys():
-                raise InputError("ortools", "first_solution", f"unknown strategy {s!r} (e.g. {', '.join(STRATEGIES)})")
+                raise InputError(
+                    "ortools", "first_solution", f"unknown strategy {s!r} (e.g. {', '.join(STRATEGIES)})"
+                )
         if metaheuristic not in _META.Value.keys():
             raise InputError("ortools", "metaheuristic", f"unknown metaheuristic {metaheuristic!r}")
         if weight is not None and not 0.0 <= weight <= 1.0:
@@ -71,19 +93,27 @@ class OrToolsSolver(Solver):
         self.metaheuristic, self.solution_limit, self.weight = metaheuristic, solution_limit, weight
         self.span_coefficient, self.default_time_limit = int(span_coefficient), float(default_time_limit)
 
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult:
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
         t0 = time.perf_counter()
         limit = problem.max_route_length
         if limit is not None:
             c, s, t = problem.matrix, problem.start, problem.end
             too_far = [k for k in problem.tasks if c[s, k] + c[k, t] > limit * (1 + 1e-9)]
             if too_far:
-                return SolveResult([], "infeasible", info={"reason": f"waypoint {problem.ids[too_far[0]]}: "
-                                                           "start -> it -> end exceeds max_flight_time"})
+                return SolveResult(
+                    [],
+                    "infeasible",
+                    info={
+                        "reason": f"waypoint {problem.ids[too_far[0]]}: "
+                        "start -> it -> end exceeds max_flight_time"
+                    },
+                )
         total = budget.time_limit or self.default_time_limit
         strategies = self.strategies or list(
-            STRATEGIES if objective == "sum" and self.weight is None else MINMAX_STRATEGIES)
+            STRATEGIES if objective == "sum" and self.weight is None else MINMAX_STRATEGIES
+        )
         scale = cost_scale(problem.matrix)
         arc = np.rint(np.where(np.isfinite(problem.matrix), problem.matrix, 0) * scale).astype(np.int64)
         best, history, statuses = None, [], []
@@ -93,8 +123,9 @@ class OrToolsSolver(Solver):
             share = remaining / (len(strategies) - k)
             if share <= 0.01:
                 break
-            routes, status = self._one_start(problem, n_uavs, objective, strategy, share, t0, history, key, best,
-                                             arc, scale)
+            routes, status = self._one_start(
+                problem, n_uavs, objective, strategy, share, t0, history, key, best, arc, scale
+            )
             statuses.append(status)
             if routes is not None:
                 f = problem.objectives(routes)
@@ -103,7 +134,9 @@ class OrToolsSolver(Solver):
         info = {"scale": scale, "strategies": strategies, "statuses": statuses}
         if best is None:
             infeasible = "ROUTING_INFEASIBLE" in statuses
-            info["reason"] = "no solution within max_flight_time" if infeasible else "no solution in the time limit"
+            info["reason"] = (
+                "no solution within max_flight_time" if infeasible else "no solution in the time limit"
+            )
             return SolveResult([], "infeasible" if infeasible else "timeout", history=history, info=info)
         f1, f2 = problem.objectives(best)
         status = "optimal" if statuses and all(s == "ROUTING_OPTIMAL" for s in statuses) else "feasible"
@@ -116,8 +149,10 @@ class OrToolsSolver(Solver):
         return (f[0], f[1]) if objective == "sum" else (f[1], f[0])
 
     def _one_start(self, problem, n_uavs, objective, strategy, seconds, t0, history, key, best, arc, scale):
-        """One first-solution strategy then the metaheuristic; `arc` = the matrix in integer units of 1/scale."""
-        manager = pywrapcp.RoutingIndexManager(problem.n, n_uavs, [problem.start] * n_uavs, [problem.end] * n_uavs)
+        """One first-solution strategy then the metaheuristic; `arc` = the matrix in units of 1/scale."""
+        manager = pywrapcp.RoutingIndexManager(
+            problem.n, n_uavs, [problem.start] * n_uavs, [problem.end] * n_uavs
+        )
         routing = pywrapcp.RoutingModel(manager)
         to_node = manager.IndexToNode
         transit = routing.RegisterTransitCallback(lambda i, j: int(arc[to_node(i), to_node(j)]))
@@ -128,7 +163,9 @@ class OrToolsSolver(Solver):
         if arc_weight == 1:
             routing.SetArcCostEvaluatorOfAllVehicles(transit)
         else:
-            weighted = routing.RegisterTransitCallback(lambda i, j: arc_weight * int(arc[to_node(i), to_node(j)]))
+            weighted = routing.RegisterTransitCallback(
+                lambda i, j: arc_weight * int(arc[to_node(i), to_node(j)])
+            )
             routing.SetArcCostEvaluatorOfAllVehicles(weighted)
         for v in range(n_uavs):  # an idle UAV still flies start -> end (OR-Tools counts empty routes as free)
             routing.SetVehicleUsedWhenEmpty(True, v)

@@ -23,7 +23,9 @@ class Problem:
     balance: bool = False  # eq. 9: f1 >= lambda * f2 with lambda = N_v / 2
 
     @classmethod
-    def from_instance(cls, instance: Instance, model: str | None = None, balance: bool = False, **params) -> Problem:
+    def from_instance(
+        cls, instance: Instance, model: str | None = None, balance: bool = False, **params
+    ) -> Problem:
         return cls(instance, load_costs(instance, model, **params), balance)
 
     @property

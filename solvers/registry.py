@@ -24,11 +24,15 @@ SOLVERS = {
 }
 
 
-SOLVERS.update(item.split("=", 1) for item in os.environ.get("UAVBENCH_EXTRA_SOLVERS", "").split(",") if "=" in item)
+SOLVERS.update(
+    item.split("=", 1) for item in os.environ.get("UAVBENCH_EXTRA_SOLVERS", "").split(",") if "=" in item
+)
 
 
 def get_solver(name: str, **params) -> Solver:
     if name not in SOLVERS:
-        raise InputError("--solver", "solver", f"unknown solver {name!r} (known: {', '.join(sorted(SOLVERS))})")
+        raise InputError(
+            "--solver", "solver", f"unknown solver {name!r} (known: {', '.join(sorted(SOLVERS))})"
+        )
     module, cls = SOLVERS[name].split(":")
     return getattr(importlib.import_module(module), cls)(**params)

@@ -37,8 +37,14 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= REL_TOL * max(1.0, abs(a), abs(b))
 
 
-def validate(problem: Problem, routes, n_uavs: int, claimed_f1: float | None = None,
-             claimed_f2: float | None = None, check_paths: bool = True) -> Report:
+def validate(
+    problem: Problem,
+    routes,
+    n_uavs: int,
+    claimed_f1: float | None = None,
+    claimed_f2: float | None = None,
+    check_paths: bool = True,
+) -> Report:
     rep, ids, n = Report(), problem.ids, problem.n
     name = lambda k: ids[k] if 0 <= k < n else f"#{k}"  # noqa: E731
     routes = [[int(k) for k in r] for r in routes]
@@ -46,8 +52,10 @@ def validate(problem: Problem, routes, n_uavs: int, claimed_f1: float | None = N
         rep.violations.append(f"{len(routes)} routes for {n_uavs} UAVs")
     for u, r in enumerate(routes, 1):
         if len(r) < 2 or r[0] != problem.start or r[-1] != problem.end:
-            rep.violations.append(f"UAV {u}: route must run from depot {ids[problem.start]} to depot "
-                                  f"{ids[problem.end]}, got {[name(k) for k in r]}")
+            rep.violations.append(
+                f"UAV {u}: route must run from depot {ids[problem.start]} to depot "
+                f"{ids[problem.end]}, got {[name(k) for k in r]}"
+            )
         bad = [k for k in r if not 0 <= k < n]
         if bad:
             rep.violations.append(f"UAV {u}: no such waypoint index {bad[0]}")
@@ -76,8 +84,10 @@ def validate(problem: Problem, routes, n_uavs: int, claimed_f1: float | None = N
     if limit is not None:
         for u, length in enumerate(rep.route_lengths, 1):
             if length > limit * (1 + REL_TOL):
-                rep.violations.append(f"UAV {u}: flight time {length / problem.speed:.6g} s exceeds "
-                                      f"max_flight_time {problem.instance.fleet.max_flight_time:g} s")
+                rep.violations.append(
+                    f"UAV {u}: flight time {length / problem.speed:.6g} s exceeds "
+                    f"max_flight_time {problem.instance.fleet.max_flight_time:g} s"
+                )
     for label, claim, true in (("f1", claimed_f1, rep.f1), ("f2", claimed_f2, rep.f2)):
         if claim is not None and not _close(claim, true):
             rep.violations.append(f"misreported {label}: solver says {claim:.9g}, routes give {true:.9g}")
@@ -96,7 +106,9 @@ def _check_paths(problem: Problem, legs, rep: Report) -> None:
         if costs.lengths:
             length = float(np.hypot(*(seg[:, 1] - seg[:, 0]).T).sum())
             if not _close(length, problem.matrix[a, b]):
-                rep.violations.append(f"leg {inst.ids[a]}->{inst.ids[b]}: path length {length:.9g} "
-                                      f"differs from its cost {problem.matrix[a, b]:.9g}")
+                rep.violations.append(
+                    f"leg {inst.ids[a]}->{inst.ids[b]}: path length {length:.9g} "
+                    f"differs from its cost {problem.matrix[a, b]:.9g}"
+                )
         if obstacles is not None and obstacles.segments_blocked(seg, grazing=costs.grazing).any():
             rep.violations.append(f"leg {inst.ids[a]}->{inst.ids[b]}: path collides with an obstacle")

@@ -19,21 +19,31 @@ def _cost_cache(tmp_path_factory):
 @pytest.fixture
 def write_toml(tmp_path):
     """Write a TOML instance; `body` replaces the default sections it names."""
+
     def write(text: str, name: str = "case.toml") -> Path:
         path = tmp_path / name
         path.write_text(textwrap.dedent(text))
         return path
+
     return write
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "benchmark", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, env=os.environ.copy(), timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "benchmark", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=os.environ.copy(),
+        timeout=300,
+    )
 
 
 SMALL = """\
 name = "small"
-waypoints = [{id = 1, x = 0, y = 0}, {id = 2, x = 10, y = 0}, {id = 3, x = 5, y = 5}, {id = 4, x = 10, y = 10}]
+waypoints = [
+  {id = 1, x = 0, y = 0}, {id = 2, x = 10, y = 0}, {id = 3, x = 5, y = 5}, {id = 4, x = 10, y = 10},
+]
 obstacles = [{from = [5, -2], to = [5, 2]}]
 [map]
 model = "grid"

@@ -18,8 +18,12 @@ def seed_problem():
 
 
 def _nondominated(points):
-    return all(not (a[0] <= b[0] and a[1] <= b[1]) for i, a in enumerate(points) for j, b in enumerate(points)
-               if i != j)
+    return all(
+        not (a[0] <= b[0] and a[1] <= b[1])
+        for i, a in enumerate(points)
+        for j, b in enumerate(points)
+        if i != j
+    )
 
 
 @pytest.mark.parametrize("name", ["aco", "aco-ls"])
@@ -28,7 +32,9 @@ def test_deterministic_valid_nondominated_monotone(seed_problem, name):
     a = solver.solve(p, 4, "max", Budget(iterations=200), seed=11)
     b = solver.solve(p, 4, "max", Budget(iterations=200), seed=11)
     assert a.archive == b.archive and a.history[-1][1:] == b.history[-1][1:]
-    assert any(solver.solve(p, 4, "max", Budget(iterations=30), seed=s).archive != a.archive for s in range(3))
+    assert any(
+        solver.solve(p, 4, "max", Budget(iterations=30), seed=s).archive != a.archive for s in range(3)
+    )
     points = [p.objectives(r) for r in a.archive]
     assert _nondominated(points) and len(set(points)) == len(points)
     for routes in a.archive:
@@ -43,8 +49,9 @@ def test_deterministic_valid_nondominated_monotone(seed_problem, name):
     assert s.f1 == pytest.approx(min(p.objectives(r)[0] for r in s.archive))
 
 
-@pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", [(6, 2, False, 1), (6, 3, True, 2), (5, 2, True, 3),
-                                                            (7, 3, False, 4)])
+@pytest.mark.parametrize(
+    "n_tasks, n_uavs, closed, seed", [(6, 2, False, 1), (6, 3, True, 2), (5, 2, True, 3), (7, 3, False, 4)]
+)
 def test_finds_the_enumerated_optima_on_tiny_instances(n_tasks, n_uavs, closed, seed):
     # The paper's colony reaches the f2 optimum; its f1 optimum often needs one UAV to take (nearly) all
     # tasks, which eq. 10 (q0 = 0.9 extends the least-loaded ant) all but rules out, so only aco-ls with
@@ -61,7 +68,9 @@ def _line_problem():
     from solvers.instance import Fleet, Instance
 
     xy = np.array([[0.0, 0], [1, 0], [2, 0], [3, 0]])
-    inst = Instance(name="line", ids=(1, 2, 3, 4), xy=xy, start=0, end=0, fleet=Fleet((2,)), model="euclidean")
+    inst = Instance(
+        name="line", ids=(1, 2, 3, 4), xy=xy, start=0, end=0, fleet=Fleet((2,)), model="euclidean"
+    )
     return Problem.from_instance(inst, cache=False)
 
 
@@ -77,8 +86,9 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5):
     cnt = np.zeros(m, dtype=np.int64)
     length = np.zeros(m)
     np.random.seed(0)
-    aco._construct.py_func(c, eta_b, tau1, tau2, 1.0, 1.0, 0, 0, tasks, m, q0, q1, 1.0, 1.0, p0, rho, np.inf,
-                           rt, cnt, length)
+    aco._construct.py_func(
+        c, eta_b, tau1, tau2, 1.0, 1.0, 0, 0, tasks, m, q0, q1, 1.0, 1.0, p0, rho, np.inf, rt, cnt, length
+    )
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 
 
@@ -117,8 +127,22 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
     arch_f = np.array([[10.0, 6.0]])
     arch_rt = np.array([[[1, 3], [2, 0]]], dtype=np.int64)
     arch_cnt = np.array([[2, 1]], dtype=np.int64)
-    aco._global_update.py_func(tau1, tau2, np.zeros((n, n)), np.zeros((n, n)), 0, 0, m, rho, 1.0, depot_links,
-                               arch_f, arch_rt, arch_cnt, 1)
+    aco._global_update.py_func(
+        tau1,
+        tau2,
+        np.zeros((n, n)),
+        np.zeros((n, n)),
+        0,
+        0,
+        m,
+        rho,
+        1.0,
+        depot_links,
+        arch_f,
+        arch_rt,
+        arch_cnt,
+        1,
+    )
     inner, depot = {(1, 3)}, {(0, 1), (3, 0), (0, 2), (2, 0)}
     for i in range(n):
         for j in range(n):
@@ -166,7 +190,9 @@ def test_flight_time_limit_respected_by_construction(seed_problem):
     from dataclasses import replace
 
     inst = seed_problem.instance
-    limited = Problem(replace(inst, fleet=replace(inst.fleet, max_flight_time=24.0 / 20.0)), seed_problem.costs)
+    limited = Problem(
+        replace(inst, fleet=replace(inst.fleet, max_flight_time=24.0 / 20.0)), seed_problem.costs
+    )
     r = get_solver("aco").solve(limited, 4, "sum", Budget(iterations=100), seed=2)
     assert r.status == "feasible"
     for routes in r.archive:
@@ -180,8 +206,15 @@ def test_time_budget_stops_the_loop(seed_problem):
     assert 0.2 <= r.wall_time < 0.5 and r.info["iterations"] > 10
 
 
-@pytest.mark.parametrize("params, field", [({"q0": 0.9, "q1": 0.2}, "q0"), ({"rho": 1.5}, "rho"),
-                                           ({"n_groups": 0}, "n_groups"), ({"p0": -0.1}, "p0")])
+@pytest.mark.parametrize(
+    "params, field",
+    [
+        ({"q0": 0.9, "q1": 0.2}, "q0"),
+        ({"rho": 1.5}, "rho"),
+        ({"n_groups": 0}, "n_groups"),
+        ({"p0": -0.1}, "p0"),
+    ],
+)
 def test_bad_parameters(params, field):
     with pytest.raises(InputError) as err:
         get_solver("aco", **params)

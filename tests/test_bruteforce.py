@@ -6,8 +6,10 @@ from solvers.registry import get_solver
 from solvers.validator import validate
 
 
-@pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", [(5, 2, False, 1), (5, 3, True, 2), (6, 2, True, 3),
-                                                            (4, 4, False, 4), (6, 3, False, 5)])
+@pytest.mark.parametrize(
+    "n_tasks, n_uavs, closed, seed",
+    [(5, 2, False, 1), (5, 3, True, 2), (6, 2, True, 3), (4, 4, False, 4), (6, 3, False, 5)],
+)
 def test_subset_dp_and_partitions_match_naive_enumeration(n_tasks, n_uavs, closed, seed):
     p = tiny_problem(n_tasks, closed, seed)
     f1, f2, front = enumerated(p, n_uavs)

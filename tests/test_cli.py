@@ -28,8 +28,19 @@ def test_solve_json_and_plot(tmp_path):
     r = run_cli("solve", SEED, "--solver", "greedy", "--uavs", "4", "--seed", "3", "--json", "--plot", png)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert set(out) >= {"instance", "solver", "n_uavs", "objective", "status", "f1", "f2", "t_max", "routes",
-                        "wall_time", "valid"}
+    assert set(out) >= {
+        "instance",
+        "solver",
+        "n_uavs",
+        "objective",
+        "status",
+        "f1",
+        "f2",
+        "t_max",
+        "routes",
+        "wall_time",
+        "valid",
+    }
     assert out["valid"] and out["n_uavs"] == 4 and len(out["routes"]) == 4
     assert all(r[0] == 1 and r[-1] == 16 for r in out["routes"])
     assert sorted(w for r in out["routes"] for w in r[1:-1]) == list(range(2, 16))
@@ -40,14 +51,17 @@ def test_solve_json_and_plot(tmp_path):
     assert human.returncode == 0 and "UAV 2:" in human.stdout and "valid" in human.stdout
 
 
-@pytest.mark.parametrize("args, expected", [
-    (["solve", SEED, "--solver", "nope", "--uavs", "2"], "--solver: solver: unknown solver 'nope'"),
-    (["solve", SEED, "--solver", "greedy", "--uavs", "0"], "--uavs: must be positive"),
-    (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--model", "hex"], "invalid choice: 'hex'"),
-    (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--time-limit", "abc"], "not a number"),
-    (["costs", "does/not/exist.toml"], "does/not/exist.toml: no such file"),
-    (["bogus"], "invalid choice: 'bogus'"),
-])
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["solve", SEED, "--solver", "nope", "--uavs", "2"], "--solver: solver: unknown solver 'nope'"),
+        (["solve", SEED, "--solver", "greedy", "--uavs", "0"], "--uavs: must be positive"),
+        (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--model", "hex"], "invalid choice: 'hex'"),
+        (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--time-limit", "abc"], "not a number"),
+        (["costs", "does/not/exist.toml"], "does/not/exist.toml: no such file"),
+        (["bogus"], "invalid choice: 'bogus'"),
+    ],
+)
 def test_bad_options_one_line_exit_2(args, expected):
     r = run_cli(*args)
     assert r.returncode == 2
@@ -64,8 +78,10 @@ def test_check_reports_each_bad_file_on_one_line(tmp_path):
     typo.write_text(SMALL.replace("[fleet]", "[fleet]\nsizse = [1]"))
     r = run_cli("check", good, bad, typo)
     assert r.returncode == 2
-    assert r.stderr.splitlines() == [f"{bad}: fleet.speed: must be positive, got 0",
-                                     f"{typo}: fleet.sizse: unknown field"]
+    assert r.stderr.splitlines() == [
+        f"{bad}: fleet.speed: must be positive, got 0",
+        f"{typo}: fleet.sizse: unknown field",
+    ]
     assert "good.toml: ok" in r.stdout
 
 

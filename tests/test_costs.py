@@ -46,7 +46,8 @@ def test_astar_equals_dijkstra_everywhere(seed, clearance):
         a, d = astar_matrix(grid, nodes), dijkstra_matrix(grid, nodes)
         assert np.allclose(a, d, rtol=0, atol=1e-9)
     assert GridCosts.compute(seed, method="astar")["matrix"] == pytest.approx(
-        GridCosts.compute(seed, method="dijkstra")["matrix"], abs=1e-9)
+        GridCosts.compute(seed, method="dijkstra")["matrix"], abs=1e-9
+    )
 
 
 @pytest.mark.parametrize("model", ["grid", "visibility"])
@@ -73,7 +74,9 @@ def test_grid_path_never_touches_but_visibility_may_graze(seed):
 
 
 def test_visibility_goes_round_a_wall_by_its_end_point(write_toml):
-    p = Problem.from_instance(read_instance(write_toml(SMALL.replace('model = "grid"', 'model = "visibility"'))))
+    p = Problem.from_instance(
+        read_instance(write_toml(SMALL.replace('model = "grid"', 'model = "visibility"')))
+    )
     # 1 (0,0) -> 2 (10,0) around the wall x = 5, y in [-2, 2]: through (5, 2) or (5, -2)
     assert p.matrix[0, 1] == pytest.approx(2 * math.hypot(5, 2), abs=1e-9)
     assert p.matrix[0, 2] == pytest.approx(math.hypot(5, 5), abs=1e-9)
@@ -88,7 +91,9 @@ def test_clearance_is_kept_and_visibility_is_close_to_the_exact_detour(write_tom
     text = SMALL.replace("resolution = 1.0", f"resolution = 0.25\nclearance = {c}")
     lengths = {}
     for model in ("grid", "visibility"):
-        p = Problem.from_instance(read_instance(write_toml(text.replace('model = "grid"', f'model = "{model}"'))))
+        p = Problem.from_instance(
+            read_instance(write_toml(text.replace('model = "grid"', f'model = "{model}"')))
+        )
         lengths[model] = p.matrix[0, 1]
         for a, b in polyline_segments(p.costs.path(0, 1)):
             assert wall.distance(shapely.LineString([a, b])) >= c - 1e-7
@@ -99,8 +104,12 @@ def test_clearance_is_kept_and_visibility_is_close_to_the_exact_detour(write_tom
 
 def test_walls_joined_at_a_corner_do_not_let_paths_through(write_toml):
     # an L of two walls meeting at (5, 2); going from inside the L to outside must go round a free end
-    text = SMALL.replace("{from = [5, -2], to = [5, 2]}", "{from = [5, -2], to = [5, 2]}, {from = [5, 2], to = [9, 2]}")
-    p = Problem.from_instance(read_instance(write_toml(text.replace('model = "grid"', 'model = "visibility"'))))
+    text = SMALL.replace(
+        "{from = [5, -2], to = [5, 2]}", "{from = [5, -2], to = [5, 2]}, {from = [5, 2], to = [9, 2]}"
+    )
+    p = Problem.from_instance(
+        read_instance(write_toml(text.replace('model = "grid"', 'model = "visibility"')))
+    )
     straight = math.hypot(10, 0)
     assert p.matrix[0, 1] > straight + 0.5
     assert p.matrix[0, 1] == pytest.approx(math.hypot(5, 2) + math.hypot(5, 2), abs=1e-5)
@@ -120,9 +129,24 @@ def test_euclidean_metrics_match_tsplib95():
 
 def test_geo_metric_reproduces_burma14_optimum():
     # TSPLIB burma14 (GEO), optimal tour length 3323
-    xy = np.array([[16.47, 96.10], [16.47, 94.44], [20.09, 92.54], [22.39, 93.37], [25.23, 97.24],
-                   [22.00, 96.05], [20.47, 97.02], [17.20, 96.29], [16.30, 97.38], [14.05, 98.12],
-                   [16.53, 97.38], [21.52, 95.59], [19.41, 97.13], [20.09, 94.55]])
+    xy = np.array(
+        [
+            [16.47, 96.10],
+            [16.47, 94.44],
+            [20.09, 92.54],
+            [22.39, 93.37],
+            [25.23, 97.24],
+            [22.00, 96.05],
+            [20.47, 97.02],
+            [17.20, 96.29],
+            [16.30, 97.38],
+            [14.05, 98.12],
+            [16.53, 97.38],
+            [21.52, 95.59],
+            [19.41, 97.13],
+            [20.09, 94.55],
+        ]
+    )
     tour = np.array([1, 2, 14, 3, 4, 5, 6, 12, 7, 13, 8, 11, 9, 10, 1]) - 1
     d = distance_matrix(xy, "geo")
     assert d[tour[:-1], tour[1:]].sum() == 3323

@@ -26,7 +26,10 @@ def test_every_backend_and_model_equals_the_enumerated_optimum(n_tasks, n_uavs, 
                 assert r.status == "optimal", (name, model, objective)
                 rep = validate(p, r.routes, n_uavs, r.f1, r.f2)
                 assert rep.valid, rep.violations
-                assert (rep.f1 if objective == "sum" else rep.f2) == pytest.approx(want, abs=1e-6), (name, model)
+                assert (rep.f1 if objective == "sum" else rep.f2) == pytest.approx(want, abs=1e-6), (
+                    name,
+                    model,
+                )
                 if r.bound is not None:
                     assert r.bound <= want + 1e-6
 
@@ -70,7 +73,9 @@ def test_eq9_balance_and_flight_time_limit():
     for model in ("compact", "paper"):
         r = get_solver("ilp-highs", model=model).solve(limited, 3, "sum")
         assert r.status == "optimal" and validate(limited, r.routes, 3).valid
-    impossible = Problem(replace(inst, fleet=replace(inst.fleet, speed=1.0, max_flight_time=f2 * 0.98)), p.costs)
+    impossible = Problem(
+        replace(inst, fleet=replace(inst.fleet, speed=1.0, max_flight_time=f2 * 0.98)), p.costs
+    )
     assert get_solver("ilp-highs").solve(impossible, 3, "sum").status == "infeasible"
 
 
@@ -82,13 +87,15 @@ def test_warm_start_time_limit_and_trace():
     t = [h[0] for h in r.history]
     assert t == sorted(t)
     assert r.history[-1][1] == pytest.approx(r.f2, abs=1e-6)
-    quick = get_solver("ilp-highs").solve(Problem.from_instance(read_instance(SEED), "grid"), 3, "max",
-                                          Budget(time_limit=1e-3))
+    quick = get_solver("ilp-highs").solve(
+        Problem.from_instance(read_instance(SEED), "grid"), 3, "max", Budget(time_limit=1e-3)
+    )
     assert quick.status in ("optimal", "feasible", "timeout")
 
 
-@pytest.mark.parametrize("params, field", [({"model": "4-index"}, "model"), ({"gap": 2}, "gap"),
-                                           ({"threads": 0}, "threads")])
+@pytest.mark.parametrize(
+    "params, field", [({"model": "4-index"}, "model"), ({"gap": 2}, "gap"), ({"threads": 0}, "threads")]
+)
 def test_bad_parameters(params, field):
     with pytest.raises(InputError) as err:
         get_solver("ilp-highs", **params)

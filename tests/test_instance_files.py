@@ -18,17 +18,21 @@ def test_seed_map_reads_as_the_paper_gives_it():
 
 
 def test_all_obstacle_kinds_and_references(write_toml):
-    path = write_toml(SMALL.replace(
-        'obstacles = [{from = [5, -2], to = [5, 2]}]',
-        'obstacles = [{from = [5, -2], to = [5, 2]}, {points = [[2, 7], [3, 7], [3, 8]]}, '
-        '{x_from = 6, x_to = 8, y = 8}]') + """
+    path = write_toml(
+        SMALL.replace(
+            "obstacles = [{from = [5, -2], to = [5, 2]}]",
+            "obstacles = [{from = [5, -2], to = [5, 2]}, {points = [[2, 7], [3, 7], [3, 8]]}, "
+            "{x_from = 6, x_to = 8, y = 8}]",
+        )
+        + """
 [[reference]]
 objective = "max"
 n_uavs = 2
 value = 12.5
 proven = true
 source = "hand"
-""")
+"""
+    )
     inst = read_instance(path)
     assert [g.geom_type for g in inst.obstacles] == ["LineString", "Polygon", "LineString"]
     assert inst.references[0].value == 12.5 and inst.references[0].proven
@@ -41,7 +45,9 @@ def test_tsplib_reader_gives_a_closed_tour_instance():
     assert inst.xy[0].tolist() == [37, 52]
 
 
-@pytest.mark.parametrize("file, n, m, metric", [("mtsp51_3.txt", 51, 3, "exact"), ("att532_3.txt", 532, 3, "att")])
+@pytest.mark.parametrize(
+    "file, n, m, metric", [("mtsp51_3.txt", 51, 3, "exact"), ("att532_3.txt", 532, 3, "att")]
+)
 def test_mtsp_text_reader(file, n, m, metric):
     inst = read_instance(DATA / file)
     assert inst.n == n and inst.fleet.sizes == (m,) and inst.metric == metric and inst.closed
@@ -58,24 +64,74 @@ BAD = [
     ("missing field", 'name = "small"\n', "", "name", "missing field"),
     ("unknown field", "resolution = 1.0", "resolutoin = 1.0", "map.resolutoin", "unknown field"),
     ("wrong type", "resolution = 1.0", 'resolution = "1"', "map.resolution", "valid number"),
-    ("duplicate id", "{id = 3, x = 5, y = 5}", "{id = 2, x = 5, y = 5}", "waypoints[id=2]", "duplicate waypoint id"),
+    (
+        "duplicate id",
+        "{id = 3, x = 5, y = 5}",
+        "{id = 2, x = 5, y = 5}",
+        "waypoints[id=2]",
+        "duplicate waypoint id",
+    ),
     ("depot not a waypoint", "end = 4", "end = 9", "depots.end", "waypoint 9 is not among the waypoints"),
-    ("outside bounds", "{id = 3, x = 5, y = 5}", "{id = 3, x = 50, y = 5}", "waypoints[id=3]", "outside map.bounds"),
-    ("on an obstacle", "{id = 3, x = 5, y = 5}", "{id = 3, x = 5, y = 1}", "waypoints[id=3]", "lies on an obstacle"),
-    ("within clearance", "resolution = 1.0", "resolution = 1.0\nclearance = 3.5", "waypoints[id=3]",
-     "within clearance 3.5 m"),
+    (
+        "outside bounds",
+        "{id = 3, x = 5, y = 5}",
+        "{id = 3, x = 50, y = 5}",
+        "waypoints[id=3]",
+        "outside map.bounds",
+    ),
+    (
+        "on an obstacle",
+        "{id = 3, x = 5, y = 5}",
+        "{id = 3, x = 5, y = 1}",
+        "waypoints[id=3]",
+        "lies on an obstacle",
+    ),
+    (
+        "within clearance",
+        "resolution = 1.0",
+        "resolution = 1.0\nclearance = 3.5",
+        "waypoints[id=3]",
+        "within clearance 3.5 m",
+    ),
     ("zero resolution", "resolution = 1.0", "resolution = 0.0", "map.resolution", "must be positive"),
     ("negative speed", "speed = 10.0", "speed = -1.0", "fleet.speed", "must be positive"),
     ("fleet size 0", "sizes = [1, 2]", "sizes = [0, 2]", "fleet.sizes", "at least 1"),
-    ("degenerate polygon", "{from = [5, -2], to = [5, 2]}", "{points = [[1, 1], [2, 2], [3, 3]]}",
-     "obstacles[0].points", "degenerate polygon"),
-    ("bowtie polygon", "{from = [5, -2], to = [5, 2]}", "{points = [[1, 1], [3, 3], [3, 1], [1, 3]]}",
-     "obstacles[0].points", "degenerate polygon"),
-    ("unknown obstacle", "{from = [5, -2], to = [5, 2]}", "{centre = [5, 2]}", "obstacles[0]", "an obstacle needs"),
-    ("empty waypoints", "waypoints = [{id = 1, x = 0, y = 0}, {id = 2, x = 10, y = 0}, {id = 3, x = 5, y = 5}, "
-     "{id = 4, x = 10, y = 10}]", "waypoints = []", "waypoints", "empty waypoint list"),
-    ("grid too large", "bounds = [-1, -3, 11, 11]\nresolution = 1.0", "bounds = [-1, -3, 1e7, 1e7]\nresolution = 0.01",
-     "map.resolution", "would fit"),
+    (
+        "degenerate polygon",
+        "{from = [5, -2], to = [5, 2]}",
+        "{points = [[1, 1], [2, 2], [3, 3]]}",
+        "obstacles[0].points",
+        "degenerate polygon",
+    ),
+    (
+        "bowtie polygon",
+        "{from = [5, -2], to = [5, 2]}",
+        "{points = [[1, 1], [3, 3], [3, 1], [1, 3]]}",
+        "obstacles[0].points",
+        "degenerate polygon",
+    ),
+    (
+        "unknown obstacle",
+        "{from = [5, -2], to = [5, 2]}",
+        "{centre = [5, 2]}",
+        "obstacles[0]",
+        "an obstacle needs",
+    ),
+    (
+        "empty waypoints",
+        "waypoints = [\n  {id = 1, x = 0, y = 0}, {id = 2, x = 10, y = 0}, {id = 3, x = 5, y = 5}, "
+        "{id = 4, x = 10, y = 10},\n]",
+        "waypoints = []",
+        "waypoints",
+        "empty waypoint list",
+    ),
+    (
+        "grid too large",
+        "bounds = [-1, -3, 11, 11]\nresolution = 1.0",
+        "bounds = [-1, -3, 1e7, 1e7]\nresolution = 0.01",
+        "map.resolution",
+        "would fit",
+    ),
 ]
 
 
@@ -93,11 +149,16 @@ def test_bad_input_names_file_field_and_reason(write_toml, what, old, new, field
 
 def test_unreachable_waypoint_is_named(write_toml):
     # waypoint 3 at (5, 5) inside a closed ring of walls: neither model may slip through a corner
-    ring = ", ".join(f"{{from = [{a}], to = [{b}]}}" for a, b in
-                     (("4, 4", "6, 4"), ("6, 4", "6, 6"), ("6, 6", "4, 6"), ("4, 6", "4, 4")))
+    ring = ", ".join(
+        f"{{from = [{a}], to = [{b}]}}"
+        for a, b in (("4, 4", "6, 4"), ("6, 4", "6, 6"), ("6, 6", "4, 6"), ("4, 6", "4, 4"))
+    )
     for model in ("grid", "visibility"):
-        path = write_toml(SMALL.replace("{from = [5, -2], to = [5, 2]}", ring).replace('model = "grid"',
-                                                                                      f'model = "{model}"'))
+        path = write_toml(
+            SMALL.replace("{from = [5, -2], to = [5, 2]}", ring).replace(
+                'model = "grid"', f'model = "{model}"'
+            )
+        )
         with pytest.raises(InputError, match=r"waypoints\[id=3\]: unreachable from start depot 1"):
             Problem.from_instance(read_instance(path), cache=False)
 

@@ -1,10 +1,7 @@
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-from conftest import ROOT, run_cli
+from conftest import run_cli
 
 from benchmark.library.certificates import all_certificates, load_certificate
 from benchmark.library.generate import generate
@@ -15,8 +12,11 @@ from solvers.validator import validate
 
 
 def test_every_shipped_instance_passes_check():
-    files = sorted(str(p) for p in INSTANCES.rglob("*") if p.suffix in (".toml", ".tsp")
-                   or (p.suffix == ".txt" and p.parent == INSTANCES / "mils"))
+    files = sorted(
+        str(p)
+        for p in INSTANCES.rglob("*")
+        if p.suffix in (".toml", ".tsp") or (p.suffix == ".txt" and p.parent == INSTANCES / "mils")
+    )
     assert len(files) >= 1 + 4 + 77 + 12
     r = run_cli("check", *files)
     assert r.returncode == 0, r.stderr
@@ -29,8 +29,12 @@ def test_references_load_and_match_the_csv():
     assert len(refs) == sum(",minmax," in r for r in rows) == 93
     assert load_references("sum")[("eil51", 5)].value == 428.8718
     assert refs[("eil51", 2)].value == 222.7334 and refs[("eil51", 2)].proven
-    for (name, m), ref in refs.items():
-        path = INSTANCES / ("mtsplib" if "_" not in name else "mils") / (name + (".tsp" if "_" not in name else ".txt"))
+    for name, _ in refs:
+        path = (
+            INSTANCES
+            / ("mtsplib" if "_" not in name else "mils")
+            / (name + (".tsp" if "_" not in name else ".txt"))
+        )
         assert path.exists(), name
 
 

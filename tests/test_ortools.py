@@ -13,8 +13,9 @@ from solvers.registry import get_solver
 from solvers.validator import validate
 
 
-@pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", [(8, 3, False, 1), (8, 2, True, 2), (7, 4, False, 3),
-                                                            (6, 3, True, 4)])
+@pytest.mark.parametrize(
+    "n_tasks, n_uavs, closed, seed", [(8, 3, False, 1), (8, 2, True, 2), (7, 4, False, 3), (6, 3, True, 4)]
+)
 def test_min_sum_equals_the_exact_optimum_and_min_max_is_no_worse_in_f2(n_tasks, n_uavs, closed, seed):
     p = tiny_problem(n_tasks, closed, seed)
     solver = get_solver("ortools")

@@ -29,9 +29,14 @@ solvers = [
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
-    evil = ROOT / "instances" / "seed" / "_test_evil.toml"  # inside the project: experiment globs are rooted there
-    evil.write_text(SEED.read_text().replace('name = "aguiar16"', 'name = "<script>alert(1)</script>"')
-                    .replace('description = "', 'description = "<img src=x onerror=alert(2)> '))
+    evil = (
+        ROOT / "instances" / "seed" / "_test_evil.toml"
+    )  # inside the project: experiment globs are rooted there
+    evil.write_text(
+        SEED.read_text()
+        .replace('name = "aguiar16"', 'name = "<script>alert(1)</script>"')
+        .replace('description = "', 'description = "<img src=x onerror=alert(2)> ')
+    )
     try:
         exp = tmp / "reportcheck.toml"
         exp.write_text(EXPERIMENT.format(instance="instances/seed/_test_evil.toml"))
@@ -46,8 +51,17 @@ def report(tmp_path_factory):
 
 def test_pages_tables_and_figures_are_written(report):
     index = (report / "index.html").read_text()
-    for section in ("summary", "table4", "pareto", "convergence", "routes", "fleet", "scaling", "statistics",
-                    "metadata"):
+    for section in (
+        "summary",
+        "table4",
+        "pareto",
+        "convergence",
+        "routes",
+        "fleet",
+        "scaling",
+        "statistics",
+        "metadata",
+    ):
         assert f'id="{section}"' in index
     pages = list(report.glob("instance-*.html"))
     assert len(pages) == 1
@@ -68,13 +82,22 @@ def test_report_needs_results(tmp_path):
     assert r.returncode == 2 and "no results for experiment 'nothing-here'" in r.stderr
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists() and not os.environ.get("CI"),
-                    reason="headless Chromium not installed (.ci/run installs it)")
+@pytest.mark.skipif(
+    not Path(CHROMIUM).exists() and not os.environ.get("CI"),
+    reason="headless Chromium not installed (.ci/run installs it)",
+)
 def test_report_in_a_real_headless_browser(report):
     from playwright.sync_api import sync_playwright
 
-    flags = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-             "--disable-component-update", "--disable-sync"]
+    flags = [
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+    ]
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=flags)
         page = browser.new_page(viewport={"width": 1200, "height": 900})

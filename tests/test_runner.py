@@ -76,9 +76,25 @@ fleet = [2, 3, 4, 5, 6, 8]
 solvers = [{ name = "aco", repetitions = 4, time_limit = 0.4 }]
 """)
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "benchmark", "bench", str(exp), "--results", str(tmp_path),
-                             "--no-progress", "-j", "2"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "benchmark",
+            "bench",
+            str(exp),
+            "--results",
+            str(tmp_path),
+            "--no-progress",
+            "-j",
+            "2",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     db = tmp_path / "slow.sqlite"
     deadline = time.time() + 120
     while time.time() < deadline:
@@ -104,26 +120,43 @@ solvers = [{ name = "aco", repetitions = 4, time_limit = 0.4 }]
 
 def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)
-    exp = _experiment(tmp_path, "faulty", grace=3.0,
-                      extra='{ name = "test-crash" }, { name = "test-hang" }')
+    exp = _experiment(tmp_path, "faulty", grace=3.0, extra='{ name = "test-crash" }, { name = "test-hang" }')
     r = run_cli("bench", exp, "--results", tmp_path, "--no-progress")
     assert r.returncode == 0, r.stderr
     df = _rows(tmp_path, "faulty")
-    crash, hang, rest = df[df.solver == "test-crash"], df[df.solver == "test-hang"], df[~df.solver.str.startswith("test")]
+    crash, hang, rest = (
+        df[df.solver == "test-crash"],
+        df[df.solver == "test-hang"],
+        df[~df.solver.str.startswith("test")],
+    )
     assert len(crash) == 4 and set(crash.status) == {"error"} and crash.message.str.contains("SIGABRT").all()
-    assert len(hang) == 4 and set(hang.status) == {"timeout"} and hang.message.str.contains("hard limit").all()
+    assert (
+        len(hang) == 4 and set(hang.status) == {"timeout"} and hang.message.str.contains("hard limit").all()
+    )
     assert len(rest) == 28 and (rest.valid == 1).all()
     log = [json.loads(line) for line in (tmp_path / "faulty.log").read_text().splitlines()]
     assert len(log) == 36
 
 
-@pytest.mark.parametrize("edit, expected", [
-    (lambda t: t.replace('name = "aco"', 'name = "acoo"'), "group[0].solvers[0]: solver: unknown solver 'acoo'"),
-    (lambda t: t.replace("instances/seed/aguiar16.toml", "instances/nope/*.toml"), "matches no file"),
-    (lambda t: t.replace("iterations = 100", "iterations = 100, params = { q0 = 2.0 }"), "q0: must lie in [0, 1]"),
-    (lambda t: t.replace("seed = 5", "seed = 5\nseeed = 3"), "seeed: unknown field"),
-    (lambda t: t.replace('objectives = ["max"]', 'objectives = ["pareto"]'), "pareto needs an ilp-* solver"),
-])
+@pytest.mark.parametrize(
+    "edit, expected",
+    [
+        (
+            lambda t: t.replace('name = "aco"', 'name = "acoo"'),
+            "group[0].solvers[0]: solver: unknown solver 'acoo'",
+        ),
+        (lambda t: t.replace("instances/seed/aguiar16.toml", "instances/nope/*.toml"), "matches no file"),
+        (
+            lambda t: t.replace("iterations = 100", "iterations = 100, params = { q0 = 2.0 }"),
+            "q0: must lie in [0, 1]",
+        ),
+        (lambda t: t.replace("seed = 5", "seed = 5\nseeed = 3"), "seeed: unknown field"),
+        (
+            lambda t: t.replace('objectives = ["max"]', 'objectives = ["pareto"]'),
+            "pareto needs an ilp-* solver",
+        ),
+    ],
+)
 def test_bad_experiment_files_fail_before_any_job(tmp_path, edit, expected):
     exp = tmp_path / "bad.toml"
     exp.write_text(edit(SMALL_EXPERIMENT.format(name="bad", grace=60.0, extra="")))

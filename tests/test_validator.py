@@ -82,7 +82,9 @@ def test_eq9_balance_and_flight_time_limit(problem):
     rep = validate(balanced, lazy, 4)
     assert any(v.startswith("eq. 9") for v in rep.violations)  # f1 < 2 f2: one UAV does everything
     assert validate(problem, lazy, 4).valid
-    limited = Problem(replace(inst, fleet=replace(inst.fleet, max_flight_time=rep.f2 / 20.0 * 0.9)), problem.costs)
+    limited = Problem(
+        replace(inst, fleet=replace(inst.fleet, max_flight_time=rep.f2 / 20.0 * 0.9)), problem.costs
+    )
     assert any("exceeds max_flight_time" in v for v in validate(limited, lazy, 4).violations)
 
 
@@ -94,7 +96,9 @@ def test_greedy_is_the_papers_step_1_and_deterministic(problem):
     # each step goes to the nearest unassigned waypoint from where that UAV is
     for r in a.routes:
         assert r[0] == problem.start and r[-1] == problem.end
-    many = solver.solve(problem, 20, "sum", Budget(), seed=0)  # more UAVs than tasks: idle UAVs fly start -> end
+    many = solver.solve(
+        problem, 20, "sum", Budget(), seed=0
+    )  # more UAVs than tasks: idle UAVs fly start -> end
     assert sum(len(r) == 2 for r in many.routes) >= 20 - len(problem.tasks)
     assert validate(problem, many.routes, 20).valid
 

@@ -12,9 +12,17 @@ def tiny_problem(n_tasks: int, closed: bool, seed: int, obstacles=()) -> Problem
     rng = np.random.default_rng(seed)
     n = n_tasks + (1 if closed else 2)
     xy = rng.uniform(0, 100, (n, 2)).round(3)
-    inst = Instance(name=f"tiny{n_tasks}{'c' if closed else 'o'}{seed}", ids=tuple(range(1, n + 1)), xy=xy,
-                    start=0, end=0 if closed else n - 1, fleet=Fleet((2, 3)), model="euclidean",
-                    bounds=(0, 0, 100, 100), obstacles=tuple(obstacles))
+    inst = Instance(
+        name=f"tiny{n_tasks}{'c' if closed else 'o'}{seed}",
+        ids=tuple(range(1, n + 1)),
+        xy=xy,
+        start=0,
+        end=0 if closed else n - 1,
+        fleet=Fleet((2, 3)),
+        model="euclidean",
+        bounds=(0, 0, 100, 100),
+        obstacles=tuple(obstacles),
+    )
     return Problem.from_instance(inst, cache=False)
 
 

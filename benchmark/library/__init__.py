@@ -1,1 +1,1 @@
-"""The instance library: file readers and validation, the seeded generator, certificates, best known values."""
+"""The instance library: file readers and validation, the generator, certificates, best known values."""

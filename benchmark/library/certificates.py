@@ -28,13 +28,19 @@ def load_certificate(path: str | Path) -> tuple[Path, int, list[list[int]]]:
     text = path.read_text()
     if path.suffix == ".tours":  # NAME-mM[-alt].tours: one tour per line, "1 32 ... 1   (#26)  Cost: ..."
         match = re.fullmatch(r"(.+)-m(\d+)(-alt)?", path.stem)
-        routes = [_closed([int(t) for t in line.split("(")[0].split()]) for line in text.splitlines()
-                  if re.match(r"\s*\d", line)]
+        routes = [
+            _closed([int(t) for t in line.split("(")[0].split()])
+            for line in text.splitlines()
+            if re.match(r"\s*\d", line)
+        ]
         instance = INSTANCES / "mtsplib" / f"{match.group(1)}.tsp"
     else:  # NAME_M_RUN.txt: "Route k: 0-18-20-...", 0-based ids, depot 0
         match = re.fullmatch(r"(.+)_(\d+)_\d+", path.stem)
-        routes = [_closed([int(t) + 1 for t in line.split(":", 1)[1].strip().split("-")])
-                  for line in text.splitlines() if line.startswith("Route")]
+        routes = [
+            _closed([int(t) + 1 for t in line.split(":", 1)[1].strip().split("-")])
+            for line in text.splitlines()
+            if line.startswith("Route")
+        ]
         instance = INSTANCES / "mils" / f"{match.group(1).lower()}_{match.group(2)}.txt"
     if match is None or not routes:
         raise InputError(path, "", "not a certificate file")

@@ -12,9 +12,9 @@ import math
 import numpy as np
 import shapely
 
-from solvers.errors import InputError
 from solvers.costs.geometry import Obstacles
 from solvers.costs.grid import Grid
+from solvers.errors import InputError
 
 LAYOUTS = ("uniform", "clustered")
 
@@ -27,20 +27,34 @@ def _obstacles(rng: np.random.Generator, k: int, w: float, h: float) -> list[tup
         if i % 2 == 0:
             a, half = rng.uniform(0, math.pi), rng.uniform(0.03, 0.1) * size
             dx, dy = half * math.cos(a), half * math.sin(a)
-            out.append(("wall", [[round(cx - dx, 2), round(cy - dy, 2)], [round(cx + dx, 2), round(cy + dy, 2)]]))
+            out.append(
+                ("wall", [[round(cx - dx, 2), round(cy - dy, 2)], [round(cx + dx, 2), round(cy + dy, 2)]])
+            )
         else:
             r = rng.uniform(0.015, 0.05) * size
             angles = np.sort(rng.uniform(0, 2 * math.pi, rng.integers(3, 7)))
             pts = [[round(cx + r * math.cos(t), 2), round(cy + r * math.sin(t), 2)] for t in angles]
             if shapely.Polygon(pts).area < 0.2 * r * r:  # nearly flat: use a square instead
-                pts = [[round(cx - r, 2), round(cy - r, 2)], [round(cx + r, 2), round(cy - r, 2)],
-                       [round(cx + r, 2), round(cy + r, 2)], [round(cx - r, 2), round(cy + r, 2)]]
+                pts = [
+                    [round(cx - r, 2), round(cy - r, 2)],
+                    [round(cx + r, 2), round(cy - r, 2)],
+                    [round(cx + r, 2), round(cy + r, 2)],
+                    [round(cx - r, 2), round(cy + r, 2)],
+                ]
             out.append(("polygon", pts))
     return out
 
 
-def generate(n_waypoints: int, n_obstacles: int, seed: int, layout: str = "uniform", width: float = 100.0,
-             height: float = 100.0, closed: bool = False, fleet: tuple[int, ...] = (2, 4)) -> str:
+def generate(
+    n_waypoints: int,
+    n_obstacles: int,
+    seed: int,
+    layout: str = "uniform",
+    width: float = 100.0,
+    height: float = 100.0,
+    closed: bool = False,
+    fleet: tuple[int, ...] = (2, 4),
+) -> str:
     if n_waypoints < 2:
         raise InputError("--waypoints", "waypoints", f"need at least 2, got {n_waypoints}")
     if n_obstacles < 0:
@@ -59,13 +73,17 @@ def generate(n_waypoints: int, n_obstacles: int, seed: int, layout: str = "unifo
     main = np.bincount(labels[free]).argmax()
     candidates = nodes[free & (labels == main)]
     if len(candidates) < n_waypoints:
-        raise InputError("--waypoints", "waypoints", f"only {len(candidates)} free grid nodes for {n_waypoints}")
+        raise InputError(
+            "--waypoints", "waypoints", f"only {len(candidates)} free grid nodes for {n_waypoints}"
+        )
     if layout == "uniform":
         chosen = rng.choice(candidates, n_waypoints, replace=False)
     else:  # clusters around a few centres, drawn among free nodes by distance
         centres = xy[rng.choice(candidates, max(2, n_waypoints // 10), replace=False)]
         pts = xy[candidates]
-        d = np.min(np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]), axis=1)
+        d = np.min(
+            np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]), axis=1
+        )
         weight = np.exp(-((d / (0.06 * min(width, height))) ** 2)) + 1e-12
         chosen = rng.choice(candidates, n_waypoints, replace=False, p=weight / weight.sum())
     wp = xy[chosen]
@@ -74,7 +92,7 @@ def generate(n_waypoints: int, n_obstacles: int, seed: int, layout: str = "unifo
         f'description = "generated: {n_waypoints} waypoints, {n_obstacles} obstacles, {layout} layout, '
         f'{width:g} x {height:g} m"',
         f'source = "uavbench generate --waypoints {n_waypoints} --obstacles {n_obstacles} --seed {seed} '
-        f'--layout {layout} --map {width:g}x{height:g}{" --closed" if closed else ""} '
+        f"--layout {layout} --map {width:g}x{height:g}{' --closed' if closed else ''} "
         f'--fleet {" ".join(map(str, fleet))}"',
         "",
         "waypoints = [",
@@ -82,8 +100,10 @@ def generate(n_waypoints: int, n_obstacles: int, seed: int, layout: str = "unifo
         "]",
         "",
         "obstacles = [",
-        *(f"  {{ from = {p[0]}, to = {p[1]} }}," if kind == "wall" else f"  {{ points = {p} }},"
-          for kind, p in obstacles),
+        *(
+            f"  {{ from = {p[0]}, to = {p[1]} }}," if kind == "wall" else f"  {{ points = {p} }},"
+            for kind, p in obstacles
+        ),
         "]",
         "",
         "[map]",

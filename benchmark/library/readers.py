@@ -9,15 +9,15 @@ from __future__ import annotations
 import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 import shapely
 import vrplib
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
-from solvers.errors import InputError
 from solvers.costs.geometry import Obstacles
+from solvers.errors import InputError
 from solvers.instance import Fleet, Instance, Reference
 
 Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
@@ -72,9 +72,12 @@ def _obstacle_kind(v) -> str | None:
 
 
 _Obstacle = Annotated[
-    Union[Annotated[_Segment, Tag("segment")], Annotated[_Polygon, Tag("polygon")], Annotated[_Bar, Tag("bar")]],
-    Discriminator(_obstacle_kind, custom_error_type="obstacle_kind",
-                  custom_error_message="an obstacle needs `from`/`to`, `points`, or `x_from`/`x_to`/`y`"),
+    Annotated[_Segment, Tag("segment")] | Annotated[_Polygon, Tag("polygon")] | Annotated[_Bar, Tag("bar")],
+    Discriminator(
+        _obstacle_kind,
+        custom_error_type="obstacle_kind",
+        custom_error_message="an obstacle needs `from`/`to`, `points`, or `x_from`/`x_to`/`y`",
+    ),
 ]
 
 
@@ -192,11 +195,23 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
     geoms = [_geometry(o, i, src) for i, o in enumerate(spec.obstacles)]
     _check_waypoints(src, ids, xy, m.bounds, geoms, m.clearance)
     return Instance(
-        name=spec.name, ids=tuple(ids), xy=xy, start=ids.index(spec.depots.start), end=ids.index(spec.depots.end),
-        fleet=Fleet(tuple(f.sizes), f.speed, f.altitude, f.max_flight_time), model=m.model,
-        bounds=tuple(m.bounds) if m.bounds else None, resolution=m.resolution, clearance=m.clearance,
-        metric=m.metric, obstacles=tuple(geoms), description=spec.description, source=spec.source,
-        references=tuple(Reference(r.objective, r.n_uavs, r.value, r.proven, r.source) for r in spec.reference),
+        name=spec.name,
+        ids=tuple(ids),
+        xy=xy,
+        start=ids.index(spec.depots.start),
+        end=ids.index(spec.depots.end),
+        fleet=Fleet(tuple(f.sizes), f.speed, f.altitude, f.max_flight_time),
+        model=m.model,
+        bounds=tuple(m.bounds) if m.bounds else None,
+        resolution=m.resolution,
+        clearance=m.clearance,
+        metric=m.metric,
+        obstacles=tuple(geoms),
+        description=spec.description,
+        source=spec.source,
+        references=tuple(
+            Reference(r.objective, r.n_uavs, r.value, r.proven, r.source) for r in spec.reference
+        ),
         path=src,
     )
 
@@ -211,8 +226,12 @@ def _geometry(o, i: int, src: str) -> shapely.Geometry:
     else:
         poly = shapely.Polygon(o.points) if len(o.points) >= 3 else None
         if poly is None or not poly.is_valid or poly.area <= 0:
-            _fail(src, f"obstacles[{i}].points",
-                  "degenerate polygon (needs 3 or more points enclosing a positive area, not self-intersecting)")
+            _fail(
+                src,
+                f"obstacles[{i}].points",
+                "degenerate polygon (needs 3 or more points enclosing a positive area, "
+                "not self-intersecting)",
+            )
         return poly
     return shapely.Point(a) if a == b else shapely.LineString([a, b])
 
@@ -232,14 +251,26 @@ def _check_waypoints(src, ids, xy, bounds, geoms, clearance) -> None:
             _fail(src, f"waypoints[id={ids[k]}]", f"({xy[k, 0]:g}, {xy[k, 1]:g}) lies {where} an obstacle")
 
 
-def _coordinate_instance(name: str, src: str, xy: np.ndarray, metric: str, sizes, description: str) -> Instance:
+def _coordinate_instance(
+    name: str, src: str, xy: np.ndarray, metric: str, sizes, description: str
+) -> Instance:
     """An obstacle-free instance with closed tours from node 1 (TSPLIB and mTSP conventions)."""
     if len(xy) < 2:
         _fail(src, "nodes", f"need at least 2 nodes, got {len(xy)}")
     bounds = (*xy.min(axis=0), *xy.max(axis=0))
-    return Instance(name=name, ids=tuple(range(1, len(xy) + 1)), xy=xy, start=0, end=0,
-                    fleet=Fleet(tuple(sizes), speed=1.0), model="euclidean", bounds=tuple(map(float, bounds)),
-                    metric=metric, description=description, path=src)
+    return Instance(
+        name=name,
+        ids=tuple(range(1, len(xy) + 1)),
+        xy=xy,
+        start=0,
+        end=0,
+        fleet=Fleet(tuple(sizes), speed=1.0),
+        model="euclidean",
+        bounds=tuple(map(float, bounds)),
+        metric=metric,
+        description=description,
+        path=src,
+    )
 
 
 def read_tsplib(path: Path) -> Instance:
@@ -256,8 +287,14 @@ def read_tsplib(path: Path) -> Instance:
     xy = np.asarray(data["node_coord"], dtype=float)
     if data.get("dimension") is not None and int(data["dimension"]) != len(xy):
         _fail(src, "DIMENSION", f"says {data['dimension']} but the file has {len(xy)} nodes")
-    return _coordinate_instance(str(data.get("name", path.stem)), src, xy, TSPLIB_METRICS[kind],
-                                MTSPLIB_FLEETS, str(data.get("comment", "")))
+    return _coordinate_instance(
+        str(data.get("name", path.stem)),
+        src,
+        xy,
+        TSPLIB_METRICS[kind],
+        MTSPLIB_FLEETS,
+        str(data.get("comment", "")),
+    )
 
 
 def read_mtsp_txt(path: Path) -> Instance:
@@ -285,4 +322,6 @@ def read_mtsp_txt(path: Path) -> Instance:
         _fail(src, "nodes", "every node line needs `id x y`")
     if not np.array_equal(rows[:, 0], np.arange(1, len(rows) + 1)):
         _fail(src, "nodes", "node ids must run 1, 2, ... in order")
-    return _coordinate_instance(path.stem, src, rows[:, 1:], TSPLIB_METRICS[head[1]], (m,), f"{head[0]} with m = {m}")
+    return _coordinate_instance(
+        path.stem, src, rows[:, 1:], TSPLIB_METRICS[head[1]], (m,), f"{head[0]} with m = {m}"
+    )

@@ -18,9 +18,9 @@ from solvers.problem import Problem
 
 from .. import ROOT
 from ..library.readers import read_instance
-from .plot import plot_routes
 from ..runner.run import experiment_store
 from . import analysis, figures
+from .plot import plot_routes
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -38,8 +38,14 @@ class _Writer:
     def table(self, df: pd.DataFrame, name: str) -> dict:
         csv = f"tables/{_slug(name)}.csv"
         df.to_csv(self.out / csv, index=False)
-        html = df.to_html(index=False, classes="sortable", border=0, na_rep="", escape=True,
-                          float_format=lambda v: f"{v:.4g}")
+        html = df.to_html(
+            index=False,
+            classes="sortable",
+            border=0,
+            na_rep="",
+            escape=True,
+            float_format=lambda v: f"{v:.4g}",
+        )
         return {"html": html, "csv": csv}
 
     def figure(self, name: str) -> tuple[Path, str]:
@@ -47,7 +53,9 @@ class _Writer:
         return self.out / rel, rel
 
 
-def write_report(experiment: str = "default", results: str | Path | None = None, out: str | Path | None = None) -> Path:
+def write_report(
+    experiment: str = "default", results: str | Path | None = None, out: str | Path | None = None
+) -> Path:
     store = experiment_store(experiment, results)
     df, meta = store.frame(experiment), store.runs()
     store.close()
@@ -65,14 +73,42 @@ def write_report(experiment: str = "default", results: str | Path | None = None,
     for path, inst in instances.items():
         page = f"instance-{_slug(inst.name)}.html"
         pages.append({"name": inst.name, "page": page})
-        blocks = _instance_blocks(w, df[df.instance == path], runs[runs.instance == path], refs, inst, path,
-                                  hv_rows, conv_figs, route_figs, fleet_figs)
-        results_table = runs[runs.instance == path].groupby(["model", "n_uavs", "objective", "solver"]).agg(
-            runs=("key", "size"), best_f1=("f1", "min"), best_f2=("f2", "min"), median_gap_pct=("gap_pct", "median"),
-            median_time_s=("wall_time", "median")).reset_index()
-        (out / page).write_text(env.get_template("instance.html").render(
-            experiment=experiment, name=inst.name, description=inst.description, path=path, n=inst.n,
-            n_obstacles=len(inst.obstacles), results=w.table(results_table, f"{inst.name}-results"), blocks=blocks))
+        blocks = _instance_blocks(
+            w,
+            df[df.instance == path],
+            runs[runs.instance == path],
+            refs,
+            inst,
+            path,
+            hv_rows,
+            conv_figs,
+            route_figs,
+            fleet_figs,
+        )
+        results_table = (
+            runs[runs.instance == path]
+            .groupby(["model", "n_uavs", "objective", "solver"])
+            .agg(
+                runs=("key", "size"),
+                best_f1=("f1", "min"),
+                best_f2=("f2", "min"),
+                median_gap_pct=("gap_pct", "median"),
+                median_time_s=("wall_time", "median"),
+            )
+            .reset_index()
+        )
+        (out / page).write_text(
+            env.get_template("instance.html").render(
+                experiment=experiment,
+                name=inst.name,
+                description=inst.description,
+                path=path,
+                n=inst.n,
+                n_obstacles=len(inst.obstacles),
+                results=w.table(results_table, f"{inst.name}-results"),
+                blocks=blocks,
+            )
+        )
 
     scaling_path, scaling_src = w.figure("scaling")
     figures.scaling(runs[runs.success], scaling_path)
@@ -80,26 +116,48 @@ def write_report(experiment: str = "default", results: str | Path | None = None,
     profile_path, profile_src = w.figure("performance-profile")
     figures.profile(ratios, profile_path)
     last = meta.iloc[-1].metadata if len(meta) else {}
-    meta_table = pd.DataFrame([{"run": r.run_id, "started": r.started, "machine": r.metadata.get("machine"),
-                                "cores": r.metadata.get("cores"), "commit": r.metadata.get("commit", "")[:12],
-                                "versions": ", ".join(f"{k} {v}" for k, v in r.metadata.get("versions", {}).items())}
-                               for r in meta.itertuples()])
+    meta_table = pd.DataFrame(
+        [
+            {
+                "run": r.run_id,
+                "started": r.started,
+                "machine": r.metadata.get("machine"),
+                "cores": r.metadata.get("cores"),
+                "commit": r.metadata.get("commit", "")[:12],
+                "versions": ", ".join(f"{k} {v}" for k, v in r.metadata.get("versions", {}).items()),
+            }
+            for r in meta.itertuples()
+        ]
+    )
     seeds = df.groupby("solver").seed.nunique().rename("distinct seeds").reset_index()
     html = env.get_template("index.html").render(
-        experiment=experiment, description=_description(last), n_rows=len(df), instances=pages,
-        summary=w.table(analysis.summary(runs), "summary"), refs=w.table(refs, "references"),
+        experiment=experiment,
+        description=_description(last),
+        n_rows=len(df),
+        instances=pages,
+        summary=w.table(analysis.summary(runs), "summary"),
+        refs=w.table(refs, "references"),
         table4=w.table(analysis.table4(runs, refs, speed), "table4"),
         hv=w.table(pd.DataFrame(hv_rows), "hypervolumes"),
-        convergence=conv_figs[:2], routes=route_figs[:2],
-        fleet=w.table(analysis.fleet_advice(runs, refs), "fleet-advice"), fleet_figures=fleet_figs[:2],
-        scaling={"src": scaling_src, "caption": "Median wall time per solver against the number of waypoints "
-                 "(log scale), over every stored run of this experiment."},
+        convergence=conv_figs[:2],
+        routes=route_figs[:2],
+        fleet=w.table(analysis.fleet_advice(runs, refs), "fleet-advice"),
+        fleet_figures=fleet_figs[:2],
+        scaling={
+            "src": scaling_src,
+            "caption": "Median wall time per solver against the number of waypoints "
+            "(log scale), over every stored run of this experiment.",
+        },
         tests=w.table(analysis.paired_tests(runs), "paired-tests"),
-        profile={"src": profile_src, "caption": "Performance profile on f2: for each solver, the share of "
-                 "configurations (instance, cost model, N_v) where its median f2 is within a factor tau of the "
-                 "best solver's."},
+        profile={
+            "src": profile_src,
+            "caption": "Performance profile on f2: for each solver, the share of "
+            "configurations (instance, cost model, N_v) where its median f2 is within a factor tau of the "
+            "best solver's.",
+        },
         meta=w.table(pd.concat([meta_table, seeds], axis=1), "metadata"),
-        experiment_text=last.get("experiment_text", ""))
+        experiment_text=last.get("experiment_text", ""),
+    )
     (out / "index.html").write_text(html)
     return out / "index.html"
 
@@ -111,7 +169,9 @@ def _description(meta: dict) -> str:
     return ""
 
 
-def _instance_blocks(w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_figs, fleet_figs) -> list[dict]:
+def _instance_blocks(
+    w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_figs, fleet_figs
+) -> list[dict]:
     blocks = []
     r = refs.set_index(["instance_name", "model", "n_uavs", "objective"]).reference
     for model in sorted(rows.model.unique()):
@@ -126,30 +186,48 @@ def _instance_blocks(w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_
                 for h in hv:
                     hv_rows.append({"instance": inst.name, "model": model, "N_v": m, **h})
                 block["hv"] = w.table(pd.DataFrame(hv), f"{tag}-hypervolume")
-                block["figures"].append({"src": src, "caption": f"Pareto front, {inst.name}, {model}, N_v = {m}: "
-                                         "exact front (black), ACO archives pooled over seeds (dots) with the median "
-                                         "attainment surface (dashed), OR-Tools points (x). Hypervolumes are computed "
-                                         "after normalising both objectives to [0, 1] by the ideal and nadir points of "
-                                         "all sets shown, with reference point (1.1, 1.1)."})
+                block["figures"].append(
+                    {
+                        "src": src,
+                        "caption": f"Pareto front, {inst.name}, {model}, N_v = {m}: "
+                        "exact front (black), ACO archives pooled over seeds (dots) with the median "
+                        "attainment surface (dashed), OR-Tools points (x). Hypervolumes are computed "
+                        "after normalising both objectives to [0, 1] by the ideal and nadir points of "
+                        "all sets shown, with reference point (1.1, 1.1).",
+                    }
+                )
             fpath, src = w.figure(f"{tag}-convergence")
             conv = g[g.solver.isin(["aco", "aco-ls"]) & (g.objective == "max") & g.iterations.notna()]
             optima = {"f2": r.get((inst.name, model, m, "max")), "f1": r.get((inst.name, model, m, "sum"))}
             if figures.convergence(conv, optima, fpath):
-                fig = {"src": src, "caption": f"Convergence, {inst.name}, {model}, N_v = {m}: best f2 (left) and best "
-                       "f1 (right) in the archive per iteration, mean over seeds with a 90 % t-interval; dotted lines "
-                       "are the exact optima (or the reference values) of each objective."}
+                fig = {
+                    "src": src,
+                    "caption": f"Convergence, {inst.name}, {model}, N_v = {m}: best f2 (left) and best "
+                    "f1 (right) in the archive per iteration, mean over seeds with a 90 % t-interval; "
+                    "dotted lines "
+                    "are the exact optima (or the reference values) of each objective.",
+                }
                 block["figures"].append(fig)
                 conv_figs.append(fig)
             if problem is not None:
-                for solver, s in runs[(runs.model == model) & (runs.n_uavs == m) & runs.success].groupby("solver"):
+                for solver, s in runs[(runs.model == model) & (runs.n_uavs == m) & runs.success].groupby(
+                    "solver"
+                ):
                     best = s.loc[s.f2.idxmin()]
                     fpath, src = w.figure(f"{tag}-{solver}-routes")
                     idx = {wid: k for k, wid in enumerate(inst.ids)}
                     routes = [[idx[x] for x in route] for route in best.routes]
-                    plot_routes(problem, routes, fpath, f"{inst.name} · {model} · N_v={m} · {solver} · "
-                                f"f1={best.f1:.2f} f2={best.f2:.2f}")
-                    fig = {"src": src, "caption": f"Best solution (least f2) of {solver}: each UAV along its "
-                           f"{model}-model path; start ▲, end ▼."}
+                    plot_routes(
+                        problem,
+                        routes,
+                        fpath,
+                        f"{inst.name} · {model} · N_v={m} · {solver} · f1={best.f1:.2f} f2={best.f2:.2f}",
+                    )
+                    fig = {
+                        "src": src,
+                        "caption": f"Best solution (least f2) of {solver}: each UAV along its "
+                        f"{model}-model path; start ▲, end ▼.",
+                    }
                     block["figures"].append(fig)
                     route_figs.append(fig)
             blocks.append(block)
@@ -157,12 +235,19 @@ def _instance_blocks(w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_
         if fr.n_uavs.nunique() > 1:
             fpath, src = w.figure(f"{inst.name}-{model}-fleet")
             heur = fr[~fr.solver.str.startswith("ilp-")]
-            exact = fr[fr.solver.str.startswith("ilp-") & (fr.status == "optimal")].groupby("n_uavs")[
-                ["t_max", "f1"]].min().reset_index()
+            exact = (
+                fr[fr.solver.str.startswith("ilp-") & (fr.status == "optimal")]
+                .groupby("n_uavs")[["t_max", "f1"]]
+                .min()
+                .reset_index()
+            )
             figures.fleet(heur, exact, fpath)
-            fig = {"src": src, "caption": f"Fleet size, {inst.name}, {model} model: T_max and f1 of the min-max "
-                   "solutions against N_v (mean and 90 % interval over runs); stars are the exact optima of f2 "
-                   "(with the f1 of that solution)."}
+            fig = {
+                "src": src,
+                "caption": f"Fleet size, {inst.name}, {model} model: T_max and f1 of the min-max "
+                "solutions against N_v (mean and 90 % interval over runs); stars are the exact optima of f2 "
+                "(with the f1 of that solution).",
+            }
             blocks.append({"title": f"{model} model · fleet size", "figures": [fig], "hv": None})
             fleet_figs.append(fig)
     return blocks

@@ -23,14 +23,25 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
     good = df[df.status.isin(OK) & (df.valid == 1) & (df.objective != "pareto")]
     for (name, model, m), g in good.groupby(CONFIG):
         for objective, col in (("sum", "f1"), ("max", "f2")):
-            exact = g[(g.solver.str.startswith("ilp-")) & (g.status == "optimal") & (g.objective == objective)]
+            exact = g[
+                (g.solver.str.startswith("ilp-")) & (g.status == "optimal") & (g.objective == objective)
+            ]
             ref = known[objective].get((name, m)) if model == "euclidean" else None
             if len(exact):
                 rows.append((name, model, m, objective, exact[col].min(), True, "exact (ILP)"))
             elif ref is not None:
                 best = min(ref.value, g[col].min())
-                rows.append((name, model, m, objective, best, ref.proven and best == ref.value,
-                             "best known" if best == ref.value else "found here (beats best known)"))
+                rows.append(
+                    (
+                        name,
+                        model,
+                        m,
+                        objective,
+                        best,
+                        ref.proven and best == ref.value,
+                        "best known" if best == ref.value else "found here (beats best known)",
+                    )
+                )
             else:
                 rows.append((name, model, m, objective, g[col].min(), False, "best found here"))
     return pd.DataFrame(rows, columns=[*CONFIG, "objective", "reference", "proven", "reference_source"])
@@ -48,15 +59,17 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """Section 1: per solver and objective, the gap to the reference, success rate and time."""
     g = runs.groupby(["solver", "objective"])
-    out = pd.DataFrame({
-        "runs": g.size(),
-        "median gap %": g.gap_pct.median(),
-        "mean gap %": g.gap_pct.mean(),
-        "worst gap %": g.gap_pct.max(),
-        "at reference %": g.apply(lambda x: 100 * (x.gap_pct < 1e-6).mean(), include_groups=False),
-        "success %": g.success.mean() * 100,
-        "median time s": g.wall_time.median(),
-    })
+    out = pd.DataFrame(
+        {
+            "runs": g.size(),
+            "median gap %": g.gap_pct.median(),
+            "mean gap %": g.gap_pct.mean(),
+            "worst gap %": g.gap_pct.max(),
+            "at reference %": g.apply(lambda x: 100 * (x.gap_pct < 1e-6).mean(), include_groups=False),
+            "success %": g.success.mean() * 100,
+            "median time s": g.wall_time.median(),
+        }
+    )
     return out.reset_index().round(3)
 
 
@@ -99,8 +112,15 @@ def fleet_advice(runs: pd.DataFrame, refs: pd.DataFrame, tolerance: float = 0.05
         if len(per) < 2:
             continue
         target = per.min() * (1 + tolerance)
-        rows.append({"instance": name, "model": model, "fleet sizes": ", ".join(map(str, per.index)),
-                     "best T_max s": per.min(), "smallest N_v within 5 %": int(per[per <= target].index.min())})
+        rows.append(
+            {
+                "instance": name,
+                "model": model,
+                "fleet sizes": ", ".join(map(str, per.index)),
+                "best T_max s": per.min(),
+                "smallest N_v within 5 %": int(per[per <= target].index.min()),
+            }
+        )
     return pd.DataFrame(rows).round(4)
 
 
@@ -116,19 +136,32 @@ def holm(pvalues: list[float]) -> list[float]:
 
 def paired_tests(runs: pd.DataFrame) -> pd.DataFrame:
     """Section 8: Wilcoxon signed-rank on the per-configuration median f2 of each pair of solvers."""
-    med = runs[runs.success & (runs.objective == "max")].groupby([*CONFIG, "solver"]).f2.median().unstack("solver")
+    med = (
+        runs[runs.success & (runs.objective == "max")]
+        .groupby([*CONFIG, "solver"])
+        .f2.median()
+        .unstack("solver")
+    )
     pairs, p = [], []
     cols = list(med.columns)
     for i, a in enumerate(cols):
-        for b in cols[i + 1:]:
+        for b in cols[i + 1 :]:
             both = med[[a, b]].dropna()
             diff = both[a] - both[b]
             if len(both) < 2 or np.allclose(diff, 0):
                 continue
             res = stats.wilcoxon(both[a], both[b], zero_method="zsplit")
-            pairs.append({"solver A": a, "solver B": b, "configurations": len(both),
-                          "A better": int((diff < -1e-9).sum()), "B better": int((diff > 1e-9).sum()),
-                          "median f2 A - B": float(diff.median()), "p": float(res.pvalue)})
+            pairs.append(
+                {
+                    "solver A": a,
+                    "solver B": b,
+                    "configurations": len(both),
+                    "A better": int((diff < -1e-9).sum()),
+                    "B better": int((diff > 1e-9).sum()),
+                    "median f2 A - B": float(diff.median()),
+                    "p": float(res.pvalue),
+                }
+            )
             p.append(float(res.pvalue))
     out = pd.DataFrame(pairs)
     if len(out):
@@ -138,5 +171,10 @@ def paired_tests(runs: pd.DataFrame) -> pd.DataFrame:
 
 def performance_profile(runs: pd.DataFrame) -> pd.DataFrame:
     """Ratio of each solver's median f2 to the best solver's, per configuration (Dolan-More)."""
-    med = runs[runs.success & (runs.objective == "max")].groupby([*CONFIG, "solver"]).f2.median().unstack("solver")
+    med = (
+        runs[runs.success & (runs.objective == "max")]
+        .groupby([*CONFIG, "solver"])
+        .f2.median()
+        .unstack("solver")
+    )
     return med.div(med.min(axis=1), axis=0)

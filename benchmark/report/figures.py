@@ -15,8 +15,12 @@ from ..runner.jobs import expand  # noqa: E402
 from .analysis import mean_ci  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
-COLORS = dict(zip(["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "bruteforce"],
-                  sns.color_palette("tab10", 8)))
+COLORS = dict(
+    zip(
+        ["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "bruteforce"],
+        sns.color_palette("tab10", 8),
+    )
+)
 
 
 def _save(fig, path) -> None:
@@ -40,7 +44,8 @@ def _front(points: np.ndarray) -> np.ndarray:
 
 def pareto(rows: pd.DataFrame, path) -> list[dict]:
     """Exact front, pooled ACO archives and their median attainment surface, OR-Tools points; hypervolume
-    of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point (1.1, 1.1)."""
+    of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point
+    (1.1, 1.1)."""
     sets = {}
     exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
     if len(exact):
@@ -75,8 +80,15 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
             if pts.shape[1] == 3 and len(np.unique(pts[:, 2])) > 1:
                 med = moocore.eaf(pts[:, :2], pts[:, 2], percentiles=[50])
                 if len(med):
-                    ax.step(med[:, 0], med[:, 1], where="post", color=color, lw=1.2, ls="--",
-                            label=f"{label.split(' ')[0]} median attainment")
+                    ax.step(
+                        med[:, 0],
+                        med[:, 1],
+                        where="post",
+                        color=color,
+                        lw=1.2,
+                        ls="--",
+                        label=f"{label.split(' ')[0]} median attainment",
+                    )
     exact_hv = next((r["hypervolume"] for r in out if r["set"] == "exact front"), None)
     for r in out:
         r["relative to exact"] = None if not exact_hv else r["hypervolume"] / exact_hv
@@ -126,7 +138,9 @@ def fleet(rows: pd.DataFrame, exact: pd.DataFrame, path) -> None:
             x = stats.index.to_numpy()
             mean = np.array([s[0] for s in stats])
             err = np.array([[s[0] - s[1], s[2] - s[0]] for s in stats]).T
-            ax.errorbar(x, mean, yerr=err, capsize=3, marker="o", ms=3, color=COLORS.get(solver), label=solver)
+            ax.errorbar(
+                x, mean, yerr=err, capsize=3, marker="o", ms=3, color=COLORS.get(solver), label=solver
+            )
         if len(exact):
             ax.scatter(exact.n_uavs, exact[col], marker="*", s=90, color="black", label="exact", zorder=5)
         ax.set_xlabel("N_v")
@@ -153,7 +167,13 @@ def profile(ratios: pd.DataFrame, path) -> None:
     taus = np.linspace(1, max(1.05, float(np.nanmax(ratios.to_numpy())) * 1.02), 200)
     for solver in ratios.columns:
         r = ratios[solver].dropna().to_numpy()
-        ax.step(taus, [(r <= t + 1e-12).mean() for t in taus], where="post", color=COLORS.get(solver), label=solver)
+        ax.step(
+            taus,
+            [(r <= t + 1e-12).mean() for t in taus],
+            where="post",
+            color=COLORS.get(solver),
+            label=solver,
+        )
     ax.set_xlabel("tau (f2 / best f2 of the configuration)")
     ax.set_ylabel("share of configurations")
     ax.legend(fontsize=7)

@@ -25,8 +25,15 @@ def plot_routes(problem: Problem, routes, path: str, title: str = "") -> None:
         pts = [problem.costs.path(a, b) for a, b in zip(route, route[1:]) if a != b]
         length = problem.route_length(route)
         for i, p in enumerate(pts):
-            ax.plot(p[:, 0], p[:, 1], "-", color=colors(u % 10), lw=2, zorder=2,
-                    label=f"UAV {u + 1}: {length:.2f} m" if i == 0 else None)
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                "-",
+                color=colors(u % 10),
+                lw=2,
+                zorder=2,
+                label=f"UAV {u + 1}: {length:.2f} m" if i == 0 else None,
+            )
     xy = inst.xy
     ax.scatter(xy[:, 0], xy[:, 1], s=30, color="black", zorder=3)
     for k, wid in enumerate(inst.ids):

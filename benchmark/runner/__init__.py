@@ -1,1 +1,1 @@
-"""The benchmark runner: experiment files into jobs, isolated worker processes, local pool and Dask, the SQLite store."""
+"""The benchmark runner: experiment files into jobs, isolated workers, local pool or Dask, the store."""

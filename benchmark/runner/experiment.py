@@ -81,8 +81,18 @@ class Job:
     @property
     def key(self) -> str:
         """Identity of a result: what it was computed from, and the project version."""
-        ident = [self.instance_hash, self.model, self.solver, self.params, self.n_uavs, self.objective, self.seed,
-                 self.iterations, self.time_limit, __version__]
+        ident = [
+            self.instance_hash,
+            self.model,
+            self.solver,
+            self.params,
+            self.n_uavs,
+            self.objective,
+            self.seed,
+            self.iterations,
+            self.time_limit,
+            __version__,
+        ]
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
 
     def to_dict(self) -> dict:
@@ -137,21 +147,46 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     raise InputError(src, f"group[{g}].solvers[{s}].params", str(e)) from None
         for file in files:
             inst = read_instance(file)
-            rel = str(Path(file).resolve().relative_to(ROOT)) if Path(file).resolve().is_relative_to(ROOT) else file
+            rel = (
+                str(Path(file).resolve().relative_to(ROOT))
+                if Path(file).resolve().is_relative_to(ROOT)
+                else file
+            )
             for model in group.models or [inst.model]:
                 if model not in MODELS:
                     raise InputError(src, f"group[{g}].models", f"unknown model {model!r}")
                 for m, sol in itertools.product(group.fleet or inst.fleet.sizes, group.solvers):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:
                         continue
-                    for objective, grid in itertools.product(sol.objectives or group.objectives, _grid(sol.params)):
+                    for objective, grid in itertools.product(
+                        sol.objectives or group.objectives, _grid(sol.params)
+                    ):
                         if objective == "pareto" and not sol.name.startswith("ilp-"):
-                            raise InputError(src, f"group[{g}].objectives", f"pareto needs an ilp-* solver, "
-                                             f"not {sol.name}")
+                            raise InputError(
+                                src, f"group[{g}].objectives", f"pareto needs an ilp-* solver, not {sol.name}"
+                            )
                         for rep in range(sol.repetitions):
-                            seed = derive_seed(spec.seed, inst.content_hash(), sol.name, grid, m, objective, rep)
+                            seed = derive_seed(
+                                spec.seed, inst.content_hash(), sol.name, grid, m, objective, rep
+                            )
                             hard = (sol.time_limit or 0.0) * 1.25 + spec.grace
-                            jobs.append(Job(spec.name, rel, inst.content_hash(), inst.name, inst.n, model, m,
-                                            objective, sol.name, grid, rep, sol.iterations, sol.time_limit, seed,
-                                            hard))
+                            jobs.append(
+                                Job(
+                                    spec.name,
+                                    rel,
+                                    inst.content_hash(),
+                                    inst.name,
+                                    inst.n,
+                                    model,
+                                    m,
+                                    objective,
+                                    sol.name,
+                                    grid,
+                                    rep,
+                                    sol.iterations,
+                                    sol.time_limit,
+                                    seed,
+                                    hard,
+                                )
+                            )
     return spec, jobs

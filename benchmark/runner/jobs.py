@@ -14,7 +14,6 @@ from .. import ROOT
 from ..library.readers import read_instance
 
 
-
 def improvements(history) -> list[list[float]]:
     """[step, seconds, f1, f2] where the best values changed, and the last step: a per-iteration history
     (the ACO's) shrinks a thousandfold and expands back exactly (`expand`)."""
@@ -50,18 +49,40 @@ def execute(job: dict) -> dict:
         claim_f1 = claim_f2 = bound = None
         history, info = [], {"complete": complete}
     else:
-        res = solver.solve(problem, m, job["objective"], Budget(job["time_limit"], job["iterations"]), job["seed"])
+        res = solver.solve(
+            problem, m, job["objective"], Budget(job["time_limit"], job["iterations"]), job["seed"]
+        )
         routes, archive, status, wall = res.routes, res.archive, res.status, res.wall_time
         claim_f1, claim_f2, bound, history = res.f1, res.f2, res.bound, res.history
         info = {k: v for k, v in res.info.items() if k in ("iterations", "gap", "reason", "model", "backend")}
     cpu = time.process_time() - cpu0
-    out = {"status": status, "wall_time": wall, "cpu_time": cpu, "bound": bound, "gap": info.get("gap"),
-           "history": improvements(history), "message": info.get("reason", ""), "info": info,
-           "f1": None, "f2": None, "t_max": None, "routes": [], "archive": [], "valid": None, "violations": []}
+    out = {
+        "status": status,
+        "wall_time": wall,
+        "cpu_time": cpu,
+        "bound": bound,
+        "gap": info.get("gap"),
+        "history": improvements(history),
+        "message": info.get("reason", ""),
+        "info": info,
+        "f1": None,
+        "f2": None,
+        "t_max": None,
+        "routes": [],
+        "archive": [],
+        "valid": None,
+        "violations": [],
+    }
     if routes:
         rep = validate(problem, routes, m, claim_f1, claim_f2)
-        out.update(f1=rep.f1, f2=rep.f2, t_max=rep.t_max, routes=problem.to_ids(routes), valid=rep.valid,
-                   violations=rep.violations)
+        out.update(
+            f1=rep.f1,
+            f2=rep.f2,
+            t_max=rep.t_max,
+            routes=problem.to_ids(routes),
+            valid=rep.valid,
+            violations=rep.violations,
+        )
     for member in archive:
         rep = validate(problem, member, m, check_paths=False)
         out["archive"].append({"f1": rep.f1, "f2": rep.f2, "routes": problem.to_ids(member)})

@@ -13,7 +13,6 @@ from .. import ROOT
 PACKAGES = ("numpy", "scipy", "numba", "shapely", "highspy", "pulp", "cvxpy", "ortools", "pandas")
 
 
-
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -26,8 +25,9 @@ def machine() -> str:
 
 def metadata(experiment_file: Path) -> dict:
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
-                                timeout=10).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT, timeout=10
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
     versions = {}
@@ -36,5 +36,11 @@ def metadata(experiment_file: Path) -> dict:
             versions[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
             versions[pkg] = None
-    return {"machine": machine(), "cores": os.cpu_count(), "commit": commit, "versions": versions,
-            "experiment_file": str(experiment_file), "experiment_text": experiment_file.read_text()}
+    return {
+        "machine": machine(),
+        "cores": os.cpu_count(),
+        "commit": commit,
+        "versions": versions,
+        "experiment_file": str(experiment_file),
+        "experiment_text": experiment_file.read_text(),
+    }

@@ -23,6 +23,7 @@ from .metadata import metadata
 from .store import Store
 from .worker import WorkerProcess
 
+
 def results_dir(path: str | Path | None = None) -> Path:
     return Path(path or os.environ.get("UAVBENCH_RESULTS") or ROOT / "results")
 
@@ -31,7 +32,9 @@ def experiment_store(experiment: str, results: str | Path | None = None) -> Stor
     """The stored results of a finished `uavbench bench`, or a one-line error."""
     db = results_dir(results) / f"{experiment}.sqlite"
     if not db.is_file():
-        raise InputError(str(db), "", f"no results for experiment {experiment!r} (run `uavbench bench` first)")
+        raise InputError(
+            str(db), "", f"no results for experiment {experiment!r} (run `uavbench bench` first)"
+        )
     return Store(db)
 
 
@@ -57,8 +60,15 @@ def run_on_dask_worker(job: dict) -> dict:
         return _dask_worker.run(job)
 
 
-def run(experiment: str | Path, executor: str = "local", n_jobs: int | None = None, scheduler: str | None = None,
-        force: bool = False, results: str | Path | None = None, progress: bool = True) -> tuple[str, Path]:
+def run(
+    experiment: str | Path,
+    executor: str = "local",
+    n_jobs: int | None = None,
+    scheduler: str | None = None,
+    force: bool = False,
+    results: str | Path | None = None,
+    progress: bool = True,
+) -> tuple[str, Path]:
     from .experiment import resolve_path
 
     path = resolve_path(experiment)
@@ -72,21 +82,38 @@ def run(experiment: str | Path, executor: str = "local", n_jobs: int | None = No
     n_jobs = n_jobs or os.cpu_count() or 1
     log = open(out / f"{spec.name}.log", "a")
     run_id = store.start_run(spec.name, metadata(path))
-    print(f"{spec.name}: {len(jobs)} jobs, {len(jobs) - len(todo)} already stored, {len(todo)} to run "
-          f"({executor}, {n_jobs} at a time) -> {store.path}")
+    print(
+        f"{spec.name}: {len(jobs)} jobs, {len(jobs) - len(todo)} already stored, {len(todo)} to run "
+        f"({executor}, {n_jobs} at a time) -> {store.path}"
+    )
     failures = 0
-    bar = tqdm(total=len(todo), disable=None if progress else True, unit="job", dynamic_ncols=True,
-               mininterval=0.5)  # None: no bar when stderr is not a terminal (logs, CI)
+    bar = tqdm(
+        total=len(todo), disable=None if progress else True, unit="job", dynamic_ncols=True, mininterval=0.5
+    )  # None: no bar when stderr is not a terminal (logs, CI)
     t0 = time.perf_counter()
     try:
         for job, result in _execute(todo, executor, n_jobs, scheduler):
             store.put(run_id, job.to_dict(), job.key, result)
             bad = result["status"] == "error" or result.get("valid") is False
             failures += bad
-            log.write(json.dumps({"key": job.key, "instance": job.instance_name, "model": job.model,
-                                  "solver": job.solver, "n_uavs": job.n_uavs, "objective": job.objective,
-                                  "seed": job.seed, "status": result["status"], "f2": result.get("f2"),
-                                  "wall_time": result.get("wall_time"), "message": result.get("message", "")}) + "\n")
+            log.write(
+                json.dumps(
+                    {
+                        "key": job.key,
+                        "instance": job.instance_name,
+                        "model": job.model,
+                        "solver": job.solver,
+                        "n_uavs": job.n_uavs,
+                        "objective": job.objective,
+                        "seed": job.seed,
+                        "status": result["status"],
+                        "f2": result.get("f2"),
+                        "wall_time": result.get("wall_time"),
+                        "message": result.get("message", ""),
+                    }
+                )
+                + "\n"
+            )
             log.flush()
             bar.update(1)
             bar.set_postfix(failures=failures)
@@ -109,12 +136,14 @@ def _execute(todo, executor, n_jobs, scheduler):
                 for fut in futures:
                     fut.cancel()
         return
-    from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+    from dask.distributed import Client, LocalCluster
+    from dask.distributed import as_completed as dask_completed
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=n_jobs, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        )
     client = Client(scheduler or cluster)
     try:
         futures = client.map(run_on_dask_worker, [j.to_dict() for j in todo], pure=False)

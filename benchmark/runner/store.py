@@ -41,16 +41,53 @@ class Store:
 
     def start_run(self, experiment: str, metadata: dict) -> int:
         with self.db:
-            cur = self.db.execute("INSERT INTO runs (experiment, started, metadata) VALUES (?, datetime('now'), ?)",
-                                  (experiment, json.dumps(metadata)))
+            cur = self.db.execute(
+                "INSERT INTO runs (experiment, started, metadata) VALUES (?, datetime('now'), ?)",
+                (experiment, json.dumps(metadata)),
+            )
         return int(cur.lastrowid)
 
     def put(self, run_id: int, job: dict, key: str, result: dict) -> None:
-        row = {**{k: job[k] for k in ("experiment", "instance", "instance_name", "instance_hash", "n_waypoints",
-                                      "model", "solver", "params", "n_uavs", "objective", "repetition", "seed",
-                                      "iterations", "time_limit")},
-               **{k: result.get(k) for k in ("status", "f1", "f2", "t_max", "wall_time", "cpu_time", "bound", "gap",
-                                             "valid", "violations", "message", "routes", "history", "archive")}}
+        row = {
+            **{
+                k: job[k]
+                for k in (
+                    "experiment",
+                    "instance",
+                    "instance_name",
+                    "instance_hash",
+                    "n_waypoints",
+                    "model",
+                    "solver",
+                    "params",
+                    "n_uavs",
+                    "objective",
+                    "repetition",
+                    "seed",
+                    "iterations",
+                    "time_limit",
+                )
+            },
+            **{
+                k: result.get(k)
+                for k in (
+                    "status",
+                    "f1",
+                    "f2",
+                    "t_max",
+                    "wall_time",
+                    "cpu_time",
+                    "bound",
+                    "gap",
+                    "valid",
+                    "violations",
+                    "message",
+                    "routes",
+                    "history",
+                    "archive",
+                )
+            },
+        }
         for k in JSON_COLUMNS:
             row[k] = json.dumps(row[k] if row[k] is not None else [])
         row.update(key=key, run_id=run_id)

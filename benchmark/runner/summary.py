@@ -17,7 +17,9 @@ def print_summary(db, experiment: str) -> None:
     print(status.to_string())
     runs = df[df.objective != "pareto"]
     best = runs.groupby(["instance_name", "model", "n_uavs", "solver"]).f2.min().unstack("solver")
-    with pd.option_context("display.width", 160, "display.max_columns", 20, "display.float_format", "{:.4f}".format):
+    with pd.option_context(
+        "display.width", 160, "display.max_columns", 20, "display.float_format", "{:.4f}".format
+    ):
         print("\nbest f2 (longest route, m) per instance, cost model and fleet size:")
         print(best.to_string())
         t = runs.groupby("solver").wall_time.median().rename("median wall time (s)")

@@ -23,7 +23,6 @@ from .. import ROOT
 from .jobs import execute
 
 
-
 class WorkerProcess:
     """One child process that runs jobs one at a time."""
 
@@ -32,10 +31,18 @@ class WorkerProcess:
         self.lines: queue.Queue = queue.Queue()
 
     def _start(self) -> None:
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
-        self.proc = subprocess.Popen([sys.executable, "-m", "benchmark", "worker"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
-                                     cwd=ROOT)
+        env = dict(
+            os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
+        )
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "benchmark", "worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env=env,
+            cwd=ROOT,
+        )
         self.lines = queue.Queue()
         threading.Thread(target=self._read, args=(self.proc, self.lines), daemon=True).start()
 
@@ -55,15 +62,22 @@ class WorkerProcess:
             line = self.lines.get(timeout=job["hard_limit"])
         except queue.Empty:
             self.stop()
-            return {"status": "timeout", "message": f"killed after the hard limit of {job['hard_limit']:g} s",
-                    "wall_time": time.perf_counter() - t0}
+            return {
+                "status": "timeout",
+                "message": f"killed after the hard limit of {job['hard_limit']:g} s",
+                "wall_time": time.perf_counter() - t0,
+            }
         except BrokenPipeError:
             line = None
         if line is None:
             code = self.proc.wait()
             self.proc = None
             name = signal.Signals(-code).name if code < 0 else f"exit code {code}"
-            return {"status": "error", "message": f"worker died ({name})", "wall_time": time.perf_counter() - t0}
+            return {
+                "status": "error",
+                "message": f"worker died ({name})",
+                "wall_time": time.perf_counter() - t0,
+            }
         return json.loads(line)
 
     def stop(self) -> None:
@@ -84,8 +98,11 @@ def worker_main() -> int:
         except MemoryError:
             result = {"status": "error", "message": "MemoryError"}
         except Exception as e:  # a solver bug must not take the benchmark down
-            result = {"status": "error", "message": f"{type(e).__name__}: {e}",
-                      "traceback": traceback.format_exc(limit=5)}
+            result = {
+                "status": "error",
+                "message": f"{type(e).__name__}: {e}",
+                "traceback": traceback.format_exc(limit=5),
+            }
         out.write(json.dumps(result) + "\n")
         out.flush()
     return 0

@@ -20,8 +20,11 @@ from ..errors import InputError
 from ..instance import MODELS, Instance
 
 COST_VERSION = 1  # bump when a model's numbers change
-_MODULES = {"grid": "solvers.costs.grid:GridCosts", "visibility": "solvers.costs.visibility:VisibilityCosts",
-            "euclidean": "solvers.costs.euclidean:EuclideanCosts"}
+_MODULES = {
+    "grid": "solvers.costs.grid:GridCosts",
+    "visibility": "solvers.costs.visibility:VisibilityCosts",
+    "euclidean": "solvers.costs.euclidean:EuclideanCosts",
+}
 
 
 class CostModel:
@@ -90,6 +93,9 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
 def check_reachable(instance: Instance, matrix: np.ndarray) -> None:
     bad = [instance.ids[k] for k in np.flatnonzero(~np.isfinite(matrix[instance.start]))]
     if bad:
-        raise InputError(instance.path, f"waypoints[id={bad[0]}]",
-                         f"unreachable from start depot {instance.ids[instance.start]}"
-                         + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""))
+        raise InputError(
+            instance.path,
+            f"waypoints[id={bad[0]}]",
+            f"unreachable from start depot {instance.ids[instance.start]}"
+            + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""),
+        )

@@ -23,8 +23,8 @@ from numba import njit, prange
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from . import CostModel
 from ..errors import InputError
+from . import CostModel
 from .geometry import Obstacles
 
 # the 8 moves; the first 4 are the canonical directions E, N, NE, NW, the last 4 their reverses
@@ -100,7 +100,9 @@ class Grid:
             cols.append((i + DI[d]) * self.ny + j + DJ[d])
             w.append(np.full(len(i), self.r * (SQRT2 if d >= 2 else 1.0)))
         n = self.n_nodes
-        return coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+        return coo_matrix(
+            (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+        ).tocsr()
 
     def components(self) -> np.ndarray:
         return connected_components(self.csr(), directed=False)[1]
@@ -229,7 +231,9 @@ def _astar_matrix(free, ny, r, nodes):
         gen = 0
         for b in range(row + 1, k):
             gen += 1
-            out[row, b] = _astar(free, ny, r, nodes[row], nodes[b], g, gstamp, cstamp, parent, hf, hg, hn, gen)
+            out[row, b] = _astar(
+                free, ny, r, nodes[row], nodes[b], g, gstamp, cstamp, parent, hf, hg, hn, gen
+            )
     return out
 
 
@@ -254,15 +258,16 @@ def astar_matrix(grid: Grid, nodes: np.ndarray) -> np.ndarray:
 def dijkstra_matrix(grid: Grid, nodes: np.ndarray, chunk: int = 16) -> np.ndarray:
     """Node-to-node grid distances by scipy's Dijkstra from each node (chunked to bound memory)."""
     graph, nodes = grid.csr(), np.asarray(nodes, dtype=np.int64)
-    rows = [dijkstra(graph, directed=False, indices=nodes[c : c + chunk])[:, nodes] for c in range(0, len(nodes), chunk)]
+    rows = [
+        dijkstra(graph, directed=False, indices=nodes[c : c + chunk])[:, nodes]
+        for c in range(0, len(nodes), chunk)
+    ]
     return np.vstack(rows)
 
 
 def astar_path(grid: Grid, s: int, t: int) -> np.ndarray:
     """Grid nodes of one shortest path s -> t (empty if unreachable)."""
     return _astar_path(grid.free, grid.ny, grid.r, int(s), int(t))
-
-
 
 
 # ---------------------------------------------------------------- the cost model
@@ -283,16 +288,22 @@ class GridCosts(CostModel):
             hit = obstacles.segments_blocked(np.stack([instance.xy[off], snapped[off]], axis=1))
             if hit.any():
                 wid = np.asarray(instance.ids)[off][hit][0]
-                raise InputError(instance.path, f"waypoints[id={wid}]",
-                                 "its nearest grid node cannot be reached in a straight line clear of "
-                                 "obstacles; move the waypoint or refine map.resolution")
+                raise InputError(
+                    instance.path,
+                    f"waypoints[id={wid}]",
+                    "its nearest grid node cannot be reached in a straight line clear of "
+                    "obstacles; move the waypoint or refine map.resolution",
+                )
         labels = grid.components()[nodes]
         cut = labels != labels[instance.start]
         if cut.any():
             wid = np.asarray(instance.ids)[cut][0]
-            raise InputError(instance.path, f"waypoints[id={wid}]",
-                             f"unreachable from start depot {instance.ids[instance.start]} on the grid "
-                             f"at resolution {grid.r:g} m")
+            raise InputError(
+                instance.path,
+                f"waypoints[id={wid}]",
+                f"unreachable from start depot {instance.ids[instance.start]} on the grid "
+                f"at resolution {grid.r:g} m",
+            )
         if method == "astar":
             d = astar_matrix(grid, nodes)
         elif method == "dijkstra":

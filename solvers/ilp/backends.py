@@ -46,10 +46,19 @@ def _quiet_stdout():
         os.close(null)
 
 
-def solve(backend: str, model: MilpModel, cost: np.ndarray, time_limit: float | None = None, gap: float = 1e-6,
-          threads: int = 1, warm: np.ndarray | None = None, trace: list | None = None) -> BackendResult:
-    return {"highs": _highs, "cbc": _cbc, "cvxpy": _cvxpy}[backend](model, cost, time_limit, gap, threads, warm,
-                                                                     trace if trace is not None else [])
+def solve(
+    backend: str,
+    model: MilpModel,
+    cost: np.ndarray,
+    time_limit: float | None = None,
+    gap: float = 1e-6,
+    threads: int = 1,
+    warm: np.ndarray | None = None,
+    trace: list | None = None,
+) -> BackendResult:
+    return {"highs": _highs, "cbc": _cbc, "cvxpy": _cvxpy}[backend](
+        model, cost, time_limit, gap, threads, warm, trace if trace is not None else []
+    )
 
 
 def _highs(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
@@ -57,8 +66,12 @@ def _highs(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
 
     with _quiet_stdout():
         h = highspy.Highs()
-    for key, value in (("output_flag", False), ("threads", int(threads)), ("mip_rel_gap", float(gap)),
-                       *TOLERANCES.items()):
+    for key, value in (
+        ("output_flag", False),
+        ("threads", int(threads)),
+        ("mip_rel_gap", float(gap)),
+        *TOLERANCES.items(),
+    ):
         h.setOptionValue(key, value)
     if time_limit:
         h.setOptionValue("time_limit", float(time_limit))
@@ -72,13 +85,16 @@ def _highs(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     csc = a.tocsc()
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
     lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = csc.indptr, csc.indices, csc.data
-    lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
-                       for i in model.integer]
+    lp.integrality_ = [
+        highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous for i in model.integer
+    ]
     h.passModel(lp)
     t0 = time.perf_counter()
     h.cbMipImprovingSolution.subscribe(
-        lambda e: trace.append((time.perf_counter() - t0, e.data_out.objective_function_value,
-                                e.data_out.mip_dual_bound)))
+        lambda e: trace.append(
+            (time.perf_counter() - t0, e.data_out.objective_function_value, e.data_out.mip_dual_bound)
+        )
+    )
     if warm is not None:
         sol = highspy.HighsSolution()
         sol.col_value = list(map(float, warm))
@@ -96,8 +112,9 @@ def _highs(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     if status == ms.kInfeasible:
         return BackendResult("infeasible")
     if status in (ms.kTimeLimit, ms.kIterationLimit, ms.kSolutionLimit, ms.kInterrupt):
-        return BackendResult("feasible" if has_x else "timeout", x, info.objective_function_value if has_x else None,
-                             bound)
+        return BackendResult(
+            "feasible" if has_x else "timeout", x, info.objective_function_value if has_x else None, bound
+        )
     return BackendResult("error")
 
 
@@ -105,9 +122,15 @@ def _cbc(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     import pulp
 
     prob = pulp.LpProblem("uavbench", pulp.LpMinimize)
-    xs = [prob.add_variable(f"v{k}", None if model.lb[k] == -INF else model.lb[k],
-                            None if model.ub[k] == INF else model.ub[k],
-                            pulp.LpInteger if model.integer[k] else pulp.LpContinuous) for k in range(model.n_vars)]
+    xs = [
+        prob.add_variable(
+            f"v{k}",
+            None if model.lb[k] == -INF else model.lb[k],
+            None if model.ub[k] == INF else model.ub[k],
+            pulp.LpInteger if model.integer[k] else pulp.LpContinuous,
+        )
+        for k in range(model.n_vars)
+    ]
     prob += pulp.lpSum(float(c) * xs[k] for k, c in enumerate(cost) if c)
     for r, (idx, coef, lo, hi) in enumerate(model.rows):
         expr = pulp.LpAffineExpression([(xs[k], v) for k, v in zip(idx, coef)])
@@ -123,8 +146,9 @@ def _cbc(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
             v.setInitialValue(float(round(w)) if v.cat == pulp.LpInteger else float(w))
     with warnings.catch_warnings():  # the bundled CBC is deprecated for PuLP 4; pyproject pins pulp < 4
         warnings.simplefilter("ignore", DeprecationWarning)
-        solver = pulp.PULP_CBC_CMD(msg=False, timeLimit=time_limit, gapRel=gap, threads=threads,
-                                   warmStart=warm is not None)
+        solver = pulp.PULP_CBC_CMD(
+            msg=False, timeLimit=time_limit, gapRel=gap, threads=threads, warmStart=warm is not None
+        )
     prob.solve(solver)
     x = np.array([v.value() if v.value() is not None else np.nan for v in xs], float)
     has_x = not np.isnan(x).any()

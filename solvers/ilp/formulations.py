@@ -56,15 +56,16 @@ def _cost(problem: Problem, i, j) -> float:
 
 
 def route_upper_bound(problem: Problem) -> float:
-    """A bound valid for every route: the longest way out of the start plus the longest way out of each task."""
+    """A bound valid for every route: the longest way out of the start plus that out of each task."""
     c, tasks = problem.matrix, problem.tasks
     out = [max(c[problem.start, k] for k in tasks + [problem.end])]
     out += [max(c[i, k] for k in tasks + [problem.end] if k != i) for i in tasks]
     return float(sum(out))
 
 
-def build(problem: Problem, n_uavs: int, kind: str = "compact", route_ub: float | None = None,
-          balance: bool = False) -> Formulation:
+def build(
+    problem: Problem, n_uavs: int, kind: str = "compact", route_ub: float | None = None, balance: bool = False
+) -> Formulation:
     ub = route_upper_bound(problem)
     if route_ub is not None:
         ub = min(ub, route_ub)
@@ -150,7 +151,9 @@ def _mtz(model: MilpModel, tasks, arc_terms) -> dict:
     for i in tasks:
         for j in tasks:
             if i != j:
-                model.row({u[j]: 1.0, u[i]: -1.0, **{k: -n * v for k, v in arc_terms(i, j).items()}}, lo=1.0 - n)
+                model.row(
+                    {u[j]: 1.0, u[i]: -1.0, **{k: -n * v for k, v in arc_terms(i, j).items()}}, lo=1.0 - n
+                )
     return u
 
 
@@ -160,7 +163,9 @@ def _paper(problem: Problem, n_uavs: int, ub: float, balance: bool) -> Formulati
     lam = n_uavs / 2
     uavs = range(n_uavs)
     arcs = {}
-    pairs = [(S, j) for j in tasks] + [(i, j) for i in tasks for j in tasks if i != j] + [(i, E) for i in tasks]
+    pairs = (
+        [(S, j) for j in tasks] + [(i, j) for i in tasks for j in tasks if i != j] + [(i, E) for i in tasks]
+    )
     pairs.append((S, E))
     for k in uavs:
         for i, j in pairs:
@@ -194,7 +199,9 @@ def _paper(problem: Problem, n_uavs: int, ub: float, balance: bool) -> Formulati
 
 def decode(form: Formulation, problem: Problem, x: np.ndarray) -> list[list[int]]:
     """Routes (waypoint indices) from a solution vector; raises ValueError if it is not a set of routes."""
-    on = [a for a, col in form.arcs.items() if x[col] > 0.5]  # in column order: routes come out the same everywhere
+    on = [
+        a for a, col in form.arcs.items() if x[col] > 0.5
+    ]  # in column order: routes come out the same everywhere
     s, t = problem.start, problem.end
     if form.kind == "paper":
         groups = [[(i, j) for i, j, k in on if k == u] for u in range(form.n_uavs)]

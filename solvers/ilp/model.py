@@ -43,8 +43,10 @@ class MilpModel:
             indices += idx
             data += coef
             indptr.append(len(indices))
-        a = csr_matrix((np.array(data, float), np.array(indices, np.int64), np.array(indptr, np.int64)),
-                       shape=(len(self.rows), self.n_vars))
+        a = csr_matrix(
+            (np.array(data, float), np.array(indices, np.int64), np.array(indptr, np.int64)),
+            shape=(len(self.rows), self.n_vars),
+        )
         a.sum_duplicates()
         lo = np.array([r[2] for r in self.rows], float)
         hi = np.array([r[3] for r in self.rows], float)

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from ..errors import InputError
 from ..aco import AcoLsSolver
+from ..errors import InputError
 from ..greedy import greedy_routes
-from ..interface import Budget, SolveResult, Solver
+from ..interface import Budget, Solver, SolveResult
 from ..problem import Problem
 from . import backends
 from .formulations import build, decode, encode
@@ -42,31 +42,40 @@ class IlpSolver(Solver):
         if not isinstance(threads, int) or threads < 1:
             raise InputError(self.name, "threads", f"must be an integer >= 1, got {threads!r}")
         if isinstance(warm_start, str) and warm_start not in STARTS:
-            raise InputError(self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}")
+            raise InputError(
+                self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
+            )
         self.kind, self.gap, self.threads, self.warm = model, gap, threads, warm_start
 
-    def _start(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> list[list[int]] | None:
+    def _start(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> list[list[int]] | None:
         if self.warm == "none":
             return None
         if self.warm == "greedy":
             routes = greedy_routes(problem, n_uavs, rng)
         elif self.warm == "aco-ls":
             share = None if budget.time_limit is None else 0.1 * budget.time_limit
-            routes = AcoLsSolver().solve(problem, n_uavs, objective, Budget(share, 300),
-                                         int(rng.integers(2**31))).routes
+            routes = (
+                AcoLsSolver()
+                .solve(problem, n_uavs, objective, Budget(share, 300), int(rng.integers(2**31)))
+                .routes
+            )
             if not routes:
                 return None
         else:
             routes = self.warm
         limit = problem.max_route_length
         ok = limit is None or all(problem.route_length(r) <= limit for r in routes)
-        ok = ok and (not problem.balance or sum(map(problem.route_length, routes)) >= n_uavs / 2 * max(
-            map(problem.route_length, routes)))
+        ok = ok and (
+            not problem.balance
+            or sum(map(problem.route_length, routes)) >= n_uavs / 2 * max(map(problem.route_length, routes))
+        )
         return routes if ok else None
 
-    def _solve(self, problem: Problem, n_uavs: int, objective: str, budget: Budget,
-               rng: np.random.Generator) -> SolveResult:
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
         t0 = time.perf_counter()
         start = self._start(problem, n_uavs, objective, budget, rng)
         route_ub = None
@@ -74,11 +83,20 @@ class IlpSolver(Solver):
             f1, f2 = problem.objectives(start)
             route_ub = (f1 if objective == "sum" else f2) * (1 + 1e-9) + 1e-9
         form = build(problem, n_uavs, self.kind, route_ub, problem.balance)
-        left = None if budget.time_limit is None else max(0.01, budget.time_limit - (time.perf_counter() - t0))
+        left = (
+            None if budget.time_limit is None else max(0.01, budget.time_limit - (time.perf_counter() - t0))
+        )
         return self._optimise(problem, form, objective, left, start)
 
-    def _optimise(self, problem: Problem, form, objective: str, time_limit: float | None,
-                  start: list[list[int]] | None, extra_ub: dict | None = None) -> SolveResult:
+    def _optimise(
+        self,
+        problem: Problem,
+        form,
+        objective: str,
+        time_limit: float | None,
+        start: list[list[int]] | None,
+        extra_ub: dict | None = None,
+    ) -> SolveResult:
         cost = np.zeros(form.model.n_vars)
         cost[form.f1 if objective == "sum" else form.z] = 1.0
         saved = {k: form.model.ub[k] for k in (extra_ub or {})}
@@ -90,8 +108,12 @@ class IlpSolver(Solver):
         res = backends.solve(self.backend, form.model, cost, time_limit, self.gap, self.threads, warm, trace)
         for k, v in saved.items():
             form.model.ub[k] = v
-        info = {"model": self.kind, "backend": self.backend, "seconds": time.perf_counter() - t0,
-                "objective_reported": res.objective}
+        info = {
+            "model": self.kind,
+            "backend": self.backend,
+            "seconds": time.perf_counter() - t0,
+            "objective_reported": res.objective,
+        }
         if res.x is None:
             return SolveResult([], res.status, bound=res.bound, info=info)
         try:
@@ -105,8 +127,9 @@ class IlpSolver(Solver):
         info.update({"gap": gap, "trace": trace})
         return SolveResult(routes, res.status, f1=f1, f2=f2, bound=res.bound, history=history, info=info)
 
-    def pareto(self, problem: Problem, n_uavs: int, time_limit: float | None = None,
-               rel_step: float = 1e-5) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
+    def pareto(
+        self, problem: Problem, n_uavs: int, time_limit: float | None = None, rel_step: float = 1e-5
+    ) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
         """The exact front by epsilon-constraint: min f1 s.t. f2 <= eps, with eps just below the last point's
         f2, each point made lexicographic (then min f2 s.t. f1 <= f1*). Returns (points, complete)."""
         deadline = None if time_limit is None else time.perf_counter() + time_limit
@@ -119,8 +142,14 @@ class IlpSolver(Solver):
                 return points, True
             if first.status != "optimal":
                 return points, False
-            second = self._optimise(problem, form, "max", left(), first.routes,
-                                    {form.z: eps, form.f1: first.f1 * (1 + 1e-9) + 1e-9})
+            second = self._optimise(
+                problem,
+                form,
+                "max",
+                left(),
+                first.routes,
+                {form.z: eps, form.f1: first.f1 * (1 + 1e-9) + 1e-9},
+            )
             if second.status != "optimal":
                 return points, False
             f1, f2 = problem.objectives(second.routes)
