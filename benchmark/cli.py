@@ -6,8 +6,11 @@ Bad input (a file, a field, an option) prints one line `SOURCE: FIELD: REASON` a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +42,47 @@ def _positive(kind):
         return value
 
     return parse
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
+    return value
+
+
+def _output_file(*suffixes: str):
+    """A file to write: its folder must exist (checked before any work), its suffix one of `suffixes`."""
+
+    def parse(text: str) -> str:
+        path = Path(text)
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: the file name must end in {' or '.join(suffixes)}")
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
+        if not path.resolve().parent.is_dir():
+            raise argparse.ArgumentTypeError(f"{text}: no such folder {str(path.parent)!r}")
+        return text
+
+    return parse
+
+
+@contextlib.contextmanager
+def _library_output_to_stderr():
+    """While solvers run, whatever a library prints (banners, logs, even from C) goes to stderr, so
+    that stdout carries one JSON document."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def cmd_check(args) -> int:
@@ -73,12 +117,13 @@ def cmd_costs(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    inst = read_instance(args.file)
-    solver = get_solver(args.solver, **dict(args.param or []))
-    problem = Problem.from_instance(inst, args.model, balance=args.balance)
-    budget = Budget(time_limit=args.time_limit, iterations=args.iterations)
-    result = solver.solve(problem, args.uavs, args.objective, budget, args.seed)
-    report = validate(problem, result.routes, args.uavs, result.f1, result.f2)
+    with _library_output_to_stderr() if args.json else contextlib.nullcontext():
+        inst = read_instance(args.file)
+        solver = get_solver(args.solver, **dict(args.param or []))
+        problem = Problem.from_instance(inst, args.model, balance=args.balance)
+        budget = Budget(time_limit=args.time_limit, iterations=args.iterations)
+        result = solver.solve(problem, args.uavs, args.objective, budget, args.seed)
+        report = validate(problem, result.routes, args.uavs, result.f1, result.f2)
     out = {
         "instance": inst.name,
         "solver": args.solver,
@@ -240,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)"
     )
     c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--seed", type=_nonnegative_int, default=0)
     c.add_argument("--time-limit", type=_positive(float), metavar="T", help="wall-clock budget in seconds")
     c.add_argument("--iterations", type=_positive(int), metavar="N", help="iteration budget (ACO)")
     c.add_argument(
@@ -252,7 +297,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--balance", action="store_true", help="enforce eq. 9: f1 >= (N_v / 2) f2")
     c.add_argument("--json", action="store_true", help="print one JSON object")
-    c.add_argument("--plot", metavar="FILE.png", help="draw the map and the routes")
+    c.add_argument(
+        "--plot",
+        type=_output_file(".png", ".pdf", ".svg"),
+        metavar="FILE.png",
+        help="draw the map and the routes",
+    )
     c.set_defaults(run=cmd_solve)
 
     c = sub.add_parser("perf", help="performance benchmarks (what `make perf` runs)")
@@ -300,19 +350,26 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("export", help="write an experiment's results as CSV or Parquet")
     c.add_argument("--experiment", default="default")
     c.add_argument("--format", choices=("csv", "parquet"), default="csv")
-    c.add_argument("--out", metavar="FILE")
+    c.add_argument("--out", type=_output_file(".csv", ".parquet"), metavar="FILE")
     c.add_argument("--results", metavar="DIR")
     c.set_defaults(run=cmd_export)
 
     c = sub.add_parser("generate", help="write a seeded random mission (TOML) with every waypoint reachable")
     c.add_argument("--waypoints", type=_positive(int), required=True, metavar="N")
-    c.add_argument("--obstacles", type=int, default=0, metavar="K", help="walls and polygons, alternating")
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument(
+        "--obstacles", type=_nonnegative_int, default=0, metavar="K", help="walls and polygons, alternating"
+    )
+    c.add_argument("--seed", type=_nonnegative_int, default=0)
     c.add_argument("--layout", choices=("uniform", "clustered"), default="uniform")
     c.add_argument("--map", type=_map_size, default=(100.0, 100.0), metavar="WxH", help="map size in metres")
     c.add_argument("--closed", action="store_true", help="end depot = start depot")
     c.add_argument("--fleet", type=_positive(int), nargs="+", default=[2, 4], metavar="N_V")
-    c.add_argument("--out", metavar="FILE", help="write here (and check it) instead of stdout")
+    c.add_argument(
+        "--out",
+        type=_output_file(".toml"),
+        metavar="FILE",
+        help="write here (and check it) instead of stdout",
+    )
     c.set_defaults(run=cmd_generate)
 
     c = sub.add_parser("worker", help=argparse.SUPPRESS)  # the runner's isolated job process
@@ -326,6 +383,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except InputError as e:
         print(e, file=sys.stderr)
+        return 2
+    except OSError as e:  # a file or folder that cannot be read or written
+        print(f"{e.filename or 'uavbench'}: {e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -1,6 +1,6 @@
 """The paper's initial assignment P(0) (Step 1): pick a UAV at random, give it the unassigned waypoint
 nearest to where it is, repeat until every waypoint is assigned; then every UAV flies to the end depot.
-The MOACS reuses it for tau0. It ignores the objective and the flight-time limit.
+The MOACS reuses it for tau0. It ignores the objective; it keeps to the flight-time limit while it can.
 """
 
 from __future__ import annotations
@@ -12,26 +12,35 @@ from .problem import Problem
 
 
 def _nearest_task_routes(problem: Problem, n_uavs: int, pick_uav) -> list[list[int]]:
-    """Repeat: `pick_uav(lengths)` names a UAV, which takes the unassigned task nearest to where it is."""
-    c = problem.matrix
+    """Repeat: `pick_uav(lengths, able)` names one of the `able` UAVs, which takes the unassigned task
+    nearest to where it is. A UAV is able while some task is left that it can still fly to and then
+    reach the end depot within the flight-time limit; when none is, the limit is given up for the rest
+    (the routes then break it and the solver says infeasible)."""
+    c, end = problem.matrix, problem.end
+    limit = problem.max_route_length if problem.max_route_length is not None else np.inf
     routes = [[problem.start] for _ in range(n_uavs)]
     length = np.zeros(n_uavs)
     left = np.zeros(problem.n, dtype=bool)
     left[problem.tasks] = True
     for _ in range(int(left.sum())):
-        u = pick_uav(length)
-        nearest = int(np.argmin(np.where(left, c[routes[u][-1]], np.inf)))  # first index on ties
-        length[u] += c[routes[u][-1], nearest]
+        last = [r[-1] for r in routes]
+        reach = left & (length[:, None] + c[last] + c[:, end][None, :] <= limit)  # (UAV, waypoint)
+        able = np.flatnonzero(reach.any(axis=1))
+        if not len(able):
+            reach, able = np.broadcast_to(left, reach.shape), np.arange(n_uavs)
+        u = int(able[pick_uav(length[able])])
+        nearest = int(np.argmin(np.where(reach[u], c[last[u]], np.inf)))  # first index on ties
+        length[u] += c[last[u], nearest]
         routes[u].append(nearest)
         left[nearest] = False
     for route in routes:
-        route.append(problem.end)
+        route.append(end)
     return routes
 
 
 def greedy_routes(problem: Problem, n_uavs: int, rng: np.random.Generator) -> list[list[int]]:
     """The paper's P(0): a UAV picked at random each time."""
-    return _nearest_task_routes(problem, n_uavs, lambda length: int(rng.integers(n_uavs)))
+    return _nearest_task_routes(problem, n_uavs, lambda length: int(rng.integers(len(length))))
 
 
 def balanced_routes(problem: Problem, n_uavs: int) -> list[list[int]]:

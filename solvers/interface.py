@@ -49,15 +49,43 @@ class Solver(ABC):
     ) -> SolveResult:
         if objective not in OBJECTIVES:
             raise InputError("--objective", "objective", f"unknown objective {objective!r} (known: sum, max)")
-        if n_uavs < 1:
-            raise InputError("--uavs", "n_uavs", f"fleet size must be at least 1, got {n_uavs}")
+        if isinstance(n_uavs, bool) or not isinstance(n_uavs, int | np.integer) or n_uavs < 1:
+            raise InputError("--uavs", "n_uavs", f"fleet size must be an integer >= 1, got {n_uavs!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise InputError("--seed", "seed", f"must be an integer >= 0, got {seed!r}")
         rng = np.random.default_rng(seed)
         t0 = time.perf_counter()
-        result = self._solve(problem, n_uavs, objective, budget, rng)
+        if problem.tasks:
+            result = self._solve(problem, n_uavs, objective, budget, rng)
+        else:  # nothing to visit: every UAV flies start -> end, the only solution there is
+            routes = idle_routes(problem, n_uavs)
+            f1, f2 = problem.objectives(routes)
+            result = SolveResult(routes, "optimal", f1, f2, bound=f1 if objective == "sum" else f2)
         result.wall_time = time.perf_counter() - t0
+        _honest_status(problem, n_uavs, result)
         return result
 
     @abstractmethod
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult: ...
+
+
+def idle_routes(problem: Problem, n_uavs: int) -> list[Route]:
+    return [[problem.start, problem.end] for _ in range(n_uavs)]
+
+
+def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
+    """No solver may call routes feasible that break the flight-time limit or eq. 9."""
+    if result.status not in ("optimal", "feasible") or not result.routes:
+        return
+    lengths = [problem.route_length(r) for r in result.routes]
+    limit = problem.max_route_length
+    if limit is not None and max(lengths) > limit * (1 + 1e-6):  # the validator's tolerance
+        reason = f"a route of {max(lengths):.6g} m exceeds the flight-time limit ({limit:.6g} m)"
+    elif problem.balance and sum(lengths) < n_uavs / 2 * max(lengths) * (1 - 1e-6):
+        reason = "the routes break eq. 9 (f1 >= N_v / 2 * f2)"
+    else:
+        return
+    result.status = "infeasible"
+    result.info["reason"] = "; ".join(filter(None, [result.info.get("reason"), reason]))

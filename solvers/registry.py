@@ -7,6 +7,7 @@ Solvers outside the project plug in without editing this file: UAVBENCH_EXTRA_SO
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 
 from .errors import InputError
@@ -29,10 +30,47 @@ SOLVERS.update(
 )
 
 
+# what a parameter annotated with a type accepts (a bool is not a number here; an int is a float)
+_ACCEPTS = {"float": (int, float), "int": (int,), "bool": (bool,), "str": (str,), "None": (type(None),)}
+_NAMES = {
+    "float": "a number",
+    "int": "an integer",
+    "bool": "true or false",
+    "str": "a string",
+    "None": "null",
+}
+
+
 def get_solver(name: str, **params) -> Solver:
     if name not in SOLVERS:
         raise InputError(
             "--solver", "solver", f"unknown solver {name!r} (known: {', '.join(sorted(SOLVERS))})"
         )
     module, cls = SOLVERS[name].split(":")
-    return getattr(importlib.import_module(module), cls)(**params)
+    solver_class = getattr(importlib.import_module(module), cls)
+    check_params(name, solver_class, params)
+    return solver_class(**params)
+
+
+def front_solvers() -> list[str]:
+    """The solvers that compute an exact Pareto front (`solver.pareto(problem, n_uavs, time_limit)`)."""
+    return [name for name in sorted(SOLVERS) if hasattr(get_solver(name), "pareto")]
+
+
+def check_params(name: str, solver_class: type[Solver], params: dict) -> None:
+    """Unknown names and values of the wrong type, checked against the solver's __init__ signature
+    (its annotations); ranges and richer types are the solver's own to check."""
+    signature = inspect.signature(solver_class.__init__)
+    if any(v.kind is v.VAR_KEYWORD for v in signature.parameters.values()):
+        return
+    known = {k: v.annotation for k, v in signature.parameters.items() if k != "self"}
+    for key, value in params.items():
+        if key not in known:
+            raise InputError(name, key, f"unknown parameter (known: {', '.join(known) or 'none'})")
+        kinds = [k.strip() for k in known[key].split("|")] if isinstance(known[key], str) else []
+        if not kinds or not all(k in _ACCEPTS for k in kinds):
+            continue
+        if not any(
+            isinstance(value, _ACCEPTS[k]) and (k == "bool" or not isinstance(value, bool)) for k in kinds
+        ):
+            raise InputError(name, key, f"expected {' or '.join(_NAMES[k] for k in kinds)}, got {value!r}")

@@ -4,6 +4,8 @@ import math
 import pytest
 from conftest import DATA, SEED, SMALL, run_cli
 
+from solvers.registry import SOLVERS
+
 
 def test_check_accepts_the_seed_map_and_the_test_data():
     r = run_cli("check", SEED, DATA / "eil51.tsp", DATA / "mtsp51_3.txt")
@@ -99,3 +101,52 @@ def test_console_script_is_installed():
     script = Path(sys.executable).parent / "uavbench"
     r = subprocess.run([script, "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.startswith("uavbench ")
+
+
+@pytest.mark.parametrize("solver", sorted(SOLVERS))
+def test_solve_json_stdout_is_exactly_one_json_document(solver, tmp_path):
+    mission = tmp_path / "mission.toml"
+    assert (
+        run_cli(
+            "generate", "--waypoints", "9", "--obstacles", "4", "--seed", "5", "--out", mission
+        ).returncode
+        == 0
+    )
+    args = ["solve", mission, "--solver", solver, "--uavs", "2", "--objective", "max", "--json"]
+    r = run_cli(*args, *(["--iterations", "20"] if solver.startswith("aco") else ["--time-limit", "5"]))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)  # the whole of stdout, banners and all
+    assert out["solver"] == solver and out["valid"]
+    if solver.startswith("ilp-"):
+        assert out["status"] == "optimal" and out["bound"] == pytest.approx(out["f2"], rel=1e-5)
+        assert out["bound"] <= out["f2"] + 1e-9
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--param", "foo=1"], "aco: foo: unknown parameter (known: n_groups,"),
+        (["--param", 'q0="high"'], "aco: q0: expected a number, got 'high'"),
+        (["--param", "n_groups=2.5"], "aco: n_groups: expected an integer, got 2.5"),
+        (["--seed", "-1"], "--seed: must not be negative"),
+        (["--plot", "no/such/folder/x.png"], "no such folder 'no/such/folder'"),
+        (["--plot", "routes.txt"], "must end in .png or .pdf or .svg"),
+    ],
+)
+def test_bad_solve_options_one_line_exit_2(args, expected):
+    r = run_cli("solve", SEED, "--solver", "aco", "--uavs", "2", "--iterations", "5", *args)
+    assert r.returncode == 2 and expected in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("solver", sorted(SOLVERS))
+def test_a_mission_with_nothing_to_visit_is_solved_trivially(solver, tmp_path):
+    f = tmp_path / "empty.toml"
+    f.write_text(
+        'name = "empty"\nwaypoints = [{id = 7, x = 1, y = 2}]\n[map]\nmodel = "euclidean"\n'
+        "[depots]\nstart = 7\nend = 7\n[fleet]\nsizes = [3]\n"
+    )
+    r = run_cli("solve", f, "--solver", solver, "--uavs", "3", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["status"] == "optimal" and out["f1"] == 0 and out["routes"] == [[7, 7]] * 3

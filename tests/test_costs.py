@@ -1,4 +1,6 @@
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +171,44 @@ def test_costs_are_cached_on_disk_and_a_damaged_entry_is_recomputed(seed, tmp_pa
 def test_grid_refuses_a_map_too_large_and_says_what_fits(seed):
     with pytest.raises(Exception, match=r"resolution [0-9.]+ m would fit"):
         Grid.build((0, 0, 1e7, 1e7), 0.01, Obstacles([]), "big.toml")
+
+
+def test_visibility_does_not_run_along_a_bar_on_the_seed_map(seed):
+    # 6 (2, 9) <-> 3 (8, 9) and 6 <-> 16 (13, 9): the line y = 9 runs through the bar x = 3..4 at y = 9.
+    # Shortest ways round it, by hand: through the end (5, 8) of the bar x = 5..6 at y = 8, and through
+    # its other end (6, 8).
+    vis = Problem.from_instance(seed, "visibility")
+    i = seed.index_of
+    assert vis.matrix[i(3), i(6)] == pytest.approx(2 * math.sqrt(10), abs=1e-9)  # 6.3246
+    assert vis.matrix[i(6), i(16)] == pytest.approx(math.sqrt(17) + math.sqrt(50), abs=1e-9)  # 11.1942
+    assert not Obstacles(seed.obstacles).segments_blocked(
+        polyline_segments(vis.costs.path(i(6), i(3))), True
+    )[0]
+
+
+def test_grazing_rule_walls_versus_polygon_edges():
+    wall = Obstacles([shapely.LineString([(3, 0), (5, 0)])])
+    box = Obstacles([shapely.Polygon([(3, 0), (5, 0), (5, 2), (3, 2)])])
+    seg = lambda *pts: np.array([pts], dtype=float)  # noqa: E731
+    assert wall.segments_blocked(seg((0, 0), (10, 0)), grazing=True)[0]  # runs through the whole wall
+    assert wall.segments_blocked(seg((4, 0), (10, 0)), grazing=True)[0]  # overlaps half of it
+    assert not wall.segments_blocked(seg((0, 0), (3, 0)), grazing=True)[0]  # stops at its end point
+    assert not wall.segments_blocked(seg((3, 0), (3, 5)), grazing=True)[0]  # leaves from its end point
+    assert wall.segments_blocked(seg((4, -1), (4, 1)), grazing=True)[0]  # crosses it
+    assert not box.segments_blocked(seg((0, 0), (10, 0)), grazing=True)[0]  # along an edge, outside
+    assert not box.segments_blocked(seg((0, -2), (3, 0)), grazing=True)[0]  # to a vertex
+    assert box.segments_blocked(seg((0, 1), (10, 1)), grazing=True)[0]  # through the inside
+    assert wall.segments_blocked(seg((0, 0), (3, 0)))[0]  # the strict reading: no touching at all
+
+
+@pytest.mark.parametrize("seed_value", range(4))
+def test_visibility_never_longer_than_grid_on_generated_maps(seed_value):
+    from benchmark.library.generate import generate
+
+    text = generate(14, 8, seed_value, "uniform", 60.0, 50.0, seed_value % 2 == 1, (2,))
+    path = Path(tempfile.mkdtemp()) / "gen.toml"
+    path.write_text(text)
+    inst = read_instance(path)
+    grid, vis = Problem.from_instance(inst, "grid").matrix, Problem.from_instance(inst, "visibility").matrix
+    assert np.all(vis <= grid + 1e-9)
+    assert np.all(distance_matrix(inst.xy) <= vis + 1e-9)

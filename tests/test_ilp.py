@@ -16,22 +16,29 @@ CASES = [(5, 2, False, 1), (6, 3, True, 2), (6, 2, True, 3), (5, 4, False, 4), (
 
 
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", CASES)
-def test_every_backend_and_model_equals_the_enumerated_optimum(n_tasks, n_uavs, closed, seed):
+def test_every_backend_and_model_gives_the_lexicographic_optimum(n_tasks, n_uavs, closed, seed):
+    # sum: min f1, then min f2 among those (the front's first point); max: min f2, then min f1 (its last)
     p = tiny_problem(n_tasks, closed, seed)
-    f1, f2, _ = enumerated(p, n_uavs)
+    _, _, front = enumerated(p, n_uavs)
     for name in BACKENDS:
         for model in ("compact", "paper"):
-            for objective, want in (("sum", f1), ("max", f2)):
+            for objective, want in (("sum", front[0]), ("max", front[-1])):
                 r = get_solver(name, model=model).solve(p, n_uavs, objective, Budget(time_limit=60))
-                assert r.status == "optimal", (name, model, objective)
+                assert r.status == "optimal", (name, model, objective, r.info)
                 rep = validate(p, r.routes, n_uavs, r.f1, r.f2)
                 assert rep.valid, rep.violations
-                assert (rep.f1 if objective == "sum" else rep.f2) == pytest.approx(want, abs=1e-6), (
-                    name,
-                    model,
-                )
-                if r.bound is not None:
-                    assert r.bound <= want + 1e-6
+                assert (rep.f1, rep.f2) == pytest.approx(want, abs=1e-6), (name, model, objective)
+                primary = want[0] if objective == "sum" else want[1]
+                assert r.bound is not None and r.bound <= primary + 1e-6, (name, r.bound)
+
+
+def test_seed_map_min_max_optimum_has_the_least_total_distance():
+    # N_v = 5: f2 = 20.2426 is reached with f1 = 93.60 and with f1 = 86.43; the exact answer is the latter
+    p = Problem.from_instance(read_instance(SEED), "grid")
+    for name in BACKENDS:
+        r = get_solver(name).solve(p, 5, "max", Budget(time_limit=60))
+        assert r.status == "optimal"
+        assert p.objectives(r.routes) == pytest.approx((86.4264069, 20.2426407), abs=1e-6)
 
 
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", CASES[:3])

@@ -153,16 +153,33 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
         (lambda t: t.replace("seed = 5", "seed = 5\nseeed = 3"), "seeed: unknown field"),
         (
             lambda t: t.replace('objectives = ["max"]', 'objectives = ["pareto"]'),
-            "pareto needs an ilp-* solver",
+            "pareto needs a solver with an exact front (ilp-cbc, ilp-cvxpy, ilp-highs), not aco",
         ),
+        (lambda t: t.replace('name = "bad"', 'name = "../escape"'), "name: must be a plain name"),
+        (lambda t: t.replace('name = "bad"', 'name = "a/b"'), "name: must be a plain name"),
+        (lambda t: t.replace('name = "bad"', 'name = ".hidden"'), "name: must be a plain name"),
+        (
+            lambda t: t.replace("fleet = [2, 4]", "fleet = [0]"),
+            "group[0].fleet[0]: input should be greater than",
+        ),
+        (
+            lambda t: t.replace("iterations = 100", 'iterations = 100, params = { q0 = "x" }'),
+            "group[0].solvers[0]: q0: expected a number, got 'x'",
+        ),
+        (
+            lambda t: t.replace("iterations = 100", "iterations = 100, params = { qq = 1 }"),
+            "group[0].solvers[0]: qq: unknown parameter",
+        ),
+        (lambda t: t.replace("seed = 5", "seed = nan"), "seed: input should be a valid integer"),
+        (lambda t: t.replace("grace = 60.0", "grace = inf"), "grace: input should be a finite number"),
     ],
 )
 def test_bad_experiment_files_fail_before_any_job(tmp_path, edit, expected):
     exp = tmp_path / "bad.toml"
     exp.write_text(edit(SMALL_EXPERIMENT.format(name="bad", grace=60.0, extra="")))
-    r = run_cli("bench", exp, "--results", tmp_path, "--no-progress")
+    r = run_cli("bench", exp, "--results", tmp_path / "results", "--no-progress")
     assert r.returncode == 2 and expected in r.stderr and r.stderr.count("\n") == 1, r.stderr
-    assert not (tmp_path / "bad.sqlite").exists()
+    assert sorted(os.listdir(tmp_path)) == ["bad.toml"]  # nothing written, inside or outside
 
 
 def test_export_csv_and_parquet(tmp_path):

@@ -109,3 +109,34 @@ def test_greedy_picks_nearest_for_a_single_uav(problem):
     for a, b in zip(r[:-2], r[1:-1]):
         left.discard(b)
         assert problem.matrix[a, b] <= min([problem.matrix[a, k] for k in left] + [np.inf]) + 1e-12
+
+
+def _limited(problem, seconds):
+    inst = problem.instance
+    return Problem(replace(inst, fleet=replace(inst.fleet, max_flight_time=seconds)), problem.costs)
+
+
+@pytest.mark.parametrize("n_uavs", [4, 6, 8])
+def test_greedy_keeps_to_the_flight_time_limit_when_it_can(problem, n_uavs):
+    # a limit that the unconstrained greedy breaks, but that some assignment meets
+    free = [
+        max(map(problem.route_length, get_solver("greedy").solve(problem, n_uavs, seed=s).routes))
+        for s in range(10)
+    ]
+    exact = get_solver("ilp-highs").solve(problem, n_uavs, "max", Budget(time_limit=60))
+    limit_m = (exact.f2 + min(free)) / 2
+    limited = _limited(problem, limit_m / problem.speed)
+    for s in range(10):
+        r = get_solver("greedy").solve(limited, n_uavs, seed=s)
+        rep = validate(limited, r.routes, n_uavs)
+        assert (r.status == "feasible") == rep.valid, (r.status, rep.violations)
+
+
+@pytest.mark.parametrize("name", ["greedy", "aco", "ortools"])
+def test_no_solver_calls_routes_feasible_that_break_the_limit(problem, name):
+    exact = get_solver("ilp-highs").solve(problem, 2, "max", Budget(time_limit=60))
+    limited = _limited(problem, exact.f2 * 0.99 / problem.speed)  # below the min-max optimum: infeasible
+    r = get_solver(name).solve(limited, 2, "max", Budget(time_limit=1, iterations=20), seed=1)
+    assert r.status == "infeasible" or not r.routes
+    if r.routes:
+        assert not validate(limited, r.routes, 2).valid

@@ -26,7 +26,9 @@ MTSPLIB_FLEETS = (2, 3, 5, 7)  # the MTSPLib convention, for a bare .tsp file
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    """No unknown keys, no type coercion, no NaN or infinity in any number."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class _Map(_Strict):
@@ -122,6 +124,7 @@ def schema_error(src: str, e: ValidationError) -> InputError:
     """The first schema violation as one `FILE: field: reason` error."""
     err = e.errors()[0]
     reason = {"missing": "missing field", "extra_forbidden": "unknown field"}.get(err["type"], err["msg"])
+    reason = reason.removeprefix("Value error, ")  # a validator's own message
     return InputError(src, field_path(err["loc"]), reason[0].lower() + reason[1:])
 
 
@@ -140,7 +143,8 @@ def read_instance(path: str | Path) -> Instance:
     return readers[path.suffix](path)
 
 
-def read_toml(path: Path) -> Instance:
+def load_toml(path: Path, schema: type[BaseModel]) -> BaseModel:
+    """A TOML file validated against a schema (instance or experiment files), or a one-line error."""
     src = str(path)
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -148,11 +152,18 @@ def read_toml(path: Path) -> Instance:
         raise InputError(src, "", f"malformed TOML: {e}") from None
     except UnicodeDecodeError:
         raise InputError(src, "", "not UTF-8 text") from None
+    except RecursionError:
+        raise InputError(src, "", "malformed TOML: values nested too deeply") from None
     try:
-        spec = _InstanceFile.model_validate(raw)
+        return schema.model_validate(raw)
     except ValidationError as e:
         raise schema_error(src, e) from None
-    return _build(spec, src)
+    except RecursionError:
+        raise InputError(src, "", "values nested too deeply") from None
+
+
+def read_toml(path: Path) -> Instance:
+    return _build(load_toml(path, _InstanceFile), str(path))
 
 
 def _fail(src: str, field: str, reason: str):
@@ -257,6 +268,9 @@ def _coordinate_instance(
     """An obstacle-free instance with closed tours from node 1 (TSPLIB and mTSP conventions)."""
     if len(xy) < 2:
         _fail(src, "nodes", f"need at least 2 nodes, got {len(xy)}")
+    bad = ~np.isfinite(xy).all(axis=1)
+    if bad.any():
+        _fail(src, f"nodes[{int(np.argmax(bad)) + 1}]", "coordinates must be finite numbers")
     bounds = (*xy.min(axis=0), *xy.max(axis=0))
     return Instance(
         name=name,
@@ -284,7 +298,12 @@ def read_tsplib(path: Path) -> Instance:
         _fail(src, "EDGE_WEIGHT_TYPE", f"{kind!r} not supported (known: {', '.join(TSPLIB_METRICS)})")
     if "node_coord" not in data:
         _fail(src, "NODE_COORD_SECTION", "missing")
-    xy = np.asarray(data["node_coord"], dtype=float)
+    try:
+        xy = np.asarray(data["node_coord"], dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(src, "NODE_COORD_SECTION", "every coordinate must be a number") from None
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        _fail(src, "NODE_COORD_SECTION", "every node line needs `id x y`")
     if data.get("dimension") is not None and int(data["dimension"]) != len(xy):
         _fail(src, "DIMENSION", f"says {data['dimension']} but the file has {len(xy)} nodes")
     return _coordinate_instance(

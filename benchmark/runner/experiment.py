@@ -12,26 +12,26 @@ import glob
 import hashlib
 import itertools
 import json
-import tomllib
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from solvers.errors import InputError
 from solvers.instance import MODELS
-from solvers.registry import get_solver
+from solvers.registry import front_solvers, get_solver
 
 from .. import ROOT, __version__
-from ..library.readers import read_instance, schema_error
+from ..library.readers import load_toml, read_instance
 
 EXPERIMENTS = ROOT / "benchmark" / "experiments"
 OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (ILP solvers only)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class _SolverSpec(_Strict):
@@ -47,13 +47,20 @@ class _SolverSpec(_Strict):
 class _Group(_Strict):
     instances: Annotated[list[str], Field(min_length=1)]
     models: list[Literal["grid", "visibility", "euclidean"]] | None = None  # default: each file's own
-    fleet: list[int] | None = None  # default: each file's fleet.sizes
+    fleet: list[Annotated[int, Field(ge=1)]] | None = None  # default: each file's fleet.sizes
     objectives: list[Literal["sum", "max", "pareto"]] = ["max"]
     solvers: Annotated[list[_SolverSpec], Field(min_length=1)]
 
 
+def _plain_name(name: str) -> str:
+    """The name becomes results/NAME.sqlite and reports/NAME/: it must not reach outside them."""
+    if not re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}", name):
+        raise ValueError("must be a plain name: letters, digits, '-', '_' and '.' (not first), 1 to 100 long")
+    return name
+
+
 class _Experiment(_Strict):
-    name: str
+    name: Annotated[str, AfterValidator(_plain_name)]
     description: str = ""
     seed: int = 0
     grace: float = Field(60.0, gt=0)  # seconds past a job's time limit before the hard kill
@@ -123,12 +130,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
     src = str(path)
     if not path.is_file():
         raise InputError(src, "", "no such experiment file")
-    try:
-        spec = _Experiment.model_validate(tomllib.loads(path.read_text(encoding="utf-8")))
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(src, "", f"malformed TOML: {e}") from None
-    except ValidationError as e:
-        raise schema_error(src, e) from None
+    spec = load_toml(path, _Experiment)
     jobs: list[Job] = []
     for g, group in enumerate(spec.group):
         files = []
@@ -143,8 +145,6 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     get_solver(sol.name, **grid)
                 except InputError as e:
                     raise InputError(src, f"group[{g}].solvers[{s}]", f"{e.field}: {e.reason}") from None
-                except TypeError as e:
-                    raise InputError(src, f"group[{g}].solvers[{s}].params", str(e)) from None
         for file in files:
             inst = read_instance(file)
             rel = (
@@ -161,9 +161,12 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     for objective, grid in itertools.product(
                         sol.objectives or group.objectives, _grid(sol.params)
                     ):
-                        if objective == "pareto" and not sol.name.startswith("ilp-"):
+                        if objective == "pareto" and not hasattr(get_solver(sol.name), "pareto"):
                             raise InputError(
-                                src, f"group[{g}].objectives", f"pareto needs an ilp-* solver, not {sol.name}"
+                                src,
+                                f"group[{g}].objectives",
+                                f"pareto needs a solver with an exact front ({', '.join(front_solvers())}), "
+                                f"not {sol.name}",
                             )
                         for rep in range(sol.repetitions):
                             seed = derive_seed(

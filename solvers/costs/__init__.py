@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..instance import MODELS, Instance
 
-COST_VERSION = 1  # bump when a model's numbers change
+COST_VERSION = 2  # bump when a model's numbers change (2: no path runs along a wall)
 _MODULES = {
     "grid": "solvers.costs.grid:GridCosts",
     "visibility": "solvers.costs.visibility:VisibilityCosts",

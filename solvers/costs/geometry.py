@@ -4,10 +4,11 @@ Two readings, one per cost model:
 
 * strict (grid, euclidean): the closed segment must keep at least `clearance` from every obstacle; with
   clearance 0 it must not touch one.
-* grazing (visibility): the closure of free space. With clearance 0 a segment may touch an obstacle (run
-  along a wall, pass a wall's end point or a point obstacle) but may not enter a polygon or cross a wall;
+* grazing (visibility): with clearance 0 a segment may touch an obstacle (pass a wall's end point or a
+  point obstacle, run along a polygon's edge or touch its vertex from outside) but may not enter a
+  polygon, cross a wall, or run along a wall over a positive length (a wall has no outside to run along);
   a segment passing straight through a vertex where two walls join counts as crossing. With clearance > 0
-  it may come exactly to `clearance`. This is the length the grid approaches as its resolution goes to 0.
+  it may come exactly to `clearance`.
 
 Walls that join or cross (a chain, a closed ring, an X) must not let a path slip through the joint, so
 each such group is thickened into a polygon of half-width `WALL_EPS` (1e-6 m); single straight walls
@@ -77,11 +78,14 @@ class Obstacles:
             blocked[idx] = True
         else:
             gi, oi = self.tree.query(geoms, predicate="intersects")
-            obstacle = self.parts[oi]
+            obstacle, wall = self.parts[oi], ~self.areal[oi]
             # a polygon blocks when the segment enters its interior; a wall when the segment crosses it
-            enters = self.areal[oi] & ~shapely.touches(geoms[gi], obstacle)
-            crosses = ~self.areal[oi] & shapely.crosses(geoms[gi], obstacle)
-            blocked[gi[enters | crosses]] = True
+            # or runs along it over a positive length (touching its end point is grazing)
+            enters = ~wall & ~shapely.touches(geoms[gi], obstacle)
+            crosses = wall & shapely.crosses(geoms[gi], obstacle)
+            along = np.zeros(len(gi), dtype=bool)
+            along[wall] = shapely.length(shapely.intersection(geoms[gi[wall]], obstacle[wall])) > TOL
+            blocked[gi[enters | crosses | along]] = True
         return blocked
 
 

@@ -4,13 +4,16 @@
 `BackendResult` with status optimal / feasible (a limit stopped it with an incumbent) / timeout (no
 incumbent) / infeasible / error, the solution vector, and the best bound where the backend reports it.
 `trace` collects (seconds, incumbent, bound) from highspy's MIP callbacks (the other two report none).
+Bounds: HiGHS's dual bound (highspy and cvxpy, from its info); CBC's from its log (PuLP reports none).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import sys
+import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -146,19 +149,38 @@ def _cbc(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
             v.setInitialValue(float(round(w)) if v.cat == pulp.LpInteger else float(w))
     with warnings.catch_warnings():  # the bundled CBC is deprecated for PuLP 4; pyproject pins pulp < 4
         warnings.simplefilter("ignore", DeprecationWarning)
-        solver = pulp.PULP_CBC_CMD(
-            msg=False, timeLimit=time_limit, gapRel=gap, threads=threads, warmStart=warm is not None
-        )
-    prob.solve(solver)
+        with tempfile.TemporaryDirectory() as tmp:
+            log = os.path.join(tmp, "cbc.log")
+            solver = pulp.PULP_CBC_CMD(
+                msg=False,
+                timeLimit=time_limit,
+                gapRel=gap,
+                threads=threads,
+                warmStart=warm is not None,
+                logPath=log,
+            )
+            prob.solve(solver)
+            text = open(log).read() if os.path.exists(log) else ""
     x = np.array([v.value() if v.value() is not None else np.nan for v in xs], float)
     has_x = not np.isnan(x).any()
     if prob.status == pulp.LpStatusOptimal and prob.sol_status == pulp.LpSolutionOptimal:
-        return BackendResult("optimal", x, float(cost @ x))
+        value = float(cost @ x)
+        return BackendResult("optimal", x, value, value - gap * abs(value))  # pruned to within the gap
     if prob.status == pulp.LpStatusInfeasible or prob.sol_status == pulp.LpSolutionInfeasible:
         return BackendResult("infeasible")
     if has_x and prob.sol_status in (pulp.LpSolutionIntegerFeasible, pulp.LpSolutionOptimal):
-        return BackendResult("feasible", x, float(cost @ x))
-    return BackendResult("timeout" if time_limit else "error")
+        return BackendResult("feasible", x, float(cost @ x), _cbc_bound(text))
+    return BackendResult("timeout" if time_limit else "error", bound=_cbc_bound(text))
+
+
+def _cbc_bound(log: str) -> float | None:
+    """CBC's last printed best possible objective, less half a unit of its last printed digit (so that
+    the rounding of the log can only weaken the bound, never overstate it)."""
+    found = re.findall(r"best possible (-?\d+(?:\.(\d+))?)", log)
+    if not found:
+        return None
+    number, decimals = found[-1]
+    return float(number) - 0.5 * 10.0 ** -len(decimals)
 
 
 def _cvxpy(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
@@ -190,14 +212,18 @@ def _cvxpy(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     if time_limit:
         opts["time_limit"] = float(time_limit)
     try:
-        prob.solve(solver=cp.HIGHS, **opts)
+        with _quiet_stdout():  # cvxpy's HiGHS interface prints its banner on stdout
+            prob.solve(solver=cp.HIGHS, **opts)
     except cp.SolverError:
         return BackendResult("error")
+    stats = prob.solver_stats.extra_stats if prob.solver_stats is not None else None
+    bound = getattr(stats, "mip_dual_bound", None)
+    bound = float(bound) if bound is not None and np.isfinite(bound) else None
     if prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return BackendResult("infeasible")
     if x.value is None:
-        return BackendResult("timeout" if time_limit else "error")
+        return BackendResult("timeout" if time_limit else "error", bound=bound)
     out = np.empty(n)
     out[perm] = x.value
     status = "optimal" if prob.status == cp.OPTIMAL else "feasible"
-    return BackendResult(status, out, float(cost @ out))
+    return BackendResult(status, out, float(cost @ out), bound)

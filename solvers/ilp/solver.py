@@ -21,7 +21,7 @@ import numpy as np
 from ..aco import AcoLsSolver
 from ..errors import InputError
 from ..greedy import greedy_routes
-from ..interface import Budget, Solver, SolveResult
+from ..interface import Budget, Solver, SolveResult, idle_routes
 from ..problem import Problem
 from . import backends
 from .formulations import build, decode, encode
@@ -83,10 +83,53 @@ class IlpSolver(Solver):
             f1, f2 = problem.objectives(start)
             route_ub = (f1 if objective == "sum" else f2) * (1 + 1e-9) + 1e-9
         form = build(problem, n_uavs, self.kind, route_ub, problem.balance)
-        left = (
-            None if budget.time_limit is None else max(0.01, budget.time_limit - (time.perf_counter() - t0))
-        )
-        return self._optimise(problem, form, objective, left, start)
+        deadline = None if budget.time_limit is None else t0 + budget.time_limit
+        return self._lexicographic(problem, form, objective, deadline, start)
+
+    def _lexicographic(
+        self,
+        problem: Problem,
+        form,
+        objective: str,
+        deadline: float | None,
+        start,
+        extra_ub: dict | None = None,
+    ) -> SolveResult:
+        """The Pareto extreme point: the objective's optimum, then the other objective's optimum among
+        those (for `max`: min f2, then min f1 s.t. f2 <= f2*; for `sum` the reverse). `optimal` means both
+        stages are proven; a second stage cut short leaves status `feasible` with its own gap."""
+        left = lambda: None if deadline is None else max(0.01, deadline - time.perf_counter())  # noqa: E731
+        extra_ub = dict(extra_ub or {})
+        first = self._optimise(problem, form, objective, left(), start, extra_ub)
+        if first.status != "optimal":
+            first.info["stage"] = "first stage cut short: no second stage"
+            return first
+        value = first.f1 if objective == "sum" else first.f2  # recomputed from the routes
+        other = "max" if objective == "sum" else "sum"
+        extra_ub[form.f1 if objective == "sum" else form.z] = value * (1 + 1e-9) + 1e-9
+        second = self._optimise(problem, form, other, left(), first.routes, extra_ub)
+        proven = second.status == "optimal" and bool(second.routes)
+        if proven:
+            routes = second.routes
+        else:  # the better of the two stages' routes on the other objective (cvxpy takes no warm start)
+            key = 0 if other == "sum" else 1
+            routes = min(
+                [r for r in (second.routes, first.routes) if r], key=lambda r: problem.objectives(r)[key]
+            )
+        f1, f2 = problem.objectives(routes)
+        info = {
+            **first.info,
+            "gap": first.info.get("gap") if proven else second.info.get("gap"),
+            "first_stage": {"value": value, "bound": first.bound},
+            "second_stage": {"status": second.status, "bound": second.bound},
+            "trace": first.info.get("trace", []) + second.info.get("trace", []),
+        }
+        if not proven:
+            info["stage"] = "second stage cut short"
+        return SolveResult(
+            routes, "optimal" if proven else "feasible", f1=f1, f2=f2, bound=first.bound,
+            history=first.history, info=info,
+        )  # fmt: skip
 
     def _optimise(
         self,
@@ -132,30 +175,22 @@ class IlpSolver(Solver):
     ) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
         """The exact front by epsilon-constraint: min f1 s.t. f2 <= eps, with eps just below the last point's
         f2, each point made lexicographic (then min f2 s.t. f1 <= f1*). Returns (points, complete)."""
+        if not problem.tasks:
+            routes = idle_routes(problem, n_uavs)
+            return [(*problem.objectives(routes), routes)], True
         deadline = None if time_limit is None else time.perf_counter() + time_limit
         form = build(problem, n_uavs, self.kind, None, problem.balance)
-        left = lambda: None if deadline is None else max(0.01, deadline - time.perf_counter())  # noqa: E731
         points, eps = [], np.inf
         while True:
-            first = self._optimise(problem, form, "sum", left(), None, {form.z: eps})
-            if first.status == "infeasible":
+            res = self._lexicographic(problem, form, "sum", deadline, None, {form.z: eps})
+            if res.status == "infeasible":
                 return points, True
-            if first.status != "optimal":
+            if res.status != "optimal":
                 return points, False
-            second = self._optimise(
-                problem,
-                form,
-                "max",
-                left(),
-                first.routes,
-                {form.z: eps, form.f1: first.f1 * (1 + 1e-9) + 1e-9},
-            )
-            if second.status != "optimal":
-                return points, False
-            f1, f2 = problem.objectives(second.routes)
+            f1, f2 = problem.objectives(res.routes)
             if f2 > eps * (1 + 1e-9):  # the backend's tolerances let it past the bound: stop, say so
                 return points, False
-            points.append((f1, f2, second.routes))
+            points.append((f1, f2, res.routes))
             eps = f2 - max(rel_step * abs(f2), 1e-9)
 
 
