@@ -120,3 +120,19 @@ def test_report_in_a_real_headless_browser(report):
         page.screenshot(path=str(ARTIFACTS / "index.png"), full_page=True)
         browser.close()
     assert (ARTIFACTS / "index.png").stat().st_size > 10_000
+
+
+def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report):
+    index = (report / "index.html").read_text()
+    assert "DESIGN.md" not in index and "../shared" not in index  # nothing users do not have
+    import pandas as pd
+
+    dist = pd.read_csv(report / "tables" / "table4-Dist.csv")
+    assert dist["N_v"].tolist() == [2, 4, 5, 6, 8]
+    assert dist["paper mean"].tolist() == [49.63, 70.35, 83.61, 98.71, 128.20]  # as printed
+    fleet = dist.dropna(subset=["aco grid mean"])  # this experiment runs N_v = 2 and 3
+    assert fleet.N_v.tolist() == [2] and {"exact grid", "exact visibility"} <= set(dist.columns)
+    assert fleet["exact grid"].iloc[0] == pytest.approx(50.6274, abs=1e-4)
+    assert (fleet["aco grid min"] >= fleet["exact grid"] - 1e-9).all()
+    assert "lies below the exact grid optimum of f1 for N_v = 2" in index
+    assert "its T_max is not f2 / speed" in index

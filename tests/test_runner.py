@@ -171,6 +171,10 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
             "group[0].solvers[0]: qq: unknown parameter",
         ),
         (lambda t: t.replace("seed = 5", "seed = nan"), "seed: input should be a valid integer"),
+        (
+            lambda t: t.replace("repetitions = 2 }", "repetitions = 1000000000 }"),
+            "expands to over 100000 jobs",
+        ),
         (lambda t: t.replace("grace = 60.0", "grace = inf"), "grace: input should be a finite number"),
     ],
 )

@@ -1,9 +1,12 @@
-"""Best known values shipped in `instances/references.csv` (provenance in `instances/README.md`)."""
+"""Shipped reference values: best known values (`instances/references.csv`) and the seed paper's own Table 4
+(`instances/seed/paper-table4.csv`); provenance in `instances/README.md`."""
 
 from __future__ import annotations
 
 import csv
 from pathlib import Path
+
+import pandas as pd
 
 from solvers.instance import Reference
 
@@ -27,3 +30,9 @@ def load_references(
                     row["source"],
                 )
     return out
+
+
+def load_paper_table4(path: Path = INSTANCES / "seed" / "paper-table4.csv") -> pd.DataFrame:
+    """The seed paper's Table 4 as printed: n_uavs, quantity (dist m, t_max s, cpu_time s), mean/min/max/std
+    over its 20 MOACS + A* runs on the 16-waypoint map (CPU: MATLAB on an Intel i7-7500U)."""
+    return pd.read_csv(path)

@@ -130,6 +130,7 @@ def write_report(
         ]
     )
     seeds = df.groupby("solver").seed.nunique().rename("distinct seeds").reset_index()
+    table4 = analysis.table4(runs, refs, speed)
     html = env.get_template("index.html").render(
         experiment=experiment,
         description=_description(last),
@@ -137,7 +138,8 @@ def write_report(
         instances=pages,
         summary=w.table(analysis.summary(runs), "summary"),
         refs=w.table(refs, "references"),
-        table4=w.table(analysis.table4(runs, refs, speed), "table4"),
+        table4=[(label, w.table(t, f"table4-{label.split()[0]}")) for label, t in table4.items()],
+        table4_notes=analysis.table4_notes(table4),
         hv=w.table(pd.DataFrame(hv_rows), "hypervolumes"),
         convergence=conv_figs[:2],
         routes=route_figs[:2],

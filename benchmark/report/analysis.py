@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..library.references import load_references
+from ..library.references import load_paper_table4, load_references
 
 CONFIG = ["instance_name", "model", "n_uavs"]
 OK = ("optimal", "feasible")
@@ -73,23 +73,76 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index().round(3)
 
 
-def table4(runs: pd.DataFrame, refs: pd.DataFrame, speed: dict) -> pd.DataFrame:
-    """Section 2: the paper's Table 4 layout (Dist = f1, T_max, CPU time; mean, min, max, std over runs)
-    for `aco` on the seed map, beside the exact optima."""
+TABLE4 = {"dist": ("Dist (m)", "f1"), "t_max": ("T_max (s)", "t_max"), "cpu_time": ("CPU (s)", "cpu_time")}
+STATS = ("mean", "min", "max", "std")
+
+
+def table4(runs: pd.DataFrame, refs: pd.DataFrame, speed: dict) -> dict[str, pd.DataFrame]:
+    """Section 2: the paper's Table 4 (Dist, T_max, CPU time; mean, min, max, std over its 20 runs) beside
+    ours: `aco` on the seed map, per cost model, Dist = f1 and T_max = f2 / speed of each run's best-f2
+    solution, and the exact optima (min f1; min f2 / speed). One table per quantity, a row per N_v."""
+    paper = load_paper_table4()
     aco = runs[(runs.solver == "aco") & runs.instance.str.startswith("instances/seed/") & runs.success]
-    rows = []
-    r = refs.set_index([*CONFIG, "objective"])
-    for (name, model, m), g in aco.groupby(CONFIG):
-        row = {"instance": name, "model": model, "N_v": m, "runs": len(g)}
-        for label, col in (("Dist", "f1"), ("T_max", "t_max"), ("CPU", "cpu_time")):
-            for stat in ("mean", "min", "max", "std"):
-                row[f"{label} {stat}"] = getattr(g[col], stat)()
-        f1 = r.reference.get((name, model, m, "sum"))
-        f2 = r.reference.get((name, model, m, "max"))
-        row["exact f1"] = f1
-        row["exact T_max"] = None if f2 is None else f2 / speed.get(name, 20.0)
-        rows.append(row)
-    return pd.DataFrame(rows).round(4)
+    r = refs.set_index([*CONFIG, "objective"]).reference
+    out = {}
+    for quantity, (label, col) in TABLE4.items():
+        rows = []
+        for _, p in paper[paper.quantity == quantity].iterrows():
+            m = int(p.n_uavs)
+            row = {"N_v": m, **{f"paper {s}": p[s] for s in STATS}}
+            for (name, model), g in aco[aco.n_uavs == m].groupby(["instance_name", "model"]):
+                row.update({f"aco {model} {s}": getattr(g[col], s)() for s in STATS})
+                if quantity == "dist":
+                    row[f"exact {model}"] = r.get((name, model, m, "sum"))
+                elif quantity == "t_max" and (name, model, m, "max") in r:
+                    row[f"exact {model}"] = r[(name, model, m, "max")] / speed.get(name, 20.0)
+            rows.append(row)
+        out[label] = pd.DataFrame(rows).round(4)
+    return out
+
+
+def table4_notes(tables: dict[str, pd.DataFrame]) -> list[str]:
+    """What differs between the paper's Table 4 and ours, stated from the numbers themselves."""
+    notes = []
+    dist = tables["Dist (m)"]
+    for model in ("grid", "visibility"):
+        if f"exact {model}" not in dist:
+            continue
+        below = dist[dist["paper min"] < dist[f"exact {model}"] - 1e-9].N_v.tolist()
+        above = dist[dist["paper min"] > dist[f"exact {model}"] + 1e-9].N_v.tolist()
+        notes.append(
+            f"Dist: the paper's minimum lies below the exact {model} optimum of f1 for N_v = "
+            f"{_list(below)} and above it for N_v = {_list(above)}."
+        )
+    if any(c.startswith("exact") for c in dist) and len(notes) == 2:
+        notes.append(
+            "A best run below an optimum is impossible on the same distances: the paper's Dist minima sit "
+            "between our grid (1 m, 8-connected) and visibility (exact Euclidean) optima, so its grid or its "
+            "distances were not ours."
+        )
+    t_max = tables["T_max (s)"]
+    exact = [c for c in t_max if c.startswith("exact")]
+    if exact:
+        ratio = (t_max["paper mean"] / t_max[exact[0]]).median()
+        whole = dist["paper mean"] / 20.0
+        notes.append(
+            f"T_max: the paper's values are about {ratio:.0f} times f2 / 20 m/s of the exact optimum, and "
+            f"even its total distance Dist / 20 m/s is only {whole.min():.1f} to {whole.max():.1f} s: its "
+            "T_max is not f2 / speed. Ours is, by definition."
+        )
+    cpu = tables["CPU (s)"]
+    ours = [c for c in cpu if c.startswith("aco") and c.endswith("mean")]
+    if ours:
+        notes.append(
+            f"CPU: the paper's runs took {cpu['paper mean'].min():.0f} to {cpu['paper mean'].max():.0f} s "
+            f"each (MATLAB, Intel i7-7500U); ours take {1e3 * cpu[ours].median().median():.0f} ms of CPU "
+            "each (this machine: see Run metadata)."
+        )
+    return notes
+
+
+def _list(values) -> str:
+    return ", ".join(map(str, values)) if values else "none"
 
 
 def mean_ci(values: np.ndarray, level: float = 0.90, axis: int = 0):

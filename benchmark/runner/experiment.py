@@ -27,6 +27,7 @@ from .. import ROOT, __version__
 from ..library.readers import load_toml, read_instance
 
 EXPERIMENTS = ROOT / "benchmark" / "experiments"
+MAX_JOBS = 100_000  # a typo such as repetitions = 10**9 fails before it fills the memory
 OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (ILP solvers only)
 
 
@@ -167,6 +168,12 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                                 f"group[{g}].objectives",
                                 f"pareto needs a solver with an exact front ({', '.join(front_solvers())}), "
                                 f"not {sol.name}",
+                            )
+                        if len(jobs) + sol.repetitions > MAX_JOBS:
+                            raise InputError(
+                                src,
+                                f"group[{g}].solvers[{s}]",
+                                f"the experiment expands to over {MAX_JOBS} jobs",
                             )
                         for rep in range(sol.repetitions):
                             seed = derive_seed(
