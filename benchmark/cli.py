@@ -23,6 +23,7 @@ from solvers.validator import validate
 
 from . import __version__
 from .library.readers import read_instance
+from .runner.experiment import MAX_ITERATIONS, MAX_SECONDS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,14 +32,16 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _positive(kind):
+def _positive(kind, most: float = float("inf")):
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if value <= 0:
+        if not value > 0:
             raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        if value > most:
+            raise argparse.ArgumentTypeError(f"must be at most {most:g}, got {text}")
         return value
 
     return parse
@@ -286,8 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
     c.add_argument("--seed", type=_nonnegative_int, default=0)
-    c.add_argument("--time-limit", type=_positive(float), metavar="T", help="wall-clock budget in seconds")
-    c.add_argument("--iterations", type=_positive(int), metavar="N", help="iteration budget (ACO)")
+    c.add_argument(
+        "--time-limit", type=_positive(float, MAX_SECONDS), metavar="T", help="wall-clock budget in seconds"
+    )
+    c.add_argument(
+        "--iterations", type=_positive(int, MAX_ITERATIONS), metavar="N", help="iteration budget (ACO)"
+    )
     c.add_argument(
         "--param",
         type=_param,
@@ -314,12 +321,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="T",
         help="seconds per solve in the exact-frontier table (default 60)",
     )
+    c.add_argument(
+        "--exact-instances",
+        type=_positive(int),
+        default=5,
+        metavar="K",
+        help="random instances per size in the exact-frontier table; medians are reported (default 5)",
+    )
     c.set_defaults(run=cmd_perf)
 
     c = sub.add_parser("quality", help="min-max gaps of a solver to the best known values (a benchmark)")
     c.add_argument("--solver", default="ortools", help="solver name (default: ortools)")
     c.add_argument("--suite", action="append", choices=("mtsplib", "mils200", "seed"), required=True)
-    c.add_argument("--time-limit", type=_positive(float), default=10.0, metavar="T", help="seconds a run")
+    c.add_argument(
+        "--time-limit", type=_positive(float, MAX_SECONDS), default=10.0, metavar="T", help="seconds a run"
+    )
     c.add_argument("-j", "--jobs", type=_positive(int), default=2, help="parallel processes (default 2)")
     c.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE", help="solver parameter")
     c.set_defaults(run=cmd_quality)

@@ -108,36 +108,67 @@ def aco_figures(repeats: int) -> None:
     print("  targets: seed map <= 50 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 10 s\n")
 
 
-def exact_frontier(seconds: float) -> None:
-    """The largest random Euclidean instance (N_v = 3, start != end) proven optimal within `seconds`."""
+def exact_frontier(seconds: float, instances: int) -> None:
+    """The largest random Euclidean instance (N_v = 3, start != end) whose objective `ilp-highs` proves
+    optimal within `seconds`, as the median over `instances` random instances per size (an unproven
+    solve counts as infinitely slow). f2 is the min-max stage alone (lexicographic = false)."""
     print(
-        f"Exact frontier: ilp-highs (compact model, aco-ls start, 1 thread), N_v = 3, {seconds:g} s a solve"
+        f"Exact frontier: ilp-highs (compact model, aco-ls start, 1 thread), N_v = 3, start != end, "
+        f"{seconds:g} s a solve, median over {instances} random instances per size"
     )
-    print(f"  {'objective':<9} {'waypoints':>9} {'status':>9} {'seconds':>8} {'gap %':>7}")
-    sizes = {"max": (10, 15, 20, 22, 25, 28, 30), "sum": (20, 30, 40, 50, 60, 70, 80, 100)}
+    print(f"  {'objective':<9} {'waypoints':>9} {'proven':>7} {'median s':>9} {'median gap %':>13}")
+    sizes = {"max": (15, 20, 22, 25, 28, 30, 35), "sum": (20, 30, 40, 50, 60, 80, 100)}
+    solver = get_solver("ilp-highs", lexicographic=False)
     for objective, ns in sizes.items():
-        largest = None
+        largest, label = None, "f2" if objective == "max" else "f1"
         for n in ns:
-            problem = Problem.from_instance(random_euclidean(n, seed=1), cache=False)
-            r = get_solver("ilp-highs").solve(problem, 3, objective, Budget(time_limit=seconds))
-            gap = r.info.get("gap")
+            times, gaps = [], []
+            for seed in range(1, instances + 1):
+                problem = Problem.from_instance(random_euclidean(n, seed=seed), cache=False)
+                r = solver.solve(problem, 3, objective, Budget(time_limit=seconds))
+                times.append(r.wall_time if r.status == "optimal" else np.inf)
+                gaps.append(100 * r.info["gap"] if r.info.get("gap") is not None else np.inf)
+            median = float(np.median(times))
             print(
-                f"  {'f2' if objective == 'max' else 'f1':<9} {n:>9} {r.status:>9} {r.wall_time:>8.1f} "
-                f"{'' if gap is None else f'{100 * gap:.2f}':>7}",
+                f"  {label:<9} {n:>9} {sum(np.isfinite(times)):>4}/{instances} {median:>9.1f} "
+                f"{float(np.median(gaps)):>13.2f}",
                 flush=True,
             )
-            if r.status != "optimal":
+            if not np.isfinite(median):
                 break
             largest = n
-        print(f"  -> {'f2' if objective == 'max' else 'f1'} proven up to {largest} waypoints")
+        print(f"  -> {label} proven up to {largest} waypoints (median)")
     print()
+
+
+def dp_figures() -> None:
+    """`dp` times per objective and for whole fronts, random Euclidean (start != end), after compilation."""
+    dp = get_solver("dp")
+    dp.solve(Problem.from_instance(random_euclidean(6), cache=False), 2, "max")  # compile / load the cache
+    print("Exact DP (dp): seconds per solve, random Euclidean, start != end, after compilation")
+    print(
+        f"  {'tasks':>5} {'N_v':>3} {'sum s':>7} {'max s':>7} {'front s':>8} {'points':>6} {'memory MiB':>10}"
+    )
+    for n_tasks in (12, 14, 16, 18, 20):
+        problem = Problem.from_instance(random_euclidean(n_tasks + 2, seed=n_tasks), cache=False)
+        for m in (2, 3, 5):
+            t_sum, _ = _median_time(lambda p=problem, m=m: dp.solve(p, m, "sum"), 1)
+            t_max, _ = _median_time(lambda p=problem, m=m: dp.solve(p, m, "max"), 1)
+            front = f"{'':>8} {'':>6}"
+            if n_tasks <= 16:
+                t_front, (points, _) = _median_time(lambda p=problem, m=m: dp.pareto(p, m), 1)
+                front = f"{t_front:>8.2f} {len(points):>6}"
+            memory = dp.memory(n_tasks, m) / 2**20
+            print(f"  {n_tasks:>5} {m:>3} {t_sum:>7.2f} {t_max:>7.2f} {front} {memory:>10.0f}", flush=True)
+    print("  targets: 16 tasks well under 1 s per objective, 20 tasks under 1 min\n")
 
 
 def main(args) -> int:
     repeats = args.repeats
     print(f"uavbench perf · {machine()} · medians of {repeats} runs\n")
     aco_figures(repeats)
-    exact_frontier(args.exact_limit)
+    dp_figures()
+    exact_frontier(args.exact_limit, args.exact_instances)
     inst = random_obstacle_map(100, 50, 500.0)
     obstacles = Obstacles(inst.obstacles)
     t_grid, grid = _median_time(lambda: Grid.build(inst.bounds, 1.0, obstacles), repeats)

@@ -16,7 +16,7 @@ from .interface import Solver
 SOLVERS = {
     "aco": "solvers.aco:AcoSolver",
     "aco-ls": "solvers.aco:AcoLsSolver",
-    "bruteforce": "solvers.bruteforce:BruteForceSolver",
+    "dp": "solvers.dp:DpSolver",
     "greedy": "solvers.greedy:GreedySolver",
     "ilp-cbc": "solvers.ilp.solver:CbcSolver",
     "ilp-cvxpy": "solvers.ilp.solver:CvxpySolver",

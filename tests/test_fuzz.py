@@ -92,11 +92,12 @@ def _listing(folder):
     return sorted(os.path.relpath(os.path.join(d, f), folder) for d, _, fs in os.walk(folder) for f in fs)
 
 
-FUZZ = settings(
+FUZZ = settings(  # derandomized: CI explores the same examples on every run
     max_examples=150,
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
     database=None,
+    derandomize=True,
 )
 
 

@@ -4,7 +4,6 @@ from conftest import DATA, SEED
 from tiny import tiny_problem
 
 from benchmark.library.readers import read_instance
-from solvers.bruteforce import optimum
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.ortools_routing import cost_scale
@@ -24,9 +23,10 @@ def test_min_sum_equals_the_exact_optimum_and_min_max_is_no_worse_in_f2(n_tasks,
     for r in (s, m):
         rep = validate(p, r.routes, n_uavs, r.f1, r.f2)
         assert rep.valid, rep.violations
-    assert s.f1 == pytest.approx(optimum(p, n_uavs, "sum")[0], abs=1e-6)
+    exact = get_solver("dp")
+    assert s.f1 == pytest.approx(exact.solve(p, n_uavs, "sum").f1, abs=1e-6)
     assert m.f2 <= s.f2 + 1e-9
-    assert m.f2 >= optimum(p, n_uavs, "max")[0] - 1e-9
+    assert m.f2 >= exact.solve(p, n_uavs, "max").f2 - 1e-9
 
 
 def test_seed_map_min_max_with_obstacles_and_anytime_trace():

@@ -15,7 +15,7 @@ OK = ("optimal", "feasible")
 def references(df: pd.DataFrame) -> pd.DataFrame:
     """Per configuration and objective: the value to score against, and where it comes from.
 
-    An `optimal` ILP row gives the exact optimum (proven); else a shipped best known value (euclidean
+    An `optimal` row (ilp-*, dp) gives the exact optimum (proven); else a shipped best known value (euclidean
     instances, `instances/references.csv`), proven or not; else the best any solver found here (not proven).
     """
     rows = []
@@ -23,12 +23,10 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
     good = df[df.status.isin(OK) & (df.valid == 1) & (df.objective != "pareto")]
     for (name, model, m), g in good.groupby(CONFIG):
         for objective, col in (("sum", "f1"), ("max", "f2")):
-            exact = g[
-                (g.solver.str.startswith("ilp-")) & (g.status == "optimal") & (g.objective == objective)
-            ]
+            exact = g[(g.status == "optimal") & (g.objective == objective)]  # proven, by any solver
             ref = known[objective].get((name, m)) if model == "euclidean" else None
             if len(exact):
-                rows.append((name, model, m, objective, exact[col].min(), True, "exact (ILP)"))
+                rows.append((name, model, m, objective, exact[col].min(), True, "exact"))
             elif ref is not None:
                 best = min(ref.value, g[col].min())
                 rows.append(

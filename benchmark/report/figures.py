@@ -17,8 +17,8 @@ from .analysis import mean_ci  # noqa: E402
 sns.set_theme(style="whitegrid", context="paper")
 COLORS = dict(
     zip(
-        ["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "bruteforce"],
-        sns.color_palette("tab10", 8),
+        ["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "dp", "lkh", "pyvrp"],
+        sns.color_palette("tab10", 10),
     )
 )
 

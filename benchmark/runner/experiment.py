@@ -27,6 +27,8 @@ from .. import ROOT, __version__
 from ..library.readers import load_toml, read_instance
 
 EXPERIMENTS = ROOT / "benchmark" / "experiments"
+MAX_SECONDS = 7 * 86400.0  # a week: longer budgets are typos (and overflow timers)
+MAX_ITERATIONS = 10**9
 MAX_JOBS = 100_000  # a typo such as repetitions = 10**9 fails before it fills the memory
 OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (ILP solvers only)
 
@@ -39,8 +41,8 @@ class _SolverSpec(_Strict):
     name: str
     params: dict[str, object] = {}  # a list value expands into a grid
     repetitions: int = Field(1, ge=1)
-    iterations: int | None = Field(None, ge=1)
-    time_limit: float | None = Field(None, gt=0)
+    iterations: int | None = Field(None, ge=1, le=MAX_ITERATIONS)
+    time_limit: float | None = Field(None, gt=0, le=MAX_SECONDS)
     max_waypoints: int | None = Field(None, ge=1)  # applicability: skip larger instances
     objectives: list[Literal["sum", "max", "pareto"]] | None = None  # default: the group's
 
@@ -64,7 +66,7 @@ class _Experiment(_Strict):
     name: Annotated[str, AfterValidator(_plain_name)]
     description: str = ""
     seed: int = 0
-    grace: float = Field(60.0, gt=0)  # seconds past a job's time limit before the hard kill
+    grace: float = Field(60.0, gt=0, le=MAX_SECONDS)  # seconds past a job's time limit before the hard kill
     group: Annotated[list[_Group], Field(min_length=1)]
 
 

@@ -3,7 +3,8 @@
 Options: `model` (compact | paper), `gap` (relative MIP gap, default 1e-6), `threads` (1 by default, for
 a fair comparison with single-core heuristics), `warm_start`: routes (waypoint indices), or the name of
 a heuristic run first inside the solver's own time: "aco-ls" (the default; 300 iterations or 10 % of
-the time limit), "greedy", or "none". The start seeds HiGHS and CBC (cvxpy takes none) and gives the
+the time limit), "greedy", or "none"; `lexicographic` (true): also optimise the other objective among
+the optima (false: the objective alone). The start seeds HiGHS and CBC (cvxpy takes none) and gives the
 route bound U of `formulations`. Measured at 15 random waypoints, 3 UAVs, f2: greedy start 3.0 s,
 aco-ls start 1.7 s to the proof. The time limit comes from the budget, eq. 9 from `problem.balance`,
 the flight-time limit from the problem.
@@ -33,8 +34,17 @@ STARTS = ("aco-ls", "greedy", "none")
 class IlpSolver(Solver):
     backend = "highs"
 
-    def __init__(self, model: str = "compact", gap: float = 1e-6, threads: int = 1, warm_start="aco-ls"):
-        super().__init__(model=model, gap=gap, threads=threads, warm_start=warm_start)
+    def __init__(
+        self,
+        model: str = "compact",
+        gap: float = 1e-6,
+        threads: int = 1,
+        warm_start="aco-ls",
+        lexicographic: bool = True,
+    ):
+        super().__init__(
+            model=model, gap=gap, threads=threads, warm_start=warm_start, lexicographic=lexicographic
+        )
         if model not in MODELS:
             raise InputError(self.name, "model", f"unknown ILP model {model!r} (known: {', '.join(MODELS)})")
         if not 0 <= gap < 1:
@@ -45,7 +55,13 @@ class IlpSolver(Solver):
             raise InputError(
                 self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
             )
-        self.kind, self.gap, self.threads, self.warm = model, gap, threads, warm_start
+        self.kind, self.gap, self.threads, self.warm, self.lexicographic = (
+            model,
+            gap,
+            threads,
+            warm_start,
+            lexicographic,
+        )
 
     def _start(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
@@ -84,6 +100,9 @@ class IlpSolver(Solver):
             route_ub = (f1 if objective == "sum" else f2) * (1 + 1e-9) + 1e-9
         form = build(problem, n_uavs, self.kind, route_ub, problem.balance)
         deadline = None if budget.time_limit is None else t0 + budget.time_limit
+        if not self.lexicographic:  # the objective alone (the exact frontier of `make perf`)
+            left = None if deadline is None else max(0.01, deadline - time.perf_counter())
+            return self._optimise(problem, form, objective, left, start)
         return self._lexicographic(problem, form, objective, deadline, start)
 
     def _lexicographic(
@@ -140,6 +159,8 @@ class IlpSolver(Solver):
         start: list[list[int]] | None,
         extra_ub: dict | None = None,
     ) -> SolveResult:
+        if any(v < form.model.lb[k] for k, v in (extra_ub or {}).items()):  # a cap below a proven bound
+            return SolveResult([], "infeasible", info={"model": self.kind, "backend": self.backend})
         cost = np.zeros(form.model.n_vars)
         cost[form.f1 if objective == "sum" else form.z] = 1.0
         saved = {k: form.model.ub[k] for k in (extra_ub or {})}

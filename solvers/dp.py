@@ -1,0 +1,241 @@
+"""`dp`: exact dynamic programming over task subsets, compiled with numba.
+
+1. Held-Karp over paths, not tours: path[S, j] = the shortest start -> (all of S) -> j, and best[S] =
+   min_j path[S, j] + c[j, end], the shortest route of one UAV that visits exactly S (best[{}] = c[start,
+   end], an idle UAV; start and end may coincide). Any optimum of f1 (eq. 2) or f2 (eq. 3) flies each
+   UAV along such a shortest route over its own subset.
+2. The split among N_v identical UAVs, a subset DP over k = 1..N_v UAVs: g_k[S] = the best way for k
+   UAVs to cover S, choosing the part T of the k-th UAV among the subsets of S that hold S's lowest task
+   (the UAVs are interchangeable), or leaving it idle. Parts longer than a cap are excluded: the
+   flight-time limit, and the epsilon of the front. Two orders:
+   - `sum`: (f1, f2) lexicographically. Exact: with T fixed, the rest with the least sum, then the
+     least max, gives the least (sum, max) overall.
+   - `max`: f2 alone (the (f2, f1) order does not compose: a rest with a larger max but a smaller sum can
+     win once T is the longest part). The lexicographic answer for `max` is then the `sum` DP with every
+     part capped at f2*: min f2, then min f1 among those.
+3. The exact Pareto front by epsilon-constraint: the `sum` point with no cap, then again with every part
+   strictly shorter than the last point's f2, until nothing is feasible. Every point is a lexicographic
+   minimum, so the front has no dominated points and misses none.
+
+Costs: Held-Karp n^2 2^n steps and n 2^n floats (8 MiB at 16 tasks, 160 MiB at 20); each split level
+about 3^n / 2 steps. Measured (`make perf`): see the README. The memory needed is checked against what is
+available before anything starts, and instances above `max_tasks` (default 20) are refused. Eq. 9 (f1 >=
+N_v / 2 f2) is not decomposable over parts: `dp` refuses `--balance`; the ILP solvers take it.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+from numba import njit
+
+from .errors import InputError
+from .interface import Budget, Solver, SolveResult
+from .problem import Problem
+
+MAX_TASKS = 20
+REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexicographic order
+
+
+@njit(cache=True)
+def _held_karp(c, start, end, tasks):
+    """path[S, j] (shortest start -> S ending at task j) and best[S] (-> then to the end depot)."""
+    n = len(tasks)
+    size = 1 << n
+    path = np.full((size, n), np.inf)
+    for j in range(n):
+        path[1 << j, j] = c[start, tasks[j]]
+    for s in range(1, size):
+        for j in range(n):
+            v = path[s, j]
+            if (s >> j) & 1 == 0 or v == np.inf:
+                continue
+            for k in range(n):
+                if (s >> k) & 1 == 0:
+                    w = v + c[tasks[j], tasks[k]]
+                    t = s | (1 << k)
+                    if w < path[t, k]:
+                        path[t, k] = w
+    best = np.empty(size)
+    best[0] = c[start, end]
+    for s in range(1, size):
+        b = np.inf
+        for j in range(n):
+            if (s >> j) & 1:
+                b = min(b, path[s, j] + c[tasks[j], end])
+        best[s] = b
+    return path, best
+
+
+@njit(cache=True)
+def _better(a1, a2, b1, b2, lexicographic):
+    """(a1, a2) < (b1, b2): by the first value, ties within REL_TIE broken by the second."""
+    if b1 == np.inf:
+        return a1 < np.inf
+    tie = REL_TIE * max(1.0, abs(b1))
+    if a1 < b1 - tie:
+        return True
+    return lexicographic and a1 <= b1 + tie and a2 < b2
+
+
+@njit(cache=True)
+def _split(best, n_uavs, cap, minmax):
+    """g_k over k = 1..n_uavs with every part's cost <= cap. Returns (f1, f2, choice): the value pair of
+    the full set and choice[k, S], the part of the (k+1)-th UAV (0 = idle) at level k (level 0 takes S).
+    `minmax`: minimise the longest part; else (sum, max) lexicographically."""
+    size = len(best)
+    full = size - 1
+    gs = np.where(best <= cap, best, np.inf)  # level 1: one UAV covers S
+    gm = gs.copy()
+    choice = np.zeros((n_uavs, size), dtype=np.int64)
+    idle = best[0] if best[0] <= cap else np.inf
+    for k in range(1, n_uavs):
+        ns = np.full(size, np.inf)
+        nm = np.full(size, np.inf)
+        first = full if k == n_uavs - 1 else 0  # the last level needs the full set only
+        for s in range(first, size):
+            b1, b2, pick = np.inf, np.inf, 0
+            if idle < np.inf and gs[s] < np.inf:  # the new UAV idle
+                b1, b2 = (max(gm[s], idle), gs[s] + idle) if minmax else (gs[s] + idle, max(gm[s], idle))
+            if s:
+                low = s & -s
+                others = s ^ low
+                t = others
+                while True:
+                    part = t | low
+                    cost = best[part]
+                    rest = s ^ part
+                    if cost <= cap and gs[rest] < np.inf:
+                        a_sum, a_max = cost + gs[rest], max(cost, gm[rest])
+                        a1, a2 = (a_max, a_sum) if minmax else (a_sum, a_max)
+                        if _better(a1, a2, b1, b2, not minmax):
+                            b1, b2, pick = a1, a2, part
+                    if t == 0:
+                        break
+                    t = (t - 1) & others
+            if b1 < np.inf:
+                ns[s], nm[s] = (b2, b1) if minmax else (b1, b2)
+                choice[k, s] = pick
+        gs, gm = ns, nm
+    return gs[full], gm[full], choice
+
+
+@njit(cache=True)
+def _route(path, c, start, end, tasks, s):
+    """The shortest route over subset s, read back from the Held-Karp table."""
+    n = len(tasks)
+    order = np.empty(n, dtype=np.int64)
+    count = 0
+    j, b = -1, np.inf
+    for i in range(n):
+        if (s >> i) & 1 and path[s, i] + c[tasks[i], end] < b:
+            j, b = i, path[s, i] + c[tasks[i], end]
+    while s:
+        order[count] = tasks[j]
+        count += 1
+        prev = s ^ (1 << j)
+        if prev == 0:
+            break
+        target, nxt = path[s, j], -1
+        for i in range(n):  # the predecessor whose label plus the leg gives this one exactly
+            if (prev >> i) & 1 and path[prev, i] + c[tasks[i], tasks[j]] == target:
+                nxt = i
+                break
+        s, j = prev, nxt
+    out = np.empty(count + 2, dtype=np.int64)
+    out[0], out[-1] = start, end
+    out[1:-1] = order[:count][::-1]
+    return out
+
+
+class DpSolver(Solver):
+    """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
+
+    name = "dp"
+
+    def __init__(self, max_tasks: int = MAX_TASKS):
+        super().__init__(max_tasks=max_tasks)
+        if not 1 <= max_tasks <= 30:
+            raise InputError(self.name, "max_tasks", f"must lie in [1, 30], got {max_tasks}")
+        self.max_tasks = max_tasks
+
+    @staticmethod
+    def memory(n_tasks: int, n_uavs: int) -> int:
+        """Bytes: the Held-Karp table (n 2^n floats), best and two levels of (sum, max), the choices."""
+        return (1 << n_tasks) * 8 * (n_tasks + 5 + n_uavs)
+
+    def _tables(self, problem: Problem, n_uavs: int):
+        if problem.balance:
+            raise InputError(
+                self.name, "balance", "eq. 9 does not decompose over the UAVs' subsets: use an ilp-* solver"
+            )
+        n = len(problem.tasks)
+        if n > self.max_tasks:
+            raise InputError(self.name, "tasks", f"{n} tasks; dp is limited to {self.max_tasks} (max_tasks)")
+        need = self.memory(n, n_uavs)
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        if need > avail // 2:
+            raise InputError(
+                self.name, "tasks", f"{n} tasks need ~{need / 2**30:.1f} GiB, more than half of what is free"
+            )
+        tasks = np.asarray(problem.tasks, dtype=np.int64)
+        c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
+        path, best = _held_karp(c, problem.start, problem.end, tasks)
+        return c, tasks, path, best
+
+    def _cap(self, problem: Problem) -> float:
+        limit = problem.max_route_length
+        return np.inf if limit is None else limit * (1 + 1e-9)
+
+    def _routes(self, problem, c, tasks, path, choice, n_uavs) -> list[list[int]]:
+        routes, s = [], (1 << len(tasks)) - 1
+        for k in range(n_uavs - 1, 0, -1):
+            part = int(choice[k, s])
+            routes.append(_route(path, c, problem.start, problem.end, tasks, part).tolist())
+            s ^= part
+        routes.append(_route(path, c, problem.start, problem.end, tasks, s).tolist())
+        return routes[::-1]
+
+    def _lexicographic(self, problem, tables, n_uavs, objective, cap):
+        c, tasks, path, best = tables
+        if objective == "max":
+            _, f2, _ = _split(best, n_uavs, cap, True)
+            if f2 == np.inf:
+                return None
+            cap = min(cap, f2 * (1 + REL_TIE))
+        f1, _, choice = _split(best, n_uavs, cap, False)
+        return None if f1 == np.inf else self._routes(problem, c, tasks, path, choice, n_uavs)
+
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
+        tables = self._tables(problem, n_uavs)
+        routes = self._lexicographic(problem, tables, n_uavs, objective, self._cap(problem))
+        if routes is None:
+            return SolveResult(
+                [], "infeasible", info={"reason": "no split keeps every route within the limit"}
+            )
+        f1, f2 = problem.objectives(routes)
+        return SolveResult(routes, "optimal", f1=f1, f2=f2, bound=f1 if objective == "sum" else f2)
+
+    def pareto(
+        self, problem: Problem, n_uavs: int, time_limit: float | None = None
+    ) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
+        """The exact front by epsilon-constraint over the DP, sorted by f1. Returns (points, complete)."""
+        deadline = None if time_limit is None else time.perf_counter() + time_limit
+        if not problem.tasks:
+            routes = [[problem.start, problem.end] for _ in range(n_uavs)]
+            return [(*problem.objectives(routes), routes)], True
+        tables = self._tables(problem, n_uavs)
+        points, cap = [], self._cap(problem)
+        while True:
+            routes = self._lexicographic(problem, tables, n_uavs, "sum", cap)
+            if routes is None:
+                return points, True
+            f1, f2 = problem.objectives(routes)
+            points.append((f1, f2, routes))
+            if deadline is not None and time.perf_counter() > deadline:
+                return points, False
+            cap = f2 - max(REL_TIE * abs(f2), 1e-12)  # strictly shorter routes from now on
