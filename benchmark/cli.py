@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from solvers.errors import InputError
-from solvers.instance import MODELS
+from solvers.instance import MAX_UAVS, MODELS
 from solvers.interface import OBJECTIVES, Budget
 from solvers.problem import Problem
 from solvers.registry import SOLVERS, get_solver
@@ -283,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("solve", help="solve one instance with one solver and validate the routes")
     c.add_argument("file", metavar="FILE")
     c.add_argument("--solver", required=True, help=f"solver name ({', '.join(sorted(SOLVERS))})")
-    c.add_argument("--uavs", type=_positive(int), required=True, help="fleet size N_v")
+    c.add_argument("--uavs", type=_positive(int, MAX_UAVS), required=True, help="fleet size N_v")
     c.add_argument(
         "--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)"
     )
@@ -379,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--layout", choices=("uniform", "clustered"), default="uniform")
     c.add_argument("--map", type=_map_size, default=(100.0, 100.0), metavar="WxH", help="map size in metres")
     c.add_argument("--closed", action="store_true", help="end depot = start depot")
-    c.add_argument("--fleet", type=_positive(int), nargs="+", default=[2, 4], metavar="N_V")
+    c.add_argument("--fleet", type=_positive(int, MAX_UAVS), nargs="+", default=[2, 4], metavar="N_V")
     c.add_argument(
         "--out",
         type=_output_file(".toml"),

@@ -10,6 +10,7 @@ import numpy as np
 import shapely
 
 MODELS = ("grid", "visibility", "euclidean")
+MAX_UAVS = 1000  # a larger fleet is a typo
 METRICS = ("exact", "nint", "att", "geo")  # euclidean model: real, TSPLIB EUC_2D, ATT, GEO
 
 

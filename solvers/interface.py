@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError
+from .instance import MAX_UAVS
 from .problem import Problem, Route
 
 OBJECTIVES = ("sum", "max")  # f1 (eq. 2) or f2 (eq. 3)
@@ -49,8 +50,14 @@ class Solver(ABC):
     ) -> SolveResult:
         if objective not in OBJECTIVES:
             raise InputError("--objective", "objective", f"unknown objective {objective!r} (known: sum, max)")
-        if isinstance(n_uavs, bool) or not isinstance(n_uavs, int | np.integer) or n_uavs < 1:
-            raise InputError("--uavs", "n_uavs", f"fleet size must be an integer >= 1, got {n_uavs!r}")
+        if (
+            isinstance(n_uavs, bool)
+            or not isinstance(n_uavs, int | np.integer)
+            or not 1 <= n_uavs <= MAX_UAVS
+        ):
+            raise InputError(
+                "--uavs", "n_uavs", f"fleet size must be an integer in [1, {MAX_UAVS}], got {n_uavs!r}"
+            )
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise InputError("--seed", "seed", f"must be an integer >= 0, got {seed!r}")
         rng = np.random.default_rng(seed)

@@ -99,6 +99,8 @@ def _check_paths(problem: Problem, legs, rep: Report) -> None:
     obstacles = Obstacles(inst.obstacles, inst.clearance) if inst.obstacles else None
     for a, b in legs:
         p = costs.path(a, b)
+        if len(p) == 1:  # two waypoints at one place: a path of one point
+            p = np.vstack([p, p])
         if len(p) < 2 or not (np.allclose(p[0], inst.xy[a]) and np.allclose(p[-1], inst.xy[b])):
             rep.violations.append(f"leg {inst.ids[a]}->{inst.ids[b]}: path does not join its waypoints")
             continue

@@ -7,6 +7,7 @@ written outside the results folder.
 """
 
 import contextlib
+import copy
 import io
 import math
 import os
@@ -58,11 +59,11 @@ def _mutate(doc, draw):
     if op == "drop":
         del parent[last]
     elif op == "duplicate" and isinstance(parent, list):
-        parent.insert(last, parent[last])
+        parent.insert(last, copy.deepcopy(parent[last]))
     elif op == "rename" and isinstance(parent, dict):
         parent[last + draw(st.sampled_from(["_", "x", "s"]))] = parent.pop(last)
     else:
-        parent[last] = draw(st.sampled_from(ODD_VALUES))
+        parent[last] = copy.deepcopy(draw(st.sampled_from(ODD_VALUES)))
 
 
 @st.composite

@@ -18,9 +18,11 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from solvers.costs.geometry import Obstacles
 from solvers.errors import InputError
-from solvers.instance import Fleet, Instance, Reference
+from solvers.instance import MAX_UAVS, Fleet, Instance, Reference
 
-Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+MAX_COORDINATE = 1e7  # metres: 10,000 km, beyond any mission; keeps the geometry's arithmetic exact enough
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Pair = Annotated[list[Coordinate], Field(min_length=2, max_length=2)]
 TSPLIB_METRICS = {"EUC_2D": "exact", "ATT": "att", "GEO": "geo"}
 MTSPLIB_FLEETS = (2, 3, 5, 7)  # the MTSPLib convention, for a bare .tsp file
 
@@ -33,7 +35,7 @@ class _Strict(BaseModel):
 
 class _Map(_Strict):
     model: Literal["grid", "visibility", "euclidean"]
-    bounds: Annotated[list[float], Field(min_length=4, max_length=4)] | None = None
+    bounds: Annotated[list[Coordinate], Field(min_length=4, max_length=4)] | None = None
     resolution: float = 1.0
     clearance: float = 0.0
     metric: Literal["exact", "nint", "att", "geo"] = "exact"
@@ -46,8 +48,8 @@ class _Depots(_Strict):
 
 class _Waypoint(_Strict):
     id: int
-    x: float
-    y: float
+    x: Coordinate
+    y: Coordinate
 
 
 class _Segment(_Strict):
@@ -60,9 +62,9 @@ class _Polygon(_Strict):
 
 
 class _Bar(_Strict):  # the paper's horizontal bars
-    x_from: float
-    x_to: float
-    y: float
+    x_from: Coordinate
+    x_to: Coordinate
+    y: Coordinate
 
 
 def _obstacle_kind(v) -> str | None:
@@ -197,11 +199,13 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
         _fail(src, "fleet.sizes", "empty list")
     if min(f.sizes) < 1:
         _fail(src, "fleet.sizes", f"fleet size must be at least 1, got {min(f.sizes)}")
+    if max(f.sizes) > MAX_UAVS:
+        _fail(src, "fleet.sizes", f"fleet size must be at most {MAX_UAVS}, got {max(f.sizes)}")
     if f.max_flight_time is not None and f.max_flight_time <= 0:
         _fail(src, "fleet.max_flight_time", f"must be positive, got {f.max_flight_time:g}")
     for i, r in enumerate(spec.reference):
-        if r.n_uavs < 1:
-            _fail(src, f"reference[{i}].n_uavs", f"fleet size must be at least 1, got {r.n_uavs}")
+        if not 1 <= r.n_uavs <= MAX_UAVS:
+            _fail(src, f"reference[{i}].n_uavs", f"fleet size must lie in [1, {MAX_UAVS}], got {r.n_uavs}")
     xy = np.array([[w.x, w.y] for w in spec.waypoints], dtype=float)
     geoms = [_geometry(o, i, src) for i, o in enumerate(spec.obstacles)]
     _check_waypoints(src, ids, xy, m.bounds, geoms, m.clearance)
@@ -331,8 +335,8 @@ def read_mtsp_txt(path: Path) -> Instance:
     if len(head) < 3 or head[1] not in TSPLIB_METRICS or not all(re.fullmatch(r"\d+", t) for t in head[2:]):
         _fail(src, "header", f"expected `name DIST [n] m`, got {' '.join(head)!r}")
     m = int(head[-1])
-    if m < 1:
-        _fail(src, "header", f"fleet size must be at least 1, got {m}")
+    if not 1 <= m <= MAX_UAVS:
+        _fail(src, "header", f"fleet size must lie in [1, {MAX_UAVS}], got {m}")
     try:
         rows = np.array([[float(t) for t in ln] for ln in lines[1:]])
     except ValueError as e:

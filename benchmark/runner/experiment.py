@@ -20,7 +20,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from solvers.errors import InputError
-from solvers.instance import MODELS
+from solvers.instance import MAX_UAVS, MODELS
 from solvers.registry import front_solvers, get_solver
 
 from .. import ROOT, __version__
@@ -50,7 +50,7 @@ class _SolverSpec(_Strict):
 class _Group(_Strict):
     instances: Annotated[list[str], Field(min_length=1)]
     models: list[Literal["grid", "visibility", "euclidean"]] | None = None  # default: each file's own
-    fleet: list[Annotated[int, Field(ge=1)]] | None = None  # default: each file's fleet.sizes
+    fleet: list[Annotated[int, Field(ge=1, le=MAX_UAVS)]] | None = None  # default: each file's fleet.sizes
     objectives: list[Literal["sum", "max", "pareto"]] = ["max"]
     solvers: Annotated[list[_SolverSpec], Field(min_length=1)]
 
