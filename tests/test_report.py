@@ -134,5 +134,5 @@ def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report)
     assert fleet.N_v.tolist() == [2] and {"exact grid", "exact visibility"} <= set(dist.columns)
     assert fleet["exact grid"].iloc[0] == pytest.approx(50.6274, abs=1e-4)
     assert (fleet["aco grid min"] >= fleet["exact grid"] - 1e-9).all()
-    assert "lies below the exact grid optimum of f1 for N_v = 2" in index
+    assert "lies below it for N_v = 2 (the exact grid optimum of f1)" in index
     assert "its T_max is not f2 / speed" in index

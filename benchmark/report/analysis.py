@@ -108,9 +108,9 @@ def table4_notes(tables: dict[str, pd.DataFrame]) -> list[str]:
             continue
         below = dist[dist["paper min"] < dist[f"exact {model}"] - 1e-9].N_v.tolist()
         above = dist[dist["paper min"] > dist[f"exact {model}"] + 1e-9].N_v.tolist()
+        sides = [f"{word} it for N_v = {_list(v)}" for word, v in (("below", below), ("above", above)) if v]
         notes.append(
-            f"Dist: the paper's minimum lies below the exact {model} optimum of f1 for N_v = "
-            f"{_list(below)} and above it for N_v = {_list(above)}."
+            f"Dist: the paper's minimum lies {' and '.join(sides)} (the exact {model} optimum of f1)."
         )
     if any(c.startswith("exact") for c in dist) and len(notes) == 2:
         notes.append(
@@ -140,7 +140,7 @@ def table4_notes(tables: dict[str, pd.DataFrame]) -> list[str]:
 
 
 def _list(values) -> str:
-    return ", ".join(map(str, values)) if values else "none"
+    return ", ".join(map(str, values))
 
 
 def mean_ci(values: np.ndarray, level: float = 0.90, axis: int = 0):
