@@ -141,6 +141,7 @@ def cmd_solve(args) -> int:
         "gap": result.info.get("gap"),
         "routes": problem.to_ids(result.routes),
         "wall_time": result.wall_time,
+        "setup_time": result.setup_time,
         "valid": report.valid,
         "violations": report.violations,
     }
@@ -149,7 +150,8 @@ def cmd_solve(args) -> int:
     else:
         print(
             f"{inst.name} · {args.solver} · {problem.costs.name} model · N_v = {args.uavs} · "
-            f"objective {args.objective} · status {result.status} · {result.wall_time * 1e3:.1f} ms"
+            f"objective {args.objective} · status {result.status} · {result.wall_time * 1e3:.1f} ms "
+            f"(+ {result.setup_time * 1e3:.0f} ms one-off setup)"
         )
         print(f"f1 = {report.f1:.4f} m   f2 = {report.f2:.4f} m   T_max = {report.t_max:.2f} s")
         for u, (route, length) in enumerate(zip(out["routes"], report.route_lengths), 1):

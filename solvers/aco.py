@@ -33,7 +33,7 @@ relocate / swap between routes, first improvement, aimed at the active objective
 `max`, a move must lower the longer of the two routes it touches). It assumes a symmetric cost matrix
 (all of uavbench's cost models are symmetric).
 
-The whole iteration loop runs in compiled code; numba's generator is seeded inside it from the run's
+The whole iteration loop runs in compiled code with its own xoshiro256+ generator, seeded from the run's
 numpy Generator, so one seed gives the same archive bit for bit. The clock is read once per iteration
 (through `numba.objmode`) for the wall-time budget.
 """
@@ -61,29 +61,78 @@ def _clock():
     return t
 
 
+# xoshiro256+ (Blackman and Vigna): four uint64 words of state, a double in [0, 1) per call; cheaper than
+# numba's np.random in the construction loop, where two draws a step are a large part of the work.
+_U = np.uint64
+
+
 @njit(cache=True)
-def _construct(
-    c, eta_b, tau1, tau2, tau0_1, tau0_2, s, t, tasks, m, q0, q1, a1, a2, p0, rho, limit, rt, cnt, length
-):
-    """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck."""
+def _seed_state(seed):
+    """splitmix64 expands one seed into the generator's four words."""
+    state = np.empty(4, dtype=np.uint64)
+    x = _U(seed)
+    for k in range(4):
+        x += _U(0x9E3779B97F4A7C15)
+        z = x
+        z = (z ^ (z >> _U(30))) * _U(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> _U(27))) * _U(0x94D049BB133111EB)
+        state[k] = z ^ (z >> _U(31))
+    return state
+
+
+@njit(cache=True, inline="always")
+def _random(s):
+    result = s[0] + s[3]
+    t = s[1] << _U(17)
+    s[2] ^= s[0]
+    s[3] ^= s[1]
+    s[1] ^= s[2]
+    s[0] ^= s[3]
+    s[2] ^= t
+    s[3] = (s[3] << _U(45)) | (s[3] >> _U(19))
+    return (result >> _U(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
+def _weight(eta_b, tau1, tau2, i, k, a1, a2):
+    """tau1^alpha1 · tau2^alpha2 · eta^beta of link i -> k (eq. 12), kept in a table and refreshed
+    whenever a pheromone on the link changes (eqs. 13-15)."""
+    return max(
+        eta_b[i, k]
+        * (tau1[i, k] if a1 == 1.0 else tau1[i, k] ** a1)
+        * (tau2[i, k] if a2 == 1.0 else tau2[i, k] ** a2),
+        1e-300,
+    )
+
+
+@njit(cache=True, inline="always")  # a call per group would cost more than its work
+def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
+    """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck.
+    ph = (eta^beta, weights, tau1, tau2); prm = (q0, q1, alpha1, alpha2, p0, rho, tau0_1, tau0_2, limit);
+    `work` holds scratch arrays (free task list in index order, values, positions, able ants); rs the
+    generator's state."""
+    eta_b, w, tau1, tau2 = ph
+    q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit = prm
     nt = len(tasks)
-    free = np.ones(nt, dtype=np.bool_)
-    pos = np.full(m, s)
+    free, values, pos, can = work
+    free[:nt] = tasks  # the unassigned tasks, in index order
+    n_free = nt
+    pos[:] = s
     length[:] = 0.0
     cnt[:] = 0
-    values = np.empty(nt)
-    can = np.ones(m, dtype=np.bool_)
+    can[:] = True
     for _ in range(nt):
         if limit < np.inf:  # which ants can still take some task and make it to the end depot
             for a in range(m):
                 can[a] = False
-                for j in range(nt):
-                    if free[j] and length[a] + c[pos[a], tasks[j]] + c[tasks[j], t] <= limit:
+                for f in range(n_free):
+                    j = free[f]
+                    if length[a] + c[pos[a], j] + c[j, t] <= limit:
                         can[a] = True
                         break
             if not can.any():
                 return False
-        r = np.random.random()  # eq. 10
+        r = _random(rs)  # eq. 10
         if r < q0 + q1:
             best = -1
             for a in range(m):
@@ -93,7 +142,7 @@ def _construct(
                     best = a
             a = best
         else:
-            k = np.random.randint(can.sum())
+            k = min(int(_random(rs) * can.sum()), can.sum() - 1)
             for a in range(m):
                 if can[a]:
                     if k == 0:
@@ -101,41 +150,39 @@ def _construct(
                     k -= 1
         i = pos[a]
         total, arg, vmax = 0.0, -1, -1.0
-        for j in range(nt):  # eq. 12
-            values[j] = 0.0
-            if free[j] and (limit == np.inf or length[a] + c[i, tasks[j]] + c[tasks[j], t] <= limit):
-                k = tasks[j]
-                v = (
-                    eta_b[i, k]
-                    * (tau1[i, k] if a1 == 1.0 else tau1[i, k] ** a1)
-                    * (tau2[i, k] if a2 == 1.0 else tau2[i, k] ** a2)
-                )
-                v = max(v, 1e-300)
-                values[j] = v
-                total += v
-                if v > vmax:
-                    vmax, arg = v, j
-        if np.random.random() >= p0:
-            x = np.random.random() * total
-            for j in range(nt):
-                if values[j] > 0.0:
-                    arg = j
-                    x -= values[j]
+        wi = w[i]
+        for f in range(n_free):  # eq. 12 over the free tasks, in index order
+            k = free[f]
+            v = wi[k] if limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit else 0.0
+            values[f] = v
+            total += v
+            if v > vmax:
+                vmax, arg = v, f
+        if _random(rs) >= p0:
+            x = _random(rs) * total
+            for f in range(n_free):
+                if values[f] > 0.0:
+                    arg = f
+                    x -= values[f]
                     if x <= 0.0:
                         break
-        k = tasks[arg]
+        k = free[arg]
         tau1[i, k] = (1 - rho) * tau1[i, k] + rho * tau0_1  # eq. 13
         tau2[i, k] = (1 - rho) * tau2[i, k] + rho * tau0_2
+        w[i, k] = _weight(eta_b, tau1, tau2, i, k, a1, a2)
         rt[a, cnt[a]] = k
         cnt[a] += 1
         length[a] += c[i, k]
         pos[a] = k
-        free[arg] = False
+        n_free -= 1
+        for f in range(arg, n_free):
+            free[f] = free[f + 1]
     for a in range(m):
         i = pos[a]
         length[a] += c[i, t]
         tau1[i, t] = (1 - rho) * tau1[i, t] + rho * tau0_1
         tau2[i, t] = (1 - rho) * tau2[i, t] + rho * tau0_2
+        w[i, t] = _weight(eta_b, tau1, tau2, i, t, a1, a2)
     return True
 
 
@@ -227,7 +274,7 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
         length[a] = _route_len(c, s, t, rt, a, cnt[a])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _archive_insert(f1, f2, rt, cnt, arch_f, arch_rt, arch_cnt, size):
     """Add (f1, f2) to the non-dominated archive; equal vectors are duplicates. Returns the new size."""
     for k in range(size):
@@ -250,8 +297,11 @@ def _archive_insert(f1, f2, rt, cnt, arch_f, arch_rt, arch_cnt, size):
 
 
 @njit(cache=True)
-def _global_update(tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size):
+def _global_update(
+    ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
+):
     """Eqs. 14-15 on the links of the archive's solutions (the largest deposit of a link, once)."""
+    eta_b, w, tau1, tau2 = ph
     for phase in range(3):  # 0: collect deposits, 1: apply, 2: reset
         for k in range(size):
             g1, g2 = 1.0 / arch_f[k, 0], 1.0 / (m * arch_f[k, 1])
@@ -264,9 +314,10 @@ def _global_update(tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arc
                     if phase == 0:
                         d1[i, j], d2[i, j] = max(d1[i, j], g1), max(d2[i, j], g2)
                     elif phase == 1:
-                        if d1[i, j] > 0.0 and (deposit_p >= 1.0 or np.random.random() < deposit_p):
+                        if d1[i, j] > 0.0 and (deposit_p >= 1.0 or _random(rs) < deposit_p):
                             tau1[i, j] = (1 - rho) * tau1[i, j] + rho * d1[i, j]
                             tau2[i, j] = (1 - rho) * tau2[i, j] + rho * d2[i, j]
+                            w[i, j] = _weight(eta_b, tau1, tau2, i, j, a1, a2)
                         d1[i, j] = 0.0  # applied once
                     else:
                         d1[i, j], d2[i, j] = 0.0, 0.0
@@ -298,7 +349,7 @@ def _colony(
     init_cnt,
     archive_size,
 ):
-    np.random.seed(seed)
+    rs = _seed_state(seed)
     n, nt = c.shape[0], len(tasks)
     eta_b = np.empty_like(c)
     for i in range(n):
@@ -312,6 +363,18 @@ def _colony(
         f2_0 = max(f2_0, x)
     tau0_1, tau0_2 = 1.0 / f1_0, 1.0 / (m * f2_0)
     tau1, tau2 = np.full((n, n), tau0_1), np.full((n, n), tau0_2)
+    w = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            w[i, j] = _weight(eta_b, tau1, tau2, i, j, a1, a2)
+    ph = (eta_b, w, tau1, tau2)
+    prm = (q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit)
+    work = (
+        np.empty(max(nt, 1), dtype=np.int64),
+        np.empty(max(nt, 1)),
+        np.empty(m, dtype=np.int64),
+        np.empty(m, dtype=np.bool_),
+    )
     d1, d2 = np.zeros((n, n)), np.zeros((n, n))
     arch_f = np.empty((archive_size, 2))
     arch_rt = np.zeros((archive_size, m, max(nt, 1)), dtype=np.int64)
@@ -328,28 +391,7 @@ def _colony(
     done = 0
     for it in range(iterations):
         for g in range(n_groups):
-            ok[g] = _construct(
-                c,
-                eta_b,
-                tau1,
-                tau2,
-                tau0_1,
-                tau0_2,
-                s,
-                t,
-                tasks,
-                m,
-                q0,
-                q1,
-                a1,
-                a2,
-                p0,
-                rho,
-                limit,
-                g_rt[g],
-                g_cnt[g],
-                g_len[g],
-            )
+            ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
         if ls_mode > 0:  # local search on the iteration's best construction (by the active objective)
             best, best_v = -1, np.inf
             for g in range(n_groups):
@@ -364,7 +406,7 @@ def _colony(
                     g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
                 )
         _global_update(
-            tau1, tau2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size
+            ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
         )
         elapsed = _clock() - t0
         if it == len(hist):

@@ -1,7 +1,9 @@
 """The solver contract: `Solver(**params).solve(problem, n_uavs, objective, budget, seed) -> SolveResult`.
 
 A solver module subclasses `Solver`, implements `_solve`, and adds one line to `solvers.registry`.
-`solve` seeds the one random generator of the run, times the solver and stamps `wall_time`.
+`solve` seeds the one random generator of the run, times the solver and stamps `wall_time`. One-off
+costs of a process (numba compiling or loading its cache, a library's first start) are paid by `setup`,
+once per solver class and process, on a tiny problem, and reported apart as `setup_time`.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ class SolveResult:
     bound: float | None = None  # proven lower bound on the objective, if the solver has one
     history: list[tuple[float, float, float]] = field(default_factory=list)  # (seconds, f1, f2) improvements
     archive: list[list[Route]] = field(default_factory=list)  # non-dominated solutions, if any
-    wall_time: float = 0.0
+    wall_time: float = 0.0  # seconds in the solver, setup excluded
+    setup_time: float = 0.0  # one-off seconds this process paid before the solve (0 once set up)
     info: dict = field(default_factory=dict)
 
 
@@ -60,6 +63,7 @@ class Solver(ABC):
             )
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise InputError("--seed", "seed", f"must be an integer >= 0, got {seed!r}")
+        setup_time = self.setup()
         rng = np.random.default_rng(seed)
         t0 = time.perf_counter()
         if problem.tasks:
@@ -69,8 +73,20 @@ class Solver(ABC):
             f1, f2 = problem.objectives(routes)
             result = SolveResult(routes, "optimal", f1, f2, bound=f1 if objective == "sum" else f2)
         result.wall_time = time.perf_counter() - t0
+        result.setup_time = setup_time
         _honest_status(problem, n_uavs, result)
         return result
+
+    def setup(self) -> float:
+        """Pay this process's one-off costs for the solver class by solving a tiny problem once; the
+        seconds it took, 0.0 when already done."""
+        cls = type(self)
+        if cls.__dict__.get("_set_up"):
+            return 0.0
+        cls._set_up = True
+        t0 = time.perf_counter()
+        self._solve(_tiny(), 2, "max", Budget(time_limit=0.01, iterations=2), np.random.default_rng(0))
+        return time.perf_counter() - t0
 
     @abstractmethod
     def _solve(
@@ -96,3 +112,12 @@ def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
         return
     result.status = "infeasible"
     result.info["reason"] = "; ".join(filter(None, [result.info.get("reason"), reason]))
+
+
+def _tiny() -> Problem:
+    """Five waypoints in a row, start != end: the warm-up problem of `Solver.setup`."""
+    from .instance import Fleet, Instance
+
+    xy = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.0], [3.0, 2.0], [4.0, 0.0]])
+    inst = Instance(name="setup", ids=(1, 2, 3, 4, 5), xy=xy, start=0, end=4, fleet=Fleet((2,)))
+    return Problem.from_instance(inst, cache=False)

@@ -85,10 +85,15 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5):
     rt = np.zeros((m, len(tasks)), dtype=np.int64)
     cnt = np.zeros(m, dtype=np.int64)
     length = np.zeros(m)
-    np.random.seed(0)
-    aco._construct.py_func(
-        c, eta_b, tau1, tau2, 1.0, 1.0, 0, 0, tasks, m, q0, q1, 1.0, 1.0, p0, rho, np.inf, rt, cnt, length
+    ph = (eta_b, eta_b * tau1 * tau2, tau1, tau2)
+    prm = (q0, q1, 1.0, 1.0, p0, rho, 1.0, 1.0, np.inf)
+    work = (
+        np.empty(len(tasks), np.int64),
+        np.empty(len(tasks)),
+        np.empty(m, np.int64),
+        np.empty(m, np.bool_),
     )
+    aco._construct.py_func(c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, aco._seed_state(0))
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 
 
@@ -127,9 +132,12 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
     arch_f = np.array([[10.0, 6.0]])
     arch_rt = np.array([[[1, 3], [2, 0]]], dtype=np.int64)
     arch_cnt = np.array([[2, 1]], dtype=np.int64)
+    eta_b = np.ones((n, n))
+    w = eta_b * tau1 * tau2
     aco._global_update.py_func(
-        tau1,
-        tau2,
+        (eta_b, w, tau1, tau2),
+        1.0,
+        1.0,
         np.zeros((n, n)),
         np.zeros((n, n)),
         0,
@@ -142,7 +150,9 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
         arch_rt,
         arch_cnt,
         1,
+        aco._seed_state(0),
     )
+    assert np.allclose(w, eta_b * tau1 * tau2)  # the weights of eq. 12 follow the pheromones
     inner, depot = {(1, 3)}, {(0, 1), (3, 0), (0, 2), (2, 0)}
     for i in range(n):
         for j in range(n):
@@ -225,3 +235,19 @@ def test_cli_parameter_error_is_one_line():
     r = run_cli("solve", SEED, "--solver", "aco", "--uavs", "2", "--param", "q1=0.5")
     assert r.returncode == 2 and r.stderr.startswith("aco: q0: q0 + q1 must not exceed 1")
     assert r.stderr.count("\n") == 1
+
+
+def test_setup_is_paid_once_per_process_and_reported_apart():
+    import subprocess
+    import sys
+
+    code = (
+        "from benchmark.library.readers import read_instance; from solvers.problem import Problem;"
+        "from solvers.registry import get_solver; from solvers.interface import Budget;"
+        f"p = Problem.from_instance(read_instance({str(SEED)!r}), 'grid');"
+        "r = [get_solver(n).solve(p, 4, 'max', Budget(iterations=50)) for n in ('aco', 'aco', 'aco-ls')];"
+        "print([x.setup_time for x in r])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    first, second, other = eval(out)
+    assert first > 0 and second == 0.0 and other > 0  # per solver class, once per process

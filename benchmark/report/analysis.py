@@ -66,6 +66,7 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             "at reference %": g.apply(lambda x: 100 * (x.gap_pct < 1e-6).mean(), include_groups=False),
             "success %": g.success.mean() * 100,
             "median time s": g.wall_time.median(),
+            "median setup s": g.setup_time.median(),  # one-off per process, not in the time
         }
     )
     return out.reset_index().round(3)

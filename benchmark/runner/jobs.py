@@ -38,6 +38,7 @@ def execute(job: dict) -> dict:
     problem = Problem.from_instance(read_instance(path if path.is_absolute() else ROOT / path), job["model"])
     solver = get_solver(job["solver"], **job["params"])
     m = job["n_uavs"]
+    setup_time = solver.setup()  # timed apart: not part of the job's wall or CPU time
     cpu0 = time.process_time()
     if job["objective"] == "pareto":
         t0 = time.perf_counter()
@@ -59,6 +60,7 @@ def execute(job: dict) -> dict:
     out = {
         "status": status,
         "wall_time": wall,
+        "setup_time": setup_time,
         "cpu_time": cpu,
         "bound": bound,
         "gap": info.get("gap"),

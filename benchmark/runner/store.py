@@ -18,6 +18,7 @@ CREATE TABLE IF NOT EXISTS results (
     instance_hash TEXT, n_waypoints INTEGER, model TEXT, solver TEXT, params TEXT, n_uavs INTEGER,
     objective TEXT, repetition INTEGER, seed INTEGER, iterations INTEGER, time_limit REAL,
     status TEXT, f1 REAL, f2 REAL, t_max REAL, wall_time REAL, cpu_time REAL, bound REAL, gap REAL,
+    setup_time REAL,
     valid INTEGER, violations TEXT, message TEXT, routes TEXT, history TEXT, archive TEXT, finished TEXT
 );
 CREATE TABLE IF NOT EXISTS runs (
@@ -35,6 +36,10 @@ class Store:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(SCHEMA)
+        columns = {row[1] for row in self.db.execute("PRAGMA table_info(results)")}
+        if "setup_time" not in columns:  # a store written before setup times were kept
+            with self.db:
+                self.db.execute("ALTER TABLE results ADD COLUMN setup_time REAL")
 
     def keys(self) -> set[str]:
         return {k for (k,) in self.db.execute("SELECT key FROM results")}
@@ -76,6 +81,7 @@ class Store:
                     "f2",
                     "t_max",
                     "wall_time",
+                    "setup_time",
                     "cpu_time",
                     "bound",
                     "gap",
