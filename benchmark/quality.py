@@ -3,24 +3,33 @@
 Suites: `mtsplib` (eil51, berlin52, eil76, rat99 with m = 2, 3, 5, 7) and `mils200` (the He-Hao-Xia
 instances of at most 200 cities), one time-limited run each, in parallel processes, one core each; and
 `seed`: the seed map under the grid model, the paper's protocol (20 seeds x 1000 iterations) against the
-exact f2 optimum from `ilp-highs`, for every fleet size.
+exact f2 optimum from `ilp-highs`, for every fleet size; `fronts`: the hypervolume ratio of the solver's
+archive to the exact Pareto front (`dp`) on the seed map (grid and visibility, every fleet size) and on
+generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each.
 """
 
 from __future__ import annotations
 
+import itertools
 import statistics
+import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
 
 from solvers.interface import Budget
 from solvers.problem import Problem
 from solvers.registry import get_solver
 from solvers.validator import validate
 
+from .library.generate import generate
 from .library.readers import read_instance
 from .library.references import INSTANCES, load_references
+from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
-SUITES = ("mtsplib", "mils200", "seed")
+SUITES = ("mtsplib", "mils200", "seed", "fronts")
 
 
 def suite_jobs(suite: str) -> list[tuple[str, int]]:
@@ -69,12 +78,54 @@ def seed_suite(solver: str, params: dict, seeds: int = 20, iterations: int = 100
         )
 
 
+def front_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
+    """(label, problem, fleet sizes) of the `fronts` suite."""
+    seed_map = read_instance(INSTANCES / "seed" / "aguiar16.toml")
+    maps = [
+        (f"aguiar16 {m}", Problem.from_instance(seed_map, m), seed_map.fleet.sizes)
+        for m in ("grid", "visibility")
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, seed in itertools.product((10, 12, 14), (1, 2)):
+            path = Path(tmp) / f"gen{n}-{seed}.toml"
+            path.write_text(generate(n, 6, seed, "uniform", 60.0, 40.0, seed == 2, (2, 3)))
+            closed = "closed" if seed == 2 else "open"
+            maps.append((f"generated {n} wp {closed}", Problem.from_instance(read_instance(path)), (2, 3)))
+    return maps
+
+
+def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1000) -> None:
+    print(
+        f"fronts: {solver}, {seeds} seeds x {iterations} iterations, hypervolume ratio of the archive to the "
+        "exact front (dp), normalised by its ideal and nadir points, reference (1.1, 1.1)"
+    )
+    print(f"{'map':<28} {'N_v':>3} {'front':>5} {'median ratio':>12} {'worst':>7} {'ms a run':>9}")
+    ratios = []
+    for label, problem, sizes in front_maps():
+        for m in sizes:
+            exact = np.array([(a, b) for a, b, _ in get_solver("dp").pareto(problem, m)[0]])
+            runs = [
+                get_solver(solver, **params).solve(problem, m, "max", Budget(iterations=iterations), seed=k)
+                for k in range(seeds)
+            ]
+            got = [hv_ratio(np.array([problem.objectives(r) for r in res.archive]), exact) for res in runs]
+            ratios += got
+            print(
+                f"{label:<28} {m:>3} {len(exact):>5} {statistics.median(got):>12.3f} {min(got):>7.3f} "
+                f"{statistics.median(r.wall_time for r in runs) * 1e3:>9.1f}",
+                flush=True,
+            )
+    print(f"median ratio {statistics.median(ratios):.3f} over {len(ratios)} runs (goal >= 0.95)")
+
+
 def main(args) -> int:
     refs = load_references()
     params = dict(args.param or [])
     if "seed" in args.suite:
         seed_suite(args.solver, params)
-    jobs = [job for suite in args.suite if suite != "seed" for job in suite_jobs(suite)]
+    if "fronts" in args.suite:
+        fronts_suite(args.solver, params)
+    jobs = [job for suite in args.suite if suite in ("mtsplib", "mils200") for job in suite_jobs(suite)]
     if not jobs:
         return 0
     print(

@@ -52,6 +52,7 @@ from .problem import Problem
 
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
 PAPER_ITERATIONS = 1000
+ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
 
 
 @njit(cache=True)
@@ -203,21 +204,89 @@ def _node(rt, a, n, p, s, t):
 
 
 @njit(cache=True)
-def _better(old_a, old_b, new_a, new_b, max_mode, limit):
-    if new_a > limit + 1e-9 or new_b > limit + 1e-9:
+def _better(old_a, old_b, new_a, new_b, max_mode, cap, room):
+    """Is a move that changes two routes' lengths an improvement? Sum mode: f1 drops and no route
+    exceeds `cap` (the flight-time limit, or an f2 bound: f1 descent under an epsilon on f2).
+    Max mode: the longer of the two routes shortens (or stays, with a lower sum), and f1 grows by at
+    most `room` (f2 descent under an epsilon on f1)."""
+    if new_a > cap + 1e-9 or new_b > cap + 1e-9:
         return False
     if max_mode:
+        if new_a + new_b - old_a - old_b > room:
+            return False
         oa, na = max(old_a, old_b), max(new_a, new_b)
         return na < oa - 1e-9 or (na <= oa + 1e-12 and new_a + new_b < old_a + old_b - 1e-9)
     return new_a + new_b < old_a + old_b - 1e-9
 
 
 @njit(cache=True)
-def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
-    """2-opt inside routes, relocate and swap between routes; first improvement until none is left."""
+def _empty_route(c, s, t, m, rt, cnt, length, cap, a, tmp_rt, tmp_cnt, tmp_len):
+    """Idle UAV a: insert each of its tasks at the cheapest place in the other routes (within `cap`).
+    Applied, and True, if that lowers f1."""
+    tmp_rt[:] = rt
+    tmp_cnt[:] = cnt
+    tmp_len[:] = length
+    tmp_cnt[a] = 0
+    tmp_len[a] = c[s, t]
+    for p in range(cnt[a]):
+        x = rt[a, p]
+        best, bb, bj = np.inf, -1, -1
+        for b in range(m):
+            if b == a:
+                continue
+            nb = tmp_cnt[b]
+            for j in range(nb + 1):
+                pb, qb = _node(tmp_rt, b, nb, j - 1, s, t), _node(tmp_rt, b, nb, j, s, t)
+                add = c[pb, x] + c[x, qb] - c[pb, qb]
+                if add < best and tmp_len[b] + add <= cap + 1e-9:
+                    best, bb, bj = add, b, j
+        if bb < 0:
+            return False
+        nb = tmp_cnt[bb]
+        for q in range(nb, bj, -1):
+            tmp_rt[bb, q] = tmp_rt[bb, q - 1]
+        tmp_rt[bb, bj] = x
+        tmp_cnt[bb] += 1
+        tmp_len[bb] += best
+    if tmp_len.sum() >= length.sum() - 1e-9:
+        return False
+    rt[:] = tmp_rt
+    cnt[:] = tmp_cnt
+    length[:] = tmp_len
+    return True
+
+
+@njit(cache=True)
+def _kick(m, rt, cnt, rs):
+    """Two random relocations (a task to a random place in another route): the perturbation of an
+    iterated local search, so that descents from one archive member do not all end in one optimum."""
+    for _ in range(2):
+        a, b = int(_random(rs) * m), int(_random(rs) * m)
+        if a == b or cnt[a] == 0:
+            continue
+        i, j = int(_random(rs) * cnt[a]), int(_random(rs) * (cnt[b] + 1))
+        x = rt[a, i]
+        for q in range(i, cnt[a] - 1):
+            rt[a, q] = rt[a, q + 1]
+        cnt[a] -= 1
+        for q in range(cnt[b], j, -1):
+            rt[b, q] = rt[b, q - 1]
+        rt[b, j] = x
+        cnt[b] += 1
+
+
+@njit(cache=True)
+def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp_cnt, tmp_len):
+    """2-opt inside routes, relocate and swap between routes, and (sum mode) emptying a route; first
+    improvement until none is left. Every move keeps each task exactly once and never worsens the
+    objective of its mode (see `_better`)."""
     improved, passes = True, 0
     while improved and passes < 100:
         improved, passes = False, passes + 1
+        if not max_mode:  # an idle UAV can be cheaper than a spread (eq. 10 puts every UAV to work)
+            for a in range(m):
+                if cnt[a] and _empty_route(c, s, t, m, rt, cnt, length, cap, a, tmp_rt, tmp_cnt, tmp_len):
+                    improved = True
         for a in range(m):  # 2-opt: reverse rt[a, i..j]
             n = cnt[a]
             for i in range(n - 1):
@@ -242,7 +311,10 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
                     for j in range(nb + 1):
                         pb, qb = _node(rt, b, nb, j - 1, s, t), _node(rt, b, nb, j, s, t)
                         add = c[pb, x] + c[x, qb] - c[pb, qb]
-                        if _better(length[a], length[b], length[a] + drop, length[b] + add, max_mode, limit):
+                        room = f1cap - length.sum()
+                        if _better(
+                            length[a], length[b], length[a] + drop, length[b] + add, max_mode, cap, room
+                        ):
                             rt[a, i : cnt[a] - 1] = rt[a, i + 1 : cnt[a]].copy()
                             cnt[a] -= 1
                             rt[b, j + 1 : nb + 1] = rt[b, j:nb].copy()
@@ -265,7 +337,8 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, limit):
                         pb, nb = _node(rt, b, cnt[b], j - 1, s, t), _node(rt, b, cnt[b], j + 1, s, t)
                         da = c[pa, y] + c[y, na] - c[pa, x] - c[x, na]
                         db = c[pb, x] + c[x, nb] - c[pb, y] - c[y, nb]
-                        if _better(length[a], length[b], length[a] + da, length[b] + db, max_mode, limit):
+                        room = f1cap - length.sum()
+                        if _better(length[a], length[b], length[a] + da, length[b] + db, max_mode, cap, room):
                             rt[a, i], rt[b, j] = y, x
                             length[a] += da
                             length[b] += db
@@ -343,7 +416,7 @@ def _colony(
     deposit_p,
     depot_links,
     limit,
-    ls_mode,
+    local_search,
     seed,
     init_rt,
     init_cnt,
@@ -382,6 +455,10 @@ def _colony(
     size = 0
     if f2_0 <= limit:  # P(0) joins the archive only if it keeps the flight-time limit
         size = _archive_insert(f1_0, f2_0, init_rt, init_cnt, arch_f, arch_rt, arch_cnt, 0)
+    x_rt = np.zeros((m, max(nt, 1)), dtype=np.int64)  # local search scratch
+    x_cnt = np.zeros(m, dtype=np.int64)
+    x_len = np.zeros(m)
+    tmp = (np.zeros((m, max(nt, 1)), dtype=np.int64), np.zeros(m, dtype=np.int64), np.zeros(m))
     g_rt = np.zeros((n_groups, m, max(nt, 1)), dtype=np.int64)
     g_cnt = np.zeros((n_groups, m), dtype=np.int64)
     g_len = np.zeros((n_groups, m))
@@ -392,19 +469,53 @@ def _colony(
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
-        if ls_mode > 0:  # local search on the iteration's best construction (by the active objective)
-            best, best_v = -1, np.inf
-            for g in range(n_groups):
-                v = g_len[g].max() if ls_mode == 2 else g_len[g].sum()
-                if ok[g] and v < best_v:
-                    best, best_v = g, v
-            if best >= 0:
-                _local_search(c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit)
+        if local_search:  # the iteration's best constructions, towards f1 and towards f2
+            for max_mode in (False, True):
+                best, best_v = -1, np.inf
+                for g in range(n_groups):
+                    v = g_len[g].max() if max_mode else g_len[g].sum()
+                    if ok[g] and v < best_v:
+                        best, best_v = g, v
+                if best >= 0:
+                    _local_search(
+                        c, s, t, m, g_rt[best], g_cnt[best], g_len[best], max_mode, limit, np.inf, *tmp
+                    )
         for g in range(n_groups):
             if ok[g]:
                 size = _archive_insert(
                     g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
                 )
+        for r in range(min(size, ARCHIVE_LS) if local_search else 0):  # archive members, in turn
+            k = (it * ARCHIVE_LS + r) % size
+            # f1 descent that lets f2 rise to just below the f2 of the member's left neighbour on the
+            # front (the next smaller f1): what it finds lies between the two, or dominates the member
+            # and f2 descent that lets f1 rise to just below the f1 of its right neighbour
+            cap, f1cap, left, right = limit, np.inf, -1, -1
+            for q in range(size):
+                if arch_f[q, 0] < arch_f[k, 0] and (left < 0 or arch_f[q, 0] > arch_f[left, 0]):
+                    left = q
+                if arch_f[q, 0] > arch_f[k, 0] and (right < 0 or arch_f[q, 0] < arch_f[right, 0]):
+                    right = q
+            if left >= 0:
+                cap = min(limit, arch_f[left, 1] - 1e-9 * (1.0 + arch_f[left, 1]))
+            if right >= 0:
+                f1cap = arch_f[right, 0] - 1e-9 * (1.0 + arch_f[right, 0])
+            for mode in range(4):  # f1 descent, f2 descent, then each again after a random kick
+                x_rt[:] = arch_rt[k]
+                x_cnt[:] = arch_cnt[k]
+                if mode >= 2:
+                    _kick(m, x_rt, x_cnt, rs)
+                for a in range(m):
+                    x_len[a] = _route_len(c, s, t, x_rt, a, x_cnt[a])
+                max_mode = mode % 2 == 1
+                _local_search(
+                    c, s, t, m, x_rt, x_cnt, x_len, max_mode, limit if max_mode else cap, f1cap, *tmp
+                )
+                if x_len.max() <= limit + 1e-9:
+                    size = _archive_insert(
+                        x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
+                    )
+                k = min(k, size - 1)
         _global_update(
             ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
         )
@@ -484,7 +595,6 @@ class AcoSolver(Solver):
         for a, r in enumerate(init):
             init_rt[a, : len(r) - 2] = r[1:-1]
         limit = problem.max_route_length
-        ls_mode = 0 if not self.local_search else (2 if objective == "max" else 1)
         arch_f, arch_rt, arch_cnt, hist = _colony(
             np.ascontiguousarray(problem.matrix, dtype=np.float64),
             problem.start,
@@ -504,7 +614,7 @@ class AcoSolver(Solver):
             p["deposit_probability"],
             p["reinforce_depot_links"],
             np.inf if limit is None else float(limit),
-            ls_mode,
+            self.local_search,
             int(rng.integers(2**31 - 1)),
             init_rt,
             init_cnt,

@@ -173,27 +173,65 @@ def test_archive_rejects_duplicates_and_drops_dominated():
     assert sorted(map(tuple, f[:size].tolist())) == [(8.0, 7.0), (9.0, 4.0)]
 
 
-def test_local_search_never_worsens_its_objective(seed_problem):
+def _split(p, rng, m=3):
+    tasks = rng.permutation(p.tasks)
+    parts = np.split(tasks, np.sort(rng.choice(len(tasks), m - 1, replace=False)))
+    rt = np.zeros((m, len(tasks)), dtype=np.int64)
+    cnt = np.array([len(x) for x in parts], dtype=np.int64)
+    for a, x in enumerate(parts):
+        rt[a, : len(x)] = x
+    length = np.array([p.route_length([p.start, *x, p.end]) for x in parts])
+    return rt, cnt, length
+
+
+def _routes(p, rt, cnt):
+    return [[p.start, *rt[a, : cnt[a]], p.end] for a in range(len(cnt))]
+
+
+def _scratch(rt):
+    return np.zeros_like(rt), np.zeros(len(rt), dtype=np.int64), np.zeros(len(rt))
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_local_search_never_worsens_its_objective_and_keeps_its_epsilon(seed_problem, closed):
     p = seed_problem
-    c = p.matrix
+    if closed:  # the same map with start = end: idle UAVs are free, so emptying routes pays
+        from dataclasses import replace
+
+        p = Problem.from_instance(replace(p.instance, end=p.instance.start), "grid")
     rng = np.random.default_rng(5)
     for max_mode in (False, True):
-        for _ in range(5):
-            tasks = rng.permutation(p.tasks)
-            cuts = np.sort(rng.choice(len(tasks), 2, replace=False))
-            parts = np.split(tasks, cuts)
-            rt = np.zeros((3, len(tasks)), dtype=np.int64)
-            cnt = np.array([len(x) for x in parts], dtype=np.int64)
-            for a, x in enumerate(parts):
-                rt[a, : len(x)] = x
-            routes = [[p.start, *x, p.end] for x in parts]
-            before = p.objectives(routes)
-            length = np.array([p.route_length(r) for r in routes])
-            aco._local_search(c, p.start, p.end, 3, rt, cnt, length, max_mode, np.inf)
-            after_routes = [[p.start, *rt[a, : cnt[a]], p.end] for a in range(3)]
-            after = p.objectives(after_routes)
-            assert validate(p, after_routes, 3).valid
+        for _ in range(8):
+            rt, cnt, length = _split(p, rng)
+            before = p.objectives(_routes(p, rt, cnt))
+            cap = np.inf if max_mode else before[1]  # f1 descent under the f2 it started with
+            f1cap = before[0] * 1.05 if max_mode else np.inf  # f2 descent that may cost 5 % of f1
+            aco._local_search(
+                p.matrix, p.start, p.end, 3, rt, cnt, length, max_mode, cap, f1cap, *_scratch(rt)
+            )
+            after = p.objectives(_routes(p, rt, cnt))
+            assert validate(p, _routes(p, rt, cnt), 3).valid  # every waypoint exactly once
             assert after[1 if max_mode else 0] <= before[1 if max_mode else 0] + 1e-9
+            assert after[1] <= cap + 1e-9 and after[0] <= f1cap + 1e-9
+            assert np.allclose(length, [p.route_length(r) for r in _routes(p, rt, cnt)])
+
+
+def test_emptying_a_route_idles_a_uav_when_that_is_cheaper():
+    p = _line_problem()  # closed tours from x = 0, tasks at 1, 2, 3: one UAV for all is optimal
+    rt = np.array([[1, 0, 0], [2, 0, 0], [3, 0, 0]], dtype=np.int64)
+    cnt = np.array([1, 1, 1], dtype=np.int64)
+    length = np.array([2.0, 4.0, 6.0])
+    aco._local_search(p.matrix, 0, 0, 3, rt, cnt, length, False, np.inf, np.inf, *_scratch(rt))
+    assert sorted(cnt.tolist()) == [0, 0, 3] and length.sum() == pytest.approx(6.0)
+
+
+def test_kick_keeps_every_task_once(seed_problem):
+    rng = np.random.default_rng(1)
+    state = aco._seed_state(3)
+    for _ in range(20):
+        rt, cnt, _ = _split(seed_problem, rng, m=4)
+        aco._kick(4, rt, cnt, state)
+        assert validate(seed_problem, _routes(seed_problem, rt, cnt), 4).valid
 
 
 def test_flight_time_limit_respected_by_construction(seed_problem):

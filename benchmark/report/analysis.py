@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import moocore
 import numpy as np
 import pandas as pd
 from scipy import stats
@@ -142,6 +143,29 @@ def table4_notes(tables: dict[str, pd.DataFrame]) -> list[str]:
 
 def _list(values) -> str:
     return ", ".join(map(str, values))
+
+
+def nondominated(points: np.ndarray) -> np.ndarray:
+    """The non-dominated (f1, f2) points of a set, sorted by f1."""
+    pts = np.unique(np.asarray(points, float)[:, :2], axis=0)
+    keep, best = [], np.inf
+    for p in pts[np.lexsort((pts[:, 1], pts[:, 0]))]:
+        if p[1] < best - 1e-9:
+            keep.append(p)
+            best = p[1]
+    return np.array(keep)
+
+
+def hv_ratio(points: np.ndarray, exact: np.ndarray) -> float:
+    """Hypervolume of `points` over that of the exact front, both normalised by the exact front's ideal
+    and nadir points (a side of zero width is scaled by its ideal value instead), reference (1.1, 1.1)."""
+    exact = nondominated(exact)
+    lo, hi = exact.min(axis=0), exact.max(axis=0)
+    span = np.where(hi > lo, hi - lo, np.abs(lo))
+    norm = lambda p: (nondominated(p) - lo) / span  # noqa: E731
+    return float(
+        moocore.hypervolume(norm(points), ref=[1.1, 1.1]) / moocore.hypervolume(norm(exact), ref=[1.1, 1.1])
+    )
 
 
 def mean_ci(values: np.ndarray, level: float = 0.90, axis: int = 0):
