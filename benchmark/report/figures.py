@@ -12,7 +12,7 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from ..runner.jobs import expand  # noqa: E402
-from .analysis import mean_ci  # noqa: E402
+from .analysis import hv_ratio, mean_ci  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
 COLORS = dict(
@@ -45,7 +45,7 @@ def _front(points: np.ndarray) -> np.ndarray:
 def pareto(rows: pd.DataFrame, path) -> list[dict]:
     """Exact front, pooled ACO archives and their median attainment surface, OR-Tools points; hypervolume
     of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point
-    (1.1, 1.1)."""
+    (1.1, 1.1); and, where the exact front is known, each solver's median per-run ratio to it."""
     sets = {}
     exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
     if len(exact):
@@ -89,9 +89,18 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
                         ls="--",
                         label=f"{label.split(' ')[0]} median attainment",
                     )
-    exact_hv = next((r["hypervolume"] for r in out if r["set"] == "exact front"), None)
-    for r in out:
-        r["relative to exact"] = None if not exact_hv else r["hypervolume"] / exact_hv
+    if "exact front" in sets:  # per run: its archive's hypervolume over the exact front's (analysis.hv_ratio)
+        for r in out:
+            runs = rows[
+                (rows.solver == r["set"].split(" ")[0]) & rows.f1.notna() & (rows.objective != "pareto")
+            ]
+            ratios = [
+                hv_ratio(
+                    np.array([[a["f1"], a["f2"]] for a in x.archive] or [[x.f1, x.f2]]), sets["exact front"]
+                )
+                for x in runs.itertuples()
+            ]
+            r["median ratio to exact (per run)"] = float(np.median(ratios)) if ratios else None
     ax.set_xlabel("f1, total distance (m)")
     ax.set_ylabel("f2, longest route (m)")
     ax.legend(fontsize=7)
