@@ -287,6 +287,7 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
             for a in range(m):
                 if cnt[a] and _empty_route(c, s, t, m, rt, cnt, length, cap, a, tmp_rt, tmp_cnt, tmp_len):
                     improved = True
+        room = f1cap - length.sum()  # how much f1 may still grow (f2 descent)
         for a in range(m):  # 2-opt: reverse rt[a, i..j]
             n = cnt[a]
             for i in range(n - 1):
@@ -296,6 +297,7 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
                     if d < -1e-9:
                         rt[a, i : j + 1] = rt[a, i : j + 1][::-1].copy()
                         length[a] += d
+                        room -= d
                         improved = True
         for a in range(m):  # relocate rt[a, i] into route b before position j
             i = 0
@@ -311,7 +313,6 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
                     for j in range(nb + 1):
                         pb, qb = _node(rt, b, nb, j - 1, s, t), _node(rt, b, nb, j, s, t)
                         add = c[pb, x] + c[x, qb] - c[pb, qb]
-                        room = f1cap - length.sum()
                         if _better(
                             length[a], length[b], length[a] + drop, length[b] + add, max_mode, cap, room
                         ):
@@ -322,6 +323,7 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
                             cnt[b] += 1
                             length[a] += drop
                             length[b] += add
+                            room -= drop + add
                             done = improved = True
                             break
                     if done:
@@ -337,11 +339,11 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
                         pb, nb = _node(rt, b, cnt[b], j - 1, s, t), _node(rt, b, cnt[b], j + 1, s, t)
                         da = c[pa, y] + c[y, na] - c[pa, x] - c[x, na]
                         db = c[pb, x] + c[x, nb] - c[pb, y] - c[y, nb]
-                        room = f1cap - length.sum()
                         if _better(length[a], length[b], length[a] + da, length[b] + db, max_mode, cap, room):
                             rt[a, i], rt[b, j] = y, x
                             length[a] += da
                             length[b] += db
+                            room -= da + db
                             improved = True
     for a in range(m):  # drop accumulated rounding
         length[a] = _route_len(c, s, t, rt, a, cnt[a])
@@ -416,7 +418,7 @@ def _colony(
     deposit_p,
     depot_links,
     limit,
-    local_search,
+    ls_mode,
     seed,
     init_rt,
     init_cnt,
@@ -455,6 +457,7 @@ def _colony(
     size = 0
     if f2_0 <= limit:  # P(0) joins the archive only if it keeps the flight-time limit
         size = _archive_insert(f1_0, f2_0, init_rt, init_cnt, arch_f, arch_rt, arch_cnt, 0)
+    period = 1 + nt // 4
     x_rt = np.zeros((m, max(nt, 1)), dtype=np.int64)  # local search scratch
     x_cnt = np.zeros(m, dtype=np.int64)
     x_len = np.zeros(m)
@@ -469,24 +472,24 @@ def _colony(
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
-        if local_search:  # the iteration's best constructions, towards f1 and towards f2
-            for max_mode in (False, True):
-                best, best_v = -1, np.inf
-                for g in range(n_groups):
-                    v = g_len[g].max() if max_mode else g_len[g].sum()
-                    if ok[g] and v < best_v:
-                        best, best_v = g, v
-                if best >= 0:
-                    _local_search(
-                        c, s, t, m, g_rt[best], g_cnt[best], g_len[best], max_mode, limit, np.inf, *tmp
-                    )
+        if ls_mode > 0:  # the iteration's best construction, towards the active objective
+            best, best_v = -1, np.inf
+            for g in range(n_groups):
+                v = g_len[g].max() if ls_mode == 2 else g_len[g].sum()
+                if ok[g] and v < best_v:
+                    best, best_v = g, v
+            if best >= 0:
+                _local_search(
+                    c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit, np.inf, *tmp
+                )
         for g in range(n_groups):
             if ok[g]:
                 size = _archive_insert(
                     g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
                 )
-        for r in range(min(size, ARCHIVE_LS) if local_search else 0):  # archive members, in turn
-            k = (it * ARCHIVE_LS + r) % size
+        # archive members, in turn, every `period` iterations (a descent costs ~ n^2: rarer on large maps)
+        for r in range(min(size, ARCHIVE_LS) if ls_mode > 0 and it % period == 0 else 0):
+            k = (it // period * ARCHIVE_LS + r) % size
             # f1 descent that lets f2 rise to just below the f2 of the member's left neighbour on the
             # front (the next smaller f1): what it finds lies between the two, or dominates the member
             # and f2 descent that lets f1 rise to just below the f1 of its right neighbour
@@ -614,7 +617,7 @@ class AcoSolver(Solver):
             p["deposit_probability"],
             p["reinforce_depot_links"],
             np.inf if limit is None else float(limit),
-            self.local_search,
+            0 if not self.local_search else (2 if objective == "max" else 1),
             int(rng.integers(2**31 - 1)),
             init_rt,
             init_cnt,
