@@ -30,7 +30,7 @@ EXPERIMENTS = ROOT / "benchmark" / "experiments"
 MAX_SECONDS = 7 * 86400.0  # a week: longer budgets are typos (and overflow timers)
 MAX_ITERATIONS = 10**9
 MAX_JOBS = 100_000  # a typo such as repetitions = 10**9 fails before it fills the memory
-OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (ILP solvers only)
+OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (solvers with a `pareto` method: dp, ilp-*)
 
 
 class _Strict(BaseModel):
