@@ -134,14 +134,16 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
             if not can.any():
                 return False
         r = _random(rs)  # eq. 10
-        if r < q0 + q1:
-            best = -1
-            for a in range(m):
-                if can[a] and (
-                    best < 0 or (length[a] < length[best] if r < q0 else length[a] > length[best])
-                ):
-                    best = a
-            a = best
+        if r < q0:  # the ant of least partial cost (eq. 11)
+            a = -1
+            for b in range(m):
+                if can[b] and (a < 0 or length[b] < length[a]):
+                    a = b
+        elif r < q0 + q1:  # the ant of largest partial cost
+            a = -1
+            for b in range(m):
+                if can[b] and (a < 0 or length[b] > length[a]):
+                    a = b
         else:
             k = min(int(_random(rs) * can.sum()), can.sum() - 1)
             for a in range(m):
@@ -150,16 +152,19 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
                         break
                     k -= 1
         i = pos[a]
-        total, arg, vmax = 0.0, -1, -1.0
-        wi = w[i]
-        for f in range(n_free):  # eq. 12 over the free tasks, in index order
-            k = free[f]
-            v = wi[k] if limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit else 0.0
-            values[f] = v
-            total += v
-            if v > vmax:
-                vmax, arg = v, f
-        if _random(rs) >= p0:
+        wi, arg = w[i], -1
+        if _random(rs) < p0:  # eq. 12: the free task of largest tau1^a1 tau2^a2 eta^beta (first on ties)
+            vmax = -1.0
+            for f in range(n_free):
+                k = free[f]
+                if (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit) and wi[k] > vmax:
+                    vmax, arg = wi[k], f
+        else:  # eq. 12: one drawn in proportion to that value
+            total = 0.0
+            for f in range(n_free):
+                k = free[f]
+                values[f] = wi[k] if limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit else 0.0
+                total += values[f]
             x = _random(rs) * total
             for f in range(n_free):
                 if values[f] > 0.0:
@@ -203,6 +208,32 @@ def _node(rt, a, n, p, s, t):
     return s if p < 0 else (t if p >= n else rt[a, p])
 
 
+@njit(cache=True, inline="always")
+def _insert_cost(c, rt, b, n, j, x, s, t):
+    """Extra length of route b (n tasks) when task x goes in before its position j."""
+    pb, qb = _node(rt, b, n, j - 1, s, t), _node(rt, b, n, j, s, t)
+    return c[pb, x] + c[x, qb] - c[pb, qb]
+
+
+@njit(cache=True, inline="always")
+def _take(rt, cnt, a, i):
+    """Remove and return the task at position i of route a."""
+    x = rt[a, i]
+    for q in range(i, cnt[a] - 1):
+        rt[a, q] = rt[a, q + 1]
+    cnt[a] -= 1
+    return x
+
+
+@njit(cache=True, inline="always")
+def _put(rt, cnt, b, j, x):
+    """Insert task x before position j of route b."""
+    for q in range(cnt[b], j, -1):
+        rt[b, q] = rt[b, q - 1]
+    rt[b, j] = x
+    cnt[b] += 1
+
+
 @njit(cache=True)
 def _better(old_a, old_b, new_a, new_b, max_mode, cap, room):
     """Is a move that changes two routes' lengths an improvement? Sum mode: f1 drops and no route
@@ -234,19 +265,13 @@ def _empty_route(c, s, t, m, rt, cnt, length, cap, a, tmp_rt, tmp_cnt, tmp_len):
         for b in range(m):
             if b == a:
                 continue
-            nb = tmp_cnt[b]
-            for j in range(nb + 1):
-                pb, qb = _node(tmp_rt, b, nb, j - 1, s, t), _node(tmp_rt, b, nb, j, s, t)
-                add = c[pb, x] + c[x, qb] - c[pb, qb]
+            for j in range(tmp_cnt[b] + 1):
+                add = _insert_cost(c, tmp_rt, b, tmp_cnt[b], j, x, s, t)
                 if add < best and tmp_len[b] + add <= cap + 1e-9:
                     best, bb, bj = add, b, j
         if bb < 0:
             return False
-        nb = tmp_cnt[bb]
-        for q in range(nb, bj, -1):
-            tmp_rt[bb, q] = tmp_rt[bb, q - 1]
-        tmp_rt[bb, bj] = x
-        tmp_cnt[bb] += 1
+        _put(tmp_rt, tmp_cnt, bb, bj, x)
         tmp_len[bb] += best
     if tmp_len.sum() >= length.sum() - 1e-9:
         return False
@@ -265,14 +290,7 @@ def _kick(m, rt, cnt, rs):
         if a == b or cnt[a] == 0:
             continue
         i, j = int(_random(rs) * cnt[a]), int(_random(rs) * (cnt[b] + 1))
-        x = rt[a, i]
-        for q in range(i, cnt[a] - 1):
-            rt[a, q] = rt[a, q + 1]
-        cnt[a] -= 1
-        for q in range(cnt[b], j, -1):
-            rt[b, q] = rt[b, q - 1]
-        rt[b, j] = x
-        cnt[b] += 1
+        _put(rt, cnt, b, j, _take(rt, cnt, a, i))
 
 
 @njit(cache=True)
@@ -309,18 +327,12 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
                 for b in range(m):
                     if b == a:
                         continue
-                    nb = cnt[b]
-                    for j in range(nb + 1):
-                        pb, qb = _node(rt, b, nb, j - 1, s, t), _node(rt, b, nb, j, s, t)
-                        add = c[pb, x] + c[x, qb] - c[pb, qb]
+                    for j in range(cnt[b] + 1):
+                        add = _insert_cost(c, rt, b, cnt[b], j, x, s, t)
                         if _better(
                             length[a], length[b], length[a] + drop, length[b] + add, max_mode, cap, room
                         ):
-                            rt[a, i : cnt[a] - 1] = rt[a, i + 1 : cnt[a]].copy()
-                            cnt[a] -= 1
-                            rt[b, j + 1 : nb + 1] = rt[b, j:nb].copy()
-                            rt[b, j] = x
-                            cnt[b] += 1
+                            _put(rt, cnt, b, j, _take(rt, cnt, a, i))
                             length[a] += drop
                             length[b] += add
                             room -= drop + add
