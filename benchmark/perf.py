@@ -105,7 +105,7 @@ def aco_figures(repeats: int) -> None:
                 f"  {name:<8} {label:<26} {m:>3} {t * 1e3:>10.1f} {t:>15.3f}"
                 + ("   (1 run)" if runs == 1 else "")
             )
-    print("  targets: seed map <= 50 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 10 s\n")
+    print("  targets: seed map <= 15 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 2 s\n")
 
 
 def exact_frontier(seconds: float, instances: int) -> None:
