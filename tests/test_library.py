@@ -40,7 +40,7 @@ def test_references_load_and_match_the_csv():
 
 def test_certificates_recompute_to_their_reference_values():
     refs = load_references()
-    checked = 0
+    checked, matched, certified = 0, set(), set()
     for cert in all_certificates():
         file, m, routes = load_certificate(cert)
         inst = read_instance(file)
@@ -50,12 +50,15 @@ def test_certificates_recompute_to_their_reference_values():
             continue
         assert rep.valid, (cert.name, rep.violations[:2])
         ref = refs[(inst.name, m)]
-        if cert.stem.endswith("-alt") or "no certificate read" in ref.source:
-            assert rep.f2 >= ref.value - 1e-3  # a worse run, or not the reference's own solution
-        else:
-            assert rep.f2 == pytest.approx(ref.value, abs=1e-3), cert.name
+        certified.add((inst.name, m))
+        assert rep.f2 >= ref.value - 1e-3, cert.name  # no certificate beats its reference
+        if abs(rep.f2 - ref.value) <= 1e-3:
+            matched.add((inst.name, m))
         checked += 1
-    assert checked == 20 + 72 - 1
+    assert checked == 20 + 10 + 72 - 1  # MTSPLib CPLEX tours, LKH-3 tours, MILS certificates
+    # a reference with certificates is the value of one of them (unless its source says none was read)
+    for key in certified - matched:
+        assert "no certificate read" in refs[key].source, key
 
 
 def test_generator_is_deterministic_and_matches_the_shipped_scaling_suite():
@@ -86,3 +89,17 @@ def test_generate_cli_writes_and_checks(tmp_path):
     assert run_cli("check", out).returncode == 0
     bad = run_cli("generate", "--waypoints", 12, "--map", "50by30")
     assert bad.returncode == 2 and "expected WxH" in bad.stderr
+
+
+def test_references_proven_by_the_depot_bound_meet_it():
+    # closed tours: a route through city i is at least 2 d(depot, i) long, so f2 >= 2 max_i d(depot, i)
+    import csv
+
+    with open(INSTANCES / "references.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["proof"].startswith("equals the lower bound 2*max d")]
+    assert len(rows) >= 3
+    for r in rows:
+        p = Problem.from_instance(read_instance(INSTANCES / r["file"]))
+        assert r["proven_optimal"] == "true"
+        bound = 2 * p.matrix[p.start].max()
+        assert float(r["value"]) == pytest.approx(bound, abs=5e-3), r["instance"]  # sources round to 0.01
