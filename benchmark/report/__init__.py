@@ -131,7 +131,9 @@ def write_report(
     )
     seeds = df.groupby("solver").seed.nunique().rename("distinct seeds").reset_index()
     table4 = analysis.table4(runs, refs, speed)
-    html = env.get_template("index.html").render(
+    html = env.get_template(
+        "index.html"
+    ).render(
         experiment=experiment,
         description=_description(last),
         n_rows=len(df),
@@ -142,7 +144,7 @@ def write_report(
         table4_notes=analysis.table4_notes(table4),
         hv=w.table(pd.DataFrame(hv_rows), "hypervolumes"),
         convergence=conv_figs[:2],
-        routes=route_figs[:2],
+        routes=sorted(route_figs, key=lambda f: not f["seed_map"])[:2],  # the seed map, with its obstacles
         fleet=w.table(analysis.fleet_advice(runs, refs), "fleet-advice"),
         fleet_figures=fleet_figs[:2],
         scaling={
@@ -226,6 +228,7 @@ def _instance_blocks(
                         f"{inst.name} · {model} · N_v={m} · {solver} · f1={best.f1:.2f} f2={best.f2:.2f}",
                     )
                     fig = {
+                        "seed_map": path.startswith("instances/seed/"),
                         "src": src,
                         "caption": f"Best solution (least f2) of {solver}: each UAV along its "
                         f"{model}-model path; start ▲, end ▼.",

@@ -55,9 +55,18 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
+FAMILIES = {"instances/seed/": "seed map", "instances/mtsplib/": "MTSPLib", "instances/mils/": "MILS",
+            "instances/scaling/": "generated"}  # fmt: skip
+
+
+def family(instance_path: str) -> str:
+    """The instance family of a stored instance path (files elsewhere count as user instances)."""
+    return next((name for prefix, name in FAMILIES.items() if instance_path.startswith(prefix)), "user")
+
+
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
-    """Section 1: per solver and objective, the gap to the reference, success rate and time."""
-    g = runs.groupby(["solver", "objective"])
+    """Section 1: per instance family, solver and objective, the gap to the reference, success and time."""
+    g = runs.assign(family=runs.instance.map(family)).groupby(["family", "solver", "objective"])
     out = pd.DataFrame(
         {
             "runs": g.size(),
