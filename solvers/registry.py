@@ -22,6 +22,7 @@ SOLVERS = {
     "ilp-cvxpy": "solvers.ilp.solver:CvxpySolver",
     "ilp-highs": "solvers.ilp.solver:IlpSolver",
     "ortools": "solvers.ortools_routing:OrToolsSolver",
+    "pyvrp": "solvers.pyvrp_routing:PyVrpSolver",
 }
 
 
