@@ -15,6 +15,7 @@ from ..runner.jobs import expand  # noqa: E402
 from .analysis import hv_ratio, mean_ci  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
+POINT_SOLVERS = ("ortools", "pyvrp", "lkh")  # heuristics that return one solution, drawn as points
 COLORS = dict(
     zip(
         ["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "dp", "lkh", "pyvrp"],
@@ -55,9 +56,10 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
         if len(arch):
             pts = [(a["f1"], a["f2"], k) for k, (_, r) in enumerate(arch.iterrows()) for a in r.archive]
             sets[f"{solver} (pooled)"] = np.array(pts)
-    ort = rows[(rows.solver == "ortools") & rows.f1.notna()]
-    if len(ort):
-        sets["ortools"] = ort[["f1", "f2"]].to_numpy()
+    for solver in POINT_SOLVERS:  # one solution a run: its points
+        runs = rows[(rows.solver == solver) & rows.f1.notna() & (rows.objective != "pareto")]
+        if len(runs):
+            sets[solver] = runs[["f1", "f2"]].to_numpy()
     if not sets:
         return []
     allpts = np.vstack([s[:, :2] for s in sets.values()])
@@ -73,7 +75,7 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
         if label == "exact front":
             ax.step(front[:, 0], front[:, 1], where="post", color="black", lw=1.5, label=label, zorder=3)
             ax.scatter(front[:, 0], front[:, 1], color="black", s=18, zorder=3)
-        elif label == "ortools":
+        elif label in POINT_SOLVERS:
             ax.scatter(pts[:, 0], pts[:, 1], marker="x", color=color, s=40, label=label, zorder=4)
         else:
             ax.scatter(pts[:, 0], pts[:, 1], color=color, s=8, alpha=0.25, label=label)
