@@ -239,9 +239,10 @@ def _instance_blocks(
         fr = runs[(runs.model == model) & runs.success & (runs.objective == "max")]
         if fr.n_uavs.nunique() > 1:
             fpath, src = w.figure(f"{inst.name}-{model}-fleet")
-            heur = fr[~fr.solver.str.startswith("ilp-")]
+            proven = fr.status == "optimal"  # ilp-*, dp (and any solver on a mission with nothing to visit)
+            heur = fr[~proven]
             exact = (
-                fr[fr.solver.str.startswith("ilp-") & (fr.status == "optimal")]
+                fr[proven]
                 .groupby("n_uavs")[["t_max", "f1"]]
                 .min()
                 .reset_index()
