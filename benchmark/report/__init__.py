@@ -241,12 +241,7 @@ def _instance_blocks(
             fpath, src = w.figure(f"{inst.name}-{model}-fleet")
             proven = fr.status == "optimal"  # ilp-*, dp (and any solver on a mission with nothing to visit)
             heur = fr[~proven]
-            exact = (
-                fr[proven]
-                .groupby("n_uavs")[["t_max", "f1"]]
-                .min()
-                .reset_index()
-            )
+            exact = fr[proven].groupby("n_uavs")[["t_max", "f1"]].min().reset_index()
             figures.fleet(heur, exact, fpath)
             fig = {
                 "src": src,
