@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from .errors import InputError
-from .interface import Budget, Solver, SolveResult
+from .interface import Budget, Solver, SolveResult, idle_routes
 from .problem import Problem
 
 MAX_TASKS = 20
@@ -226,7 +226,7 @@ class DpSolver(Solver):
         """The exact front by epsilon-constraint over the DP, sorted by f1. Returns (points, complete)."""
         deadline = None if time_limit is None else time.perf_counter() + time_limit
         if not problem.tasks:
-            routes = [[problem.start, problem.end] for _ in range(n_uavs)]
+            routes = idle_routes(problem, n_uavs)
             return [(*problem.objectives(routes), routes)], True
         tables = self._tables(problem, n_uavs)
         points, cap = [], self._cap(problem)

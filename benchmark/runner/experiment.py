@@ -148,6 +148,13 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     get_solver(sol.name, **grid)
                 except InputError as e:
                     raise InputError(src, f"group[{g}].solvers[{s}]", f"{e.field}: {e.reason}") from None
+            if "pareto" in (sol.objectives or group.objectives) and sol.name not in front_solvers():
+                raise InputError(
+                    src,
+                    f"group[{g}].objectives",
+                    f"pareto needs a solver with an exact front ({', '.join(front_solvers())}), "
+                    f"not {sol.name}",
+                )
         for file in files:
             inst = read_instance(file)
             rel = (
@@ -164,13 +171,6 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     for objective, grid in itertools.product(
                         sol.objectives or group.objectives, _grid(sol.params)
                     ):
-                        if objective == "pareto" and not hasattr(get_solver(sol.name), "pareto"):
-                            raise InputError(
-                                src,
-                                f"group[{g}].objectives",
-                                f"pareto needs a solver with an exact front ({', '.join(front_solvers())}), "
-                                f"not {sol.name}",
-                            )
                         if len(jobs) + sol.repetitions > MAX_JOBS:
                             raise InputError(
                                 src,
