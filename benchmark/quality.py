@@ -150,6 +150,7 @@ def main(args) -> int:
             )
     if gaps:
         print(
-            f"median gap {statistics.median(gaps):.2f} % over {len(gaps)} runs (* = proven optimal reference)"
+            f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} runs "
+            "(* = proven optimal reference)"
         )
     return 0

@@ -21,6 +21,7 @@ SOLVERS = {
     "ilp-cbc": "solvers.ilp.solver:CbcSolver",
     "ilp-cvxpy": "solvers.ilp.solver:CvxpySolver",
     "ilp-highs": "solvers.ilp.solver:IlpSolver",
+    "lkh": "solvers.lkh_routing:LkhSolver",
     "ortools": "solvers.ortools_routing:OrToolsSolver",
     "pyvrp": "solvers.pyvrp_routing:PyVrpSolver",
 }
