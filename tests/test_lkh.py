@@ -1,5 +1,6 @@
-"""LKH-3 behind the solver interface: its transformation, its sharp edges, and the exact optimum on the
-seed map, generated obstacle maps and an asymmetric matrix (both objectives, N_v = 1..5)."""
+"""LKH-3 behind the solver interface: its transformation, its sharp edges, and the exact optimum (dp on
+the seed map, the ILP on generated obstacle maps, enumeration on an asymmetric matrix; both objectives,
+N_v = 1..5)."""
 
 import copy
 from dataclasses import replace
@@ -86,7 +87,8 @@ def test_obstacle_map_optima_for_both_objectives(n_waypoints, seed, closed):
         for objective, k in (("sum", 0), ("max", 1)):
             r = get_solver("lkh").solve(p, n_uavs, objective, Budget(time_limit=5.0), seed=2)
             assert validate(p, r.routes, n_uavs, r.f1, r.f2).valid
-            best = get_solver("dp").solve(p, n_uavs, objective)
+            best = get_solver("ilp-highs").solve(p, n_uavs, objective, Budget(time_limit=120.0))
+            assert best.status == "optimal"
             assert (r.f1, r.f2)[k] == pytest.approx((best.f1, best.f2)[k], abs=1e-6), (n_uavs, objective)
 
 
