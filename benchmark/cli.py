@@ -335,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("quality", help="min-max gaps of a solver to the best known values (a benchmark)")
     c.add_argument("--solver", default="ortools", help="solver name (default: ortools)")
     c.add_argument(
-        "--suite", action="append", choices=("mtsplib", "mils200", "seed", "fronts"), required=True
+        "--suite", action="append", choices=("mtsplib", "mils200", "seed", "fronts", "exact"), required=True
     )
     c.add_argument(
         "--time-limit", type=_positive(float, MAX_SECONDS), default=10.0, metavar="T", help="seconds a run"

@@ -5,7 +5,8 @@ instances of at most 200 cities), one time-limited run each, in parallel process
 `seed`: the seed map under the grid model, the paper's protocol (20 seeds x 1000 iterations) against the
 exact f2 optimum from `ilp-highs`, for every fleet size; `fronts`: the hypervolume ratio of the solver's
 archive to the exact Pareto front (`dp`) on the seed map (grid and visibility, every fleet size) and on
-generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each.
+generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each; `exact`: on the same maps,
+one time-limited run per objective against the exact optimum (`dp`), for any solver.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from .library.references import INSTANCES, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
-SUITES = ("mtsplib", "mils200", "seed", "fronts")
+SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact")
 
 
 def suite_jobs(suite: str) -> list[tuple[str, int]]:
@@ -118,6 +119,35 @@ def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1
     print(f"median ratio {statistics.median(ratios):.3f} over {len(ratios)} runs (goal >= 0.95)")
 
 
+def exact_suite(solver: str, params: dict, seconds: float) -> None:
+    """Gap of one seeded run to the exact optimum (`dp`) for each objective, on the `fronts` maps."""
+    print(f"exact: {solver}, {seconds:g} s a run, gap of f1 (sum) and f2 (max) to the exact optimum (dp)")
+    print(f"{'map':<28} {'N_v':>3} {'f1 gap %':>9} {'f2 gap %':>9} {'s (sum)':>8} {'s (max)':>8}")
+    gaps: dict[str, list[float]] = {"sum": [], "max": []}
+    for label, problem, sizes in front_maps():
+        for m in sizes:
+            row, times = [], []
+            for objective, k in (("sum", 0), ("max", 1)):
+                best = get_solver("dp").solve(problem, m, objective)
+                res = get_solver(solver, **params).solve(problem, m, objective, Budget(time_limit=seconds))
+                rep = validate(problem, res.routes, m, res.f1, res.f2)
+                optimum = (best.f1, best.f2)[k]
+                gap = ((rep.f1, rep.f2)[k] - optimum) / optimum * 100 if rep.valid else float("nan")
+                gaps[objective].append(gap)
+                row.append(gap)
+                times.append(res.wall_time)
+            print(
+                f"{label:<28} {m:>3} {row[0]:>9.3f} {row[1]:>9.3f} {times[0]:>8.2f} {times[1]:>8.2f}",
+                flush=True,
+            )
+    for objective, values in gaps.items():
+        hits = sum(abs(g) < 1e-6 for g in values)
+        print(
+            f"{objective}: median gap {statistics.median(values):.3f} %, worst {max(values):.3f} %, "
+            f"at the optimum {hits} / {len(values)}"
+        )
+
+
 def main(args) -> int:
     refs = load_references()
     params = dict(args.param or [])
@@ -125,6 +155,8 @@ def main(args) -> int:
         seed_suite(args.solver, params)
     if "fronts" in args.suite:
         fronts_suite(args.solver, params)
+    if "exact" in args.suite:
+        exact_suite(args.solver, params, args.time_limit)
     jobs = [job for suite in args.suite if suite in ("mtsplib", "mils200") for job in suite_jobs(suite)]
     if not jobs:
         return 0

@@ -15,16 +15,17 @@ asymmetric matrix) go in through the Jonker-Volgenant transformation, solved as 
   the triangle inequality of shortest-path costs): both objectives are exact up to a constant.
 - a closed, symmetric instance is given to LKH as it is (depot + tasks), where an idle UAV costs 0 = c(s, s).
 Costs go in as integers (scaled; the harness rescores the routes from the real matrix).
+
 `special` (default on) is LKH's SPECIAL parameter set, the one its guide gives for constrained
 problems (special 5-opt moves, simple kicks): berlin52 m = 2 min-max reached the best known 4110.21 in
-2.2 s with it and stalled at 4127.90 for 10 s without. Stopping: LKH's own rule, `runs` runs (default 10) of `max_trials`
-trials (default: the node count), or the time limit, whichever comes first. LKH's time limit counts the
-process's user CPU seconds, checked between trials, so it is soft: on tiny problems system time can make
-the wall time several times longer (a forced 1 s run on the seed map took 4.4 s); the default rule ends
-those in milliseconds. LKH calls `exit()` on input it rejects and keeps state between calls, so each
-solve runs in a forked child process, killed at 1.5 x the budget + 5 s (status `timeout`). LKHpy returns
-only the final tour: the history has one point. Not modelled: the flight-time limit and eq. 9 (both
-refused with one line).
+2.2 s with it and stalled at 4127.90 for 10 s without. Stopping: LKH's own rule, `runs` runs (default
+10) of `max_trials` trials (default: the node count), or the time limit, whichever comes first. LKH's
+time limit counts the process's user CPU seconds, checked between trials, so it is soft: on tiny
+problems system time can make the wall time several times longer (a forced 1 s run on the seed map took
+4.4 s); the default rule ends those in milliseconds. LKH calls `exit()` on input it rejects and keeps
+state between calls, so each solve runs in a forked child process, killed at 1.5 x the budget + 5 s
+(status `timeout`). LKHpy returns only the final tour: the history has one point. Not modelled: the
+flight-time limit and eq. 9 (both refused with one line).
 """
 
 from __future__ import annotations

@@ -83,11 +83,12 @@ def test_seed_map_optima_for_both_objectives(model):
 @pytest.mark.parametrize("n_waypoints, seed, closed", MAPS)
 def test_obstacle_map_optima_for_both_objectives(n_waypoints, seed, closed):
     p = _generated(n_waypoints, seed, closed)
-    for n_uavs in (2, 3):
+    for n_uavs in (2, 3, 4, 5):
+        exact = "ilp-highs" if n_uavs <= 3 else "dp"  # dp equals the ILP on these maps (test_dp)
         for objective, k in (("sum", 0), ("max", 1)):
             r = get_solver("lkh").solve(p, n_uavs, objective, Budget(time_limit=5.0), seed=2)
             assert validate(p, r.routes, n_uavs, r.f1, r.f2).valid
-            best = get_solver("ilp-highs").solve(p, n_uavs, objective, Budget(time_limit=120.0))
+            best = get_solver(exact).solve(p, n_uavs, objective, Budget(time_limit=120.0))
             assert best.status == "optimal"
             assert (r.f1, r.f2)[k] == pytest.approx((best.f1, best.f2)[k], abs=1e-6), (n_uavs, objective)
 

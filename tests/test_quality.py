@@ -1,0 +1,33 @@
+"""`uavbench quality`: its suites produce honest gaps (never below a proven optimum)."""
+
+import re
+
+import pytest
+from test_dp import _generated
+
+from benchmark import quality
+from benchmark.library.references import INSTANCES, load_references
+
+
+def test_a_mtsplib_run_is_validated_and_never_beats_a_proven_optimum():
+    ref = load_references()[("eil51", 7)]
+    assert ref.proven
+    r = quality.run_job(str(INSTANCES / "mtsplib" / "eil51.tsp"), 7, "lkh", {}, 2.0)
+    assert r["valid"] and r["f2"] >= ref.value - 1e-6
+
+
+def test_exact_suite_gaps_against_dp(monkeypatch, capsys):
+    maps = [("generated 9 wp open", _generated(9, 3, False), (2, 3))]
+    monkeypatch.setattr(quality, "front_maps", lambda: maps)
+    quality.exact_suite("greedy", {}, 1.0)
+    greedy = capsys.readouterr().out
+    quality.exact_suite("lkh", {}, 2.0)
+    lkh = capsys.readouterr().out
+    rows = re.findall(r"^generated 9 wp open\s+(\d)\s+(\S+)\s+(\S+)", lkh, re.M)
+    assert [int(m) for m, _, _ in rows] == [2, 3]
+    assert all(
+        float(a) == pytest.approx(0, abs=1e-3) and float(b) == pytest.approx(0, abs=1e-3) for _, a, b in rows
+    )
+    assert "sum: median gap 0.000 %, worst 0.000 %, at the optimum 2 / 2" in lkh
+    worst = float(re.search(r"max: median gap \S+ %, worst (\S+) %", greedy).group(1))
+    assert worst > 0  # the nearest-neighbour start is not optimal here: the suite can tell
