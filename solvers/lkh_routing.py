@@ -23,7 +23,7 @@ problems (special 5-opt moves, simple kicks): berlin52 m = 2 min-max reached the
 time limit counts the process's user CPU seconds, checked between trials, so it is soft: on tiny
 problems system time can make the wall time several times longer (a forced 1 s run on the seed map took
 4.4 s); the default rule ends those in milliseconds. LKH calls `exit()` on input it rejects and keeps
-state between calls, so each solve runs in a forked child process, killed at 1.5 x the budget + 5 s
+state between calls, so each solve runs in a forked child process, killed at 2 x the budget + 10 s
 (status `timeout`). LKHpy returns only the final tour: the history has one point. Not modelled: the
 flight-time limit and eq. 9 (both refused with one line).
 """
@@ -43,7 +43,7 @@ from .errors import InputError
 from .interface import Budget, Solver, SolveResult
 from .problem import Problem
 
-FORBIDDEN = 20_000_000  # an edge no tour takes; times LKH's PRECISION (100) it still fits an int
+FORBIDDEN = 20_000_000  # an edge no tour takes; times LKH's PRECISION (100) it still fits an int32
 
 
 class LkhSolver(Solver):
@@ -105,7 +105,7 @@ class LkhSolver(Solver):
             "TRACE_LEVEL": 0,
             **({"SPECIAL": ""} if self.special else {}),
         }
-        tour, reason = run_lkh(weights, fixed, params, hard_limit=1.5 * seconds + 5.0)
+        tour, reason = run_lkh(weights, fixed, params, hard_limit=2 * seconds + 10.0)
         if tour is None:
             status = "timeout" if reason.startswith("killed") else "error"
             return SolveResult([], status, info={"reason": reason})
@@ -128,11 +128,12 @@ def encode(problem: Problem, scale: float) -> tuple[np.ndarray, list[tuple[int, 
         real = c[np.ix_([s, *tasks], [s, *tasks])]
     else:
         nodes = np.array([(-1, 0)] + [(k, sign) for k in tasks for sign in (1, -1)])
-    # integer units: fine enough, and small enough that a whole tour stays below FORBIDDEN
+    # integer units: as fine as `scale` allows while an edge stays below FORBIDDEN (direct form) or a
+    # whole tour does (the pairs, so that no tour through a FORBIDDEN edge can win)
     top = max(float(c.max()), 1e-9)
-    unit = min(scale, FORBIDDEN / (4 * (len(nodes) + 1) * top))
     if direct:
-        return np.rint(real * unit).astype(np.int64), [], nodes
+        return np.rint(real * min(scale, FORBIDDEN / (2 * top))).astype(np.int64), [], nodes
+    unit = min(scale, FORBIDDEN / (2 * (len(nodes) + 1) * top))
     n = len(nodes)
     w = np.full((n, n), float(FORBIDDEN))
     ins, outs = np.arange(1, n, 2), np.arange(2, n, 2)  # k- and k+ of tasks[i] at 1 + 2i, 2 + 2i
