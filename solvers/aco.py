@@ -568,19 +568,7 @@ class AcoSolver(Solver):
         reinforce_depot_links: bool = True,
         archive_size: int = 1000,
     ):
-        super().__init__(
-            n_groups=n_groups,
-            q0=q0,
-            q1=q1,
-            alpha1=alpha1,
-            alpha2=alpha2,
-            beta=beta,
-            p0=p0,
-            rho=rho,
-            deposit_probability=deposit_probability,
-            reinforce_depot_links=reinforce_depot_links,
-            archive_size=archive_size,
-        )
+        self.params = {k: v for k, v in locals().items() if k != "self"}  # the arguments, by name
         checks = [
             ("n_groups", isinstance(n_groups, int) and n_groups >= 1, "must be an integer >= 1"),
             ("q0", 0 <= q0 <= 1, "must lie in [0, 1]"),

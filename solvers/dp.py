@@ -156,7 +156,6 @@ class DpSolver(Solver):
     name = "dp"
 
     def __init__(self, max_tasks: int = MAX_TASKS):
-        super().__init__(max_tasks=max_tasks)
         if not 1 <= max_tasks <= 30:
             raise InputError(self.name, "max_tasks", f"must lie in [1, 30], got {max_tasks}")
         self.max_tasks = max_tasks

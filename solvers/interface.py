@@ -45,9 +45,6 @@ class SolveResult:
 class Solver(ABC):
     name: str = ""
 
-    def __init__(self, **params):
-        self.params = params
-
     def solve(
         self, problem: Problem, n_uavs: int, objective: str = "sum", budget: Budget = Budget(), seed: int = 0
     ) -> SolveResult:

@@ -57,13 +57,6 @@ class LkhSolver(Solver):
         special: bool = True,
         default_time_limit: float = 10.0,
     ):
-        super().__init__(
-            scale=scale,
-            runs=runs,
-            max_trials=max_trials,
-            special=special,
-            default_time_limit=default_time_limit,
-        )
         if not scale > 0:
             raise InputError(self.name, "scale", f"must be positive, got {scale}")
         if runs < 1:

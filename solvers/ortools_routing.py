@@ -66,14 +66,6 @@ class OrToolsSolver(Solver):
         span_coefficient: int = 100,
         default_time_limit: float = 10.0,
     ):
-        super().__init__(
-            first_solution=first_solution,
-            metaheuristic=metaheuristic,
-            solution_limit=solution_limit,
-            weight=weight,
-            span_coefficient=span_coefficient,
-            default_time_limit=default_time_limit,
-        )
         self.strategies = (
             [first_solution]
             if isinstance(first_solution, str)

@@ -35,7 +35,6 @@ class PyVrpSolver(Solver):
     name = "pyvrp"
 
     def __init__(self, scale: float = 1000.0, probes: int = 8, default_time_limit: float = 10.0):
-        super().__init__(scale=scale, probes=probes, default_time_limit=default_time_limit)
         if not scale > 0:
             raise InputError(self.name, "scale", f"must be positive, got {scale}")
         if probes < 1:

@@ -62,10 +62,13 @@ def front_solvers() -> list[str]:
 def check_params(name: str, solver_class: type[Solver], params: dict) -> None:
     """Unknown names and values of the wrong type, checked against the solver's __init__ signature
     (its annotations); ranges and richer types are the solver's own to check."""
-    signature = inspect.signature(solver_class.__init__)
-    if any(v.kind is v.VAR_KEYWORD for v in signature.parameters.values()):
-        return
-    known = {k: v.annotation for k, v in signature.parameters.items() if k != "self"}
+    if solver_class.__init__ is object.__init__:  # a solver without parameters
+        known = {}
+    else:
+        signature = inspect.signature(solver_class.__init__)
+        if any(v.kind is v.VAR_KEYWORD for v in signature.parameters.values()):
+            return
+        known = {k: v.annotation for k, v in signature.parameters.items() if k != "self"}
     for key, value in params.items():
         if key not in known:
             raise InputError(name, key, f"unknown parameter (known: {', '.join(known) or 'none'})")

@@ -42,9 +42,6 @@ class IlpSolver(Solver):
         warm_start="aco-ls",
         lexicographic: bool = True,
     ):
-        super().__init__(
-            model=model, gap=gap, threads=threads, warm_start=warm_start, lexicographic=lexicographic
-        )
         if model not in MODELS:
             raise InputError(self.name, "model", f"unknown ILP model {model!r} (known: {', '.join(MODELS)})")
         if not 0 <= gap < 1:
