@@ -10,7 +10,19 @@ from pathlib import Path
 
 from .. import ROOT
 
-PACKAGES = ("numpy", "scipy", "numba", "shapely", "highspy", "pulp", "cvxpy", "ortools", "pyvrp", "LKHpy", "pandas")
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "numba",
+    "shapely",
+    "highspy",
+    "pulp",
+    "cvxpy",
+    "ortools",
+    "pyvrp",
+    "LKHpy",
+    "pandas",
+)
 
 
 def machine() -> str:
