@@ -26,8 +26,8 @@ def _closed(cities: list[int]) -> list[int]:
 def load_certificate(path: str | Path) -> tuple[Path, int, list[list[int]]]:
     path = Path(path)
     text = path.read_text()
-    if path.suffix == ".tours":  # NAME-mM[-alt|-lkh].tours: a tour per line, "1 32 ... 1   (#26)  Cost: ..."
-        match = re.fullmatch(r"(.+)-m(\d+)(-alt|-lkh)?", path.stem)
+    if path.suffix == ".tours":  # NAME-mM[-TAG].tours, a tour per line: "1 32 ... 1   (#26)  Cost: ..."
+        match = re.fullmatch(r"(.+)-m(\d+)(-alt|-lkh|-uavbench)?", path.stem)
         routes = [
             _closed([int(t) for t in line.split("(")[0].split()])
             for line in text.splitlines()
