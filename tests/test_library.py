@@ -55,7 +55,7 @@ def test_certificates_recompute_to_their_reference_values():
         if abs(rep.f2 - ref.value) <= 1e-3:
             matched.add((inst.name, m))
         checked += 1
-    assert checked == 20 + 10 + 72 - 1  # MTSPLib CPLEX tours, LKH-3 tours, MILS certificates
+    assert checked == 20 + 10 + 3 + 72 - 1  # MTSPLib CPLEX tours, LKH-3 tours, tours found here, MILS
     # a reference with certificates is the value of one of them (unless its source says none was read)
     for key in certified - matched:
         assert "no certificate read" in refs[key].source, key
