@@ -136,3 +136,27 @@ def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report)
     assert (fleet["aco grid min"] >= fleet["exact grid"] - 1e-9).all()
     assert "lies below it for N_v = 2 (the exact grid optimum of f1)" in index
     assert "its T_max is not f2 / speed" in index
+
+
+def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
+    import pandas as pd
+
+    from benchmark.report.analysis import references, with_gaps
+
+    def run(m, f2):
+        return dict(instance_name="eil51", model="euclidean", n_uavs=m, objective="max", status="feasible",
+                    valid=1, f1=500.0, f2=f2)  # fmt: skip
+
+    unproven, proven = 159.5715, 222.7334  # eil51 m = 3 and m = 2 in instances/references.csv
+    cases = {
+        3: (unproven * (1 - 1e-6), "best known", unproven),  # rounding: at the value, gap 0
+        5: (118.1338 * (1 - 1e-3), "found here (beats best known)", 118.1338 * (1 - 1e-3)),
+        2: (proven * (1 - 1e-4), "best known", proven),  # nothing beats a proven optimum
+    }
+    df = pd.DataFrame([run(m, f2) for m, (f2, _, _) in cases.items()])
+    refs = references(df).set_index("n_uavs")
+    assert set(refs.objective) == {"max"}  # no sum rows: nobody optimised f1 here
+    for m, (_, source, value) in cases.items():
+        assert refs.loc[m, "reference_source"] == source and refs.loc[m, "reference"] == pytest.approx(value)
+    gaps = with_gaps(df, references(df)).set_index("n_uavs").gap_pct
+    assert gaps[3] == 0 and gaps[5] == 0 and gaps[2] == pytest.approx(-1e-2)

@@ -11,6 +11,7 @@ from ..library.references import load_paper_table4, load_references
 
 CONFIG = ["instance_name", "model", "n_uavs"]
 OK = ("optimal", "feasible")
+REF_TOLERANCE = 1e-5  # relative: a run this close to a shipped value is at it, not better
 
 
 def references(df: pd.DataFrame) -> pd.DataFrame:
@@ -24,23 +25,19 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
     good = df[df.status.isin(OK) & (df.valid == 1) & (df.objective != "pareto")]
     for (name, model, m), g in good.groupby(CONFIG):
         for objective, col in (("sum", "f1"), ("max", "f2")):
+            if not (g.objective == objective).any():
+                continue  # nobody optimised it here: no reference to list
             exact = g[(g.status == "optimal") & (g.objective == objective)]  # proven, by any solver
             ref = known[objective].get((name, m)) if model == "euclidean" else None
             if len(exact):
                 rows.append((name, model, m, objective, exact[col].min(), True, "exact"))
             elif ref is not None:
-                best = min(ref.value, g[col].min())
-                rows.append(
-                    (
-                        name,
-                        model,
-                        m,
-                        objective,
-                        best,
-                        ref.proven and best == ref.value,
-                        "best known" if best == ref.value else "found here (beats best known)",
-                    )
-                )
+                found = g[col].min()
+                # shipped values carry 2 to 4 decimals: within REF_TOLERANCE they are equal, and nothing
+                # beats a proven optimum
+                beats = not ref.proven and found < ref.value * (1 - REF_TOLERANCE)
+                source = "found here (beats best known)" if beats else "best known"
+                rows.append((name, model, m, objective, found if beats else ref.value, ref.proven, source))
             else:
                 rows.append((name, model, m, objective, g[col].min(), False, "best found here"))
     return pd.DataFrame(rows, columns=[*CONFIG, "objective", "reference", "proven", "reference_source"])
@@ -50,7 +47,9 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     runs = df[df.objective.isin(["sum", "max"])].merge(refs, on=[*CONFIG, "objective"], how="left")
     value = np.where(runs.objective == "sum", runs.f1, runs.f2)
     gap = (value - runs.reference) / runs.reference * 100
-    runs["gap_pct"] = np.where(np.abs(gap) < 1e-7, 0.0, gap)  # rounding noise is no gap
+    # rounding noise is no gap; a shipped value is only as exact as its printed decimals
+    noise = np.where(runs.reference_source == "best known", REF_TOLERANCE * 100, 1e-7)
+    runs["gap_pct"] = np.where(np.abs(gap) < noise, 0.0, gap)
     runs["success"] = runs.status.isin(OK) & (runs.valid == 1)
     return runs
 
