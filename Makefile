@@ -13,7 +13,8 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -qq --upgrade pip
-	$(PY) -m pip install -qq -e '.[test,lkh]'
+	$(PY) -m pip install -qq -e '.[test]'
+	$(PY) -m pip install -qq -e '.[lkh]' || echo "make setup: LKHpy (LKH-3, the lkh solver) did not install here; lkh will say so when asked"
 	touch $(STAMP)
 
 lint: setup

@@ -122,3 +122,15 @@ def test_unsupported_options_and_lkh_failures_are_one_line_answers():
     weights, fixed, _ = encode(Problem.from_instance(read_instance(SEED), "grid"), 1000.0)
     tour, why = run_lkh(weights, fixed, {"SALESMEN": 3, "RUNS": 100, "MAX_TRIALS": 10**6}, hard_limit=0.2)
     assert tour is None and why.startswith("killed after the hard limit of 0.2 s")
+
+
+def test_without_lkhpy_the_solver_says_how_to_install_it(monkeypatch):
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name: None if name == "LKHpy" else find_spec(name)
+    )
+    p = tiny_problem(4, False, 1)
+    with pytest.raises(InputError, match=r"lkh: LKHpy is not installed: pip install 'uavbench\[lkh\]'"):
+        get_solver("lkh").solve(p, 2, "max")
