@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import itertools
 import statistics
-import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +22,7 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 from solvers.validator import validate
 
-from .library.generate import generate
+from .library.generate import generated_problem
 from .library.readers import read_instance
 from .library.references import INSTANCES, load_references
 from .report.analysis import hv_ratio
@@ -86,12 +84,9 @@ def front_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
         (f"aguiar16 {m}", Problem.from_instance(seed_map, m), seed_map.fleet.sizes)
         for m in ("grid", "visibility")
     ]
-    with tempfile.TemporaryDirectory() as tmp:
-        for n, seed in itertools.product((10, 12, 14), (1, 2)):
-            path = Path(tmp) / f"gen{n}-{seed}.toml"
-            path.write_text(generate(n, 6, seed, "uniform", 60.0, 40.0, seed == 2, (2, 3)))
-            closed = "closed" if seed == 2 else "open"
-            maps.append((f"generated {n} wp {closed}", Problem.from_instance(read_instance(path)), (2, 3)))
+    for n, seed in itertools.product((10, 12, 14), (1, 2)):
+        label = f"generated {n} wp {'closed' if seed == 2 else 'open'}"
+        maps.append((label, generated_problem(n, seed, seed == 2), (2, 3)))
     return maps
 
 

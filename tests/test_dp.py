@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from tiny import all_solutions, enumerated, tiny_problem
 
-from benchmark.library.generate import generate
-from benchmark.library.readers import read_instance
+from benchmark.library.generate import generated_problem
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -72,22 +71,13 @@ def test_refusals_are_one_line_errors():
         get_solver("dp", max_tasks=40)
 
 
-def _generated(n_waypoints, seed, closed):
-    import tempfile
-    from pathlib import Path
-
-    path = Path(tempfile.mkdtemp()) / "map.toml"
-    path.write_text(generate(n_waypoints, 6, seed, "uniform", 60.0, 40.0, closed, (2, 3)))
-    return Problem.from_instance(read_instance(path))
-
-
 # (waypoints, seed, closed): 6 to 14 tasks on generated obstacle maps (grid model), open and closed
 MAPS = [(8, 1, False), (9, 2, True), (11, 3, False), (13, 4, True), (16, 5, False)]
 
 
 @pytest.mark.parametrize("n_waypoints, seed, closed", MAPS)
 def test_every_ilp_backend_and_model_equals_dp_on_obstacle_maps(n_waypoints, seed, closed):
-    p = _generated(n_waypoints, seed, closed)
+    p = generated_problem(n_waypoints, seed, closed)
     n_tasks = len(p.tasks)
     dp = get_solver("dp")
     for n_uavs in (2, 3, 4):
@@ -103,7 +93,7 @@ def test_every_ilp_backend_and_model_equals_dp_on_obstacle_maps(n_waypoints, see
 
 @pytest.mark.parametrize("n_waypoints, seed, closed", MAPS[:3])
 def test_ilp_fronts_equal_dp_fronts_on_obstacle_maps(n_waypoints, seed, closed):
-    p = _generated(n_waypoints, seed, closed)
+    p = generated_problem(n_waypoints, seed, closed)
     for n_uavs in (2, 3):
         want, complete = get_solver("dp").pareto(p, n_uavs)
         assert complete

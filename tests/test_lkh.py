@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import SEED
-from test_dp import MAPS, _generated
+from test_dp import MAPS
 from tiny import enumerated, tiny_problem
 
+from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
 from solvers.errors import InputError
 from solvers.interface import Budget
@@ -82,7 +83,7 @@ def test_seed_map_optima_for_both_objectives(model):
 
 @pytest.mark.parametrize("n_waypoints, seed, closed", MAPS)
 def test_obstacle_map_optima_for_both_objectives(n_waypoints, seed, closed):
-    p = _generated(n_waypoints, seed, closed)
+    p = generated_problem(n_waypoints, seed, closed)
     for n_uavs in (2, 3, 4, 5):
         exact = "ilp-highs" if n_uavs <= 3 else "dp"  # dp equals the ILP on these maps (test_dp)
         for objective, k in (("sum", 0), ("max", 1)):

@@ -3,9 +3,9 @@
 import re
 
 import pytest
-from test_dp import _generated
 
 from benchmark import quality
+from benchmark.library.generate import generated_problem
 from benchmark.library.references import INSTANCES, load_references
 
 
@@ -17,7 +17,7 @@ def test_a_mtsplib_run_is_validated_and_never_beats_a_proven_optimum():
 
 
 def test_exact_suite_gaps_against_dp(monkeypatch, capsys):
-    maps = [("generated 9 wp open", _generated(9, 3, False), (2, 3))]
+    maps = [("generated 9 wp open", generated_problem(9, 3, False), (2, 3))]
     monkeypatch.setattr(quality, "front_maps", lambda: maps)
     quality.exact_suite("greedy", {}, 1.0)
     greedy = capsys.readouterr().out

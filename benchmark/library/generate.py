@@ -8,6 +8,8 @@ give the same file, byte for byte.
 from __future__ import annotations
 
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import shapely
@@ -15,6 +17,9 @@ import shapely
 from solvers.costs.geometry import Obstacles
 from solvers.costs.grid import Grid
 from solvers.errors import InputError
+from solvers.problem import Problem
+
+from .readers import read_instance
 
 LAYOUTS = ("uniform", "clustered")
 
@@ -122,3 +127,12 @@ def generate(
         "",
     ]
     return "\n".join(lines)
+
+
+def generated_problem(n_waypoints: int, seed: int, closed: bool) -> Problem:
+    """A small generated obstacle map (60 x 40 m, 6 obstacles, fleet 2 and 3) as a Problem under its
+    grid model: the maps of the `fronts` and `exact` quality suites and of the exact-oracle tests."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "map.toml"
+        path.write_text(generate(n_waypoints, 6, seed, "uniform", 60.0, 40.0, closed, (2, 3)))
+        return Problem.from_instance(read_instance(path))

@@ -12,7 +12,7 @@ import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 from ..runner.jobs import expand  # noqa: E402
-from .analysis import hv_ratio, mean_ci  # noqa: E402
+from .analysis import hv_ratio, mean_ci, nondominated  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
 POINT_SOLVERS = ("ortools", "pyvrp", "lkh")  # heuristics that return one solution, drawn as points
@@ -30,17 +30,9 @@ def _save(fig, path) -> None:
     plt.close(fig)
 
 
-def _front(points: np.ndarray) -> np.ndarray:
-    """Non-dominated points (min, min), sorted by f1."""
-    if not len(points):
-        return points
-    pts = points[np.lexsort((points[:, 1], points[:, 0]))]
-    keep, best = [], np.inf
-    for p in pts:
-        if p[1] < best - 1e-12:
-            keep.append(p)
-            best = p[1]
-    return np.array(keep)
+def _solutions(rows: pd.DataFrame, solver: str) -> pd.DataFrame:
+    """The solver's single-objective runs that returned a solution."""
+    return rows[(rows.solver == solver) & rows.f1.notna() & (rows.objective != "pareto")]
 
 
 def pareto(rows: pd.DataFrame, path) -> list[dict]:
@@ -57,7 +49,7 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
             pts = [(a["f1"], a["f2"], k) for k, (_, r) in enumerate(arch.iterrows()) for a in r.archive]
             sets[f"{solver} (pooled)"] = np.array(pts)
     for solver in POINT_SOLVERS:  # one solution a run: its points
-        runs = rows[(rows.solver == solver) & rows.f1.notna() & (rows.objective != "pareto")]
+        runs = _solutions(rows, solver)
         if len(runs):
             sets[solver] = runs[["f1", "f2"]].to_numpy()
     if not sets:
@@ -69,7 +61,7 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
     out = []
     for label, pts in sets.items():
         color = COLORS.get(label.split(" ")[0], "black")
-        front = _front(pts[:, :2])
+        front = nondominated(pts)
         hv = moocore.hypervolume((front - lo) / span, ref=[1.1, 1.1])
         out.append({"set": label, "points": len(front), "hypervolume": hv})
         if label == "exact front":
@@ -93,9 +85,7 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
                     )
     if "exact front" in sets:  # per run: its archive's hypervolume over the exact front's (analysis.hv_ratio)
         for r in out:
-            runs = rows[
-                (rows.solver == r["set"].split(" ")[0]) & rows.f1.notna() & (rows.objective != "pareto")
-            ]
+            runs = _solutions(rows, r["set"].split(" ")[0])
             ratios = [
                 hv_ratio(
                     np.array([[a["f1"], a["f2"]] for a in x.archive] or [[x.f1, x.f2]]), sets["exact front"]
