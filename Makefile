@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup lint format test perf bench report clean
+.PHONY: setup lint format test test-slow test-all perf bench report clean
 
 EXPERIMENT ?= default
 
@@ -25,8 +25,18 @@ format: setup
 	$(VENV)/bin/ruff check --fix .
 	$(VENV)/bin/ruff format .
 
+# the suite runs on every core (pytest-xdist); `slow` tests (shipped-data checks, the largest cross-checks)
+# are left to `make test-slow`, which CI runs after `make test`
+PYTEST := $(PY) -m pytest -n auto --dist loadgroup
+
 test: setup
-	$(PY) -m pytest
+	$(PYTEST) -m "not slow"
+
+test-slow: setup
+	$(PYTEST) -m slow
+
+test-all: setup
+	$(PYTEST)
 
 perf: setup
 	$(PY) -m benchmark perf

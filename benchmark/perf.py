@@ -16,7 +16,7 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 
 from .library.readers import read_instance
-from .library.references import INSTANCES
+from .library.references import SEED_MAP
 from .runner.metadata import machine
 
 
@@ -88,7 +88,7 @@ def random_euclidean(n_waypoints: int, seed: int = 0) -> Instance:
 
 
 def aco_figures(repeats: int) -> None:
-    seed_map = Problem.from_instance(read_instance(INSTANCES / "seed" / "aguiar16.toml"), "grid")
+    seed_map = Problem.from_instance(read_instance(SEED_MAP), "grid")
     big = Problem.from_instance(random_euclidean(200), cache=False)
     print("MOACS, paper parameters (N_g = 24), 1000 iterations, one core, after compilation")
     print(f"  {'solver':<8} {'instance':<26} {'N_v':>3} {'ms a run':>10} {'ms / iteration':>15}")

@@ -24,7 +24,7 @@ from solvers.validator import validate
 
 from .library.generate import generated_problem
 from .library.readers import read_instance
-from .library.references import INSTANCES, load_references
+from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
@@ -51,7 +51,7 @@ def run_job(file: str, m: int, solver: str, params: dict, seconds: float) -> dic
 
 
 def seed_suite(solver: str, params: dict, seeds: int = 20, iterations: int = 1000) -> None:
-    inst = read_instance(INSTANCES / "seed" / "aguiar16.toml")
+    inst = read_instance(SEED_MAP)
     problem = Problem.from_instance(inst, "grid")
     print(
         f"seed map (grid), {solver}, {seeds} seeds x {iterations} iterations, "
@@ -79,7 +79,7 @@ def seed_suite(solver: str, params: dict, seeds: int = 20, iterations: int = 100
 
 def front_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
     """(label, problem, fleet sizes) of the `fronts` suite."""
-    seed_map = read_instance(INSTANCES / "seed" / "aguiar16.toml")
+    seed_map = read_instance(SEED_MAP)
     maps = [
         (f"aguiar16 {m}", Problem.from_instance(seed_map, m), seed_map.fleet.sizes)
         for m in ("grid", "visibility")

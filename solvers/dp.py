@@ -25,12 +25,12 @@ N_v / 2 f2) is not decomposable over parts: `dp` refuses `--balance`; the ILP so
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 from numba import njit
 
+from .costs import check_memory
 from .errors import InputError
 from .interface import Budget, Solver, SolveResult, idle_routes
 from .problem import Problem
@@ -173,12 +173,7 @@ class DpSolver(Solver):
         n = len(problem.tasks)
         if n > self.max_tasks:
             raise InputError(self.name, "tasks", f"{n} tasks; dp is limited to {self.max_tasks} (max_tasks)")
-        need = self.memory(n, n_uavs)
-        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        if need > avail // 2:
-            raise InputError(
-                self.name, "tasks", f"{n} tasks need ~{need / 2**30:.1f} GiB, more than half of what is free"
-            )
+        check_memory(self.memory(n, n_uavs), self.name, "tasks", f"{n} tasks")
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
         path, best = _held_karp(c, problem.start, problem.end, tasks)

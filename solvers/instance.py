@@ -23,6 +23,7 @@ class Reference:
     value: float
     proven: bool
     source: str
+    printed: str = ""  # the value with exactly the digits its source printed (for display)
 
 
 @dataclass(frozen=True)

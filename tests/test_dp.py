@@ -72,7 +72,13 @@ def test_refusals_are_one_line_errors():
 
 
 # (waypoints, seed, closed): 6 to 14 tasks on generated obstacle maps (grid model), open and closed
-MAPS = [(8, 1, False), (9, 2, True), (11, 3, False), (13, 4, True), (16, 5, False)]
+MAPS = [
+    (8, 1, False),
+    (9, 2, True),
+    (11, 3, False),
+    pytest.param(13, 4, True, marks=pytest.mark.slow),
+    (16, 5, False),
+]
 
 
 @pytest.mark.parametrize("n_waypoints, seed, closed", MAPS)

@@ -11,6 +11,7 @@ from solvers.problem import Problem
 from solvers.validator import validate
 
 
+@pytest.mark.slow
 def test_every_shipped_instance_passes_check():
     files = sorted(
         str(p)
@@ -38,6 +39,7 @@ def test_references_load_and_match_the_csv():
         assert path.exists(), name
 
 
+@pytest.mark.slow
 def test_certificates_recompute_to_their_reference_values():
     refs = load_references()
     checked, matched, certified = 0, set(), set()

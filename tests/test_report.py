@@ -5,6 +5,8 @@ from pathlib import Path
 import pytest
 from conftest import ROOT, SEED, run_cli
 
+pytestmark = pytest.mark.xdist_group("report")  # one worker builds the module's fixture
+
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ARTIFACTS = ROOT / "reports" / "test-artifacts"
 
@@ -29,23 +31,18 @@ solvers = [
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
-    evil = (
-        ROOT / "instances" / "seed" / "_test_evil.toml"
-    )  # inside the project: experiment globs are rooted there
+    evil = tmp / "_test_evil.toml"  # the seed map under a hostile name, outside the project
     evil.write_text(
         SEED.read_text()
         .replace('name = "aguiar16"', 'name = "<script>alert(1)</script>"')
         .replace('description = "', 'description = "<img src=x onerror=alert(2)> ')
     )
-    try:
-        exp = tmp / "reportcheck.toml"
-        exp.write_text(EXPERIMENT.format(instance="instances/seed/_test_evil.toml"))
-        r = run_cli("bench", exp, "--results", tmp / "results", "--no-progress")
-        assert r.returncode == 0, r.stderr
-        r = run_cli("report", "reportcheck", "--results", tmp / "results", "--out", tmp / "site")
-        assert r.returncode == 0, r.stderr
-    finally:
-        evil.unlink()
+    exp = tmp / "reportcheck.toml"
+    exp.write_text(EXPERIMENT.format(instance=evil))
+    r = run_cli("bench", exp, "--results", tmp / "results", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    r = run_cli("report", "reportcheck", "--results", tmp / "results", "--out", tmp / "site")
+    assert r.returncode == 0, r.stderr
     return tmp / "site"
 
 
@@ -68,6 +65,13 @@ def test_pages_tables_and_figures_are_written(report):
     assert len(list((report / "figures").glob("*.png"))) >= 10
     assert all(p.stat().st_size > 0 for p in (report / "tables").glob("*.csv"))
     assert "http://" not in index and "https://" not in index  # offline: no CDN
+
+
+def test_pareto_captions_name_every_solver_drawn(report):
+    page = next(report.glob("instance-*.html")).read_text()
+    assert "OR-Tools points" not in page
+    drawn = "drawn: exact front, aco (pooled), aco-ls (pooled), ilp-highs, ortools."
+    assert page.count(drawn) == 2 * 4  # alt text and caption of 2 models x 2 fleet sizes
 
 
 def test_user_strings_are_escaped(report):
@@ -135,6 +139,14 @@ def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report)
     assert fleet["exact grid"].iloc[0] == pytest.approx(50.6274, abs=1e-4)
     assert (fleet["aco grid min"] >= fleet["exact grid"] - 1e-9).all()
     assert "lies below it for N_v = 2 (the exact grid optimum of f1)" in index
+    # the paper's cells carry exactly its printed digits (102.73, 128.20), in the CSV and on the page
+    shipped = pd.read_csv(ROOT / "instances" / "seed" / "paper-table4.csv", dtype=str)
+    for quantity, label in (("dist", "Dist"), ("t_max", "T_max"), ("cpu_time", "CPU")):
+        ours = pd.read_csv(report / "tables" / f"table4-{label}.csv", dtype=str)
+        paper = shipped[shipped.quantity == quantity]
+        for stat in ("mean", "min", "max", "std"):
+            assert ours[f"paper {stat}"].tolist() == paper[stat].tolist()
+            assert all(f"<td>{text}</td>" in index for text in paper[stat])
     assert "its T_max is not f2 / speed" in index
 
 
@@ -160,3 +172,31 @@ def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
         assert refs.loc[m, "reference_source"] == source and refs.loc[m, "reference"] == pytest.approx(value)
     gaps = with_gaps(df, references(df)).set_index("n_uavs").gap_pct
     assert gaps[3] == 0 and gaps[5] == 0 and gaps[2] == pytest.approx(-1e-2)
+
+
+def test_shipped_values_keep_their_printed_digits_and_ours_are_rounded():
+    import pandas as pd
+
+    from benchmark.report.analysis import references, references_shown
+
+    df = pd.DataFrame(
+        [
+            dict(
+                instance_name=name,
+                model="euclidean",
+                n_uavs=m,
+                objective="max",
+                status="feasible",
+                valid=1,
+                f1=9999.0,
+                f2=f2,
+            )  # fmt: skip
+            for name, m, f2 in (("eil51", 3, 170.0), ("berlin52", 2, 4200.0), ("mine", 2, 12.3456789))
+        ]
+    )
+    shown = references_shown(references(df)).set_index("instance_name").reference
+    printed = pd.read_csv(ROOT / "instances" / "references.csv", dtype=str)
+    printed = printed[printed.objective == "minmax"].set_index(["instance", "m"])
+    assert shown["eil51"] == printed.loc[("eil51", "3"), "value"]
+    assert shown["berlin52"] == printed.loc[("berlin52", "2"), "value"]
+    assert shown["mine"] == "12.3457"  # found here: our rounding

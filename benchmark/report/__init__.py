@@ -18,6 +18,7 @@ from solvers.problem import Problem
 
 from .. import ROOT
 from ..library.readers import read_instance
+from ..library.references import seed_map_hash
 from ..runner.run import experiment_store
 from . import analysis, figures
 from .plot import plot_routes
@@ -44,7 +45,7 @@ class _Writer:
             border=0,
             na_rep="",
             escape=True,
-            float_format=lambda v: f"{v:.4g}",
+            float_format=analysis.display,
         )
         return {"html": html, "csv": csv}
 
@@ -139,7 +140,7 @@ def write_report(
         n_rows=len(df),
         instances=pages,
         summary=w.table(analysis.summary(runs), "summary"),
-        refs=w.table(refs, "references"),
+        refs=w.table(analysis.references_shown(refs), "references"),
         table4=[(label, w.table(t, f"table4-{label.split()[0]}")) for label, t in table4.items()],
         table4_notes=analysis.table4_notes(table4),
         hv=w.table(pd.DataFrame(hv_rows), "hypervolumes"),
@@ -187,15 +188,17 @@ def _instance_blocks(
             fpath, src = w.figure(f"{tag}-pareto")
             hv = figures.pareto(g, fpath)
             if hv:
+                drawn = ", ".join(h["set"] for h in hv)
                 for h in hv:
                     hv_rows.append({"instance": inst.name, "model": model, "N_v": m, **h})
                 block["hv"] = w.table(pd.DataFrame(hv), f"{tag}-hypervolume")
                 block["figures"].append(
                     {
                         "src": src,
-                        "caption": f"Pareto front, {inst.name}, {model}, N_v = {m}: "
-                        "exact front (black), ACO archives pooled over seeds (dots) with the median "
-                        "attainment surface (dashed), OR-Tools points (x). Hypervolumes are computed "
+                        "caption": f"Pareto front, {inst.name}, {model}, N_v = {m}, drawn: {drawn}. "
+                        "The exact front is black; ACO archives are pooled over seeds (dots) with their "
+                        "median attainment surface (dashed); every other solver's runs are points (x), one "
+                        "per run. Hypervolumes are computed "
                         "after normalising both objectives to [0, 1] by the ideal and nadir points of "
                         "all sets shown, with reference point (1.1, 1.1).",
                     }
@@ -228,7 +231,7 @@ def _instance_blocks(
                         f"{inst.name} · {model} · N_v={m} · {solver} · f1={best.f1:.2f} f2={best.f2:.2f}",
                     )
                     fig = {
-                        "seed_map": path.startswith("instances/seed/"),
+                        "seed_map": inst.content_hash() == seed_map_hash(),
                         "src": src,
                         "caption": f"Best solution (least f2) of {solver}: each UAV along its "
                         f"{model}-model path; start ▲, end ▼.",

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..library.references import load_paper_table4, load_references
+from ..library.references import load_paper_table4, load_references, seed_map_hash
 
 CONFIG = ["instance_name", "model", "n_uavs"]
 OK = ("optimal", "feasible")
@@ -30,17 +30,36 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
             exact = g[(g.status == "optimal") & (g.objective == objective)]  # proven, by any solver
             ref = known[objective].get((name, m)) if model == "euclidean" else None
             if len(exact):
-                rows.append((name, model, m, objective, exact[col].min(), True, "exact"))
+                rows.append((name, model, m, objective, exact[col].min(), True, "exact", None))
             elif ref is not None:
                 found = g[col].min()
                 # shipped values carry 2 to 4 decimals: within REF_TOLERANCE they are equal, and nothing
                 # beats a proven optimum
                 beats = not ref.proven and found < ref.value * (1 - REF_TOLERANCE)
                 source = "found here (beats best known)" if beats else "best known"
-                rows.append((name, model, m, objective, found if beats else ref.value, ref.proven, source))
+                value, printed = (found, None) if beats else (ref.value, ref.printed)
+                rows.append((name, model, m, objective, value, ref.proven, source, printed))
             else:
-                rows.append((name, model, m, objective, g[col].min(), False, "best found here"))
-    return pd.DataFrame(rows, columns=[*CONFIG, "objective", "reference", "proven", "reference_source"])
+                rows.append((name, model, m, objective, g[col].min(), False, "best found here", None))
+    columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def references_shown(refs: pd.DataFrame) -> pd.DataFrame:
+    """The references table as the report shows it: a shipped value with exactly its printed digits,
+    ours rounded like every other measurement."""
+    shown = refs.assign(
+        reference=[p if isinstance(p, str) else display(v) for v, p in zip(refs.reference, refs.printed)]
+    )
+    return shown.drop(columns="printed")
+
+
+def display(value) -> str:
+    """How the report prints a number it measured: 4 decimals, or 3 significant digits below 0.01."""
+    if value is None or pd.isna(value):
+        return ""
+    value = float(value)
+    return f"{value:.4f}" if value == 0 or abs(value) >= 0.01 else f"{value:.3g}"
 
 
 def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
@@ -90,14 +109,14 @@ def table4(runs: pd.DataFrame, refs: pd.DataFrame, speed: dict) -> dict[str, pd.
     ours: `aco` on the seed map, per cost model, Dist = f1 and T_max = f2 / speed of each run's best-f2
     solution, and the exact optima (min f1; min f2 / speed). One table per quantity, a row per N_v."""
     paper = load_paper_table4()
-    aco = runs[(runs.solver == "aco") & runs.instance.str.startswith("instances/seed/") & runs.success]
+    aco = runs[(runs.solver == "aco") & (runs.instance_hash == seed_map_hash()) & runs.success]
     r = refs.set_index([*CONFIG, "objective"]).reference
     out = {}
     for quantity, (label, col) in TABLE4.items():
         rows = []
         for _, p in paper[paper.quantity == quantity].iterrows():
             m = int(p.n_uavs)
-            row = {"N_v": m, **{f"paper {s}": p[s] for s in STATS}}
+            row = {"N_v": m, **{f"paper {s}": p[s] for s in STATS}}  # text, as printed
             for (name, model), g in aco[aco.n_uavs == m].groupby(["instance_name", "model"]):
                 row.update({f"aco {model} {s}": getattr(g[col], s)() for s in STATS})
                 if quantity == "dist":
@@ -105,13 +124,14 @@ def table4(runs: pd.DataFrame, refs: pd.DataFrame, speed: dict) -> dict[str, pd.
                 elif quantity == "t_max" and (name, model, m, "max") in r:
                     row[f"exact {model}"] = r[(name, model, m, "max")] / speed.get(name, 20.0)
             rows.append(row)
-        out[label] = pd.DataFrame(rows).round(4)
+        out[label] = pd.DataFrame(rows)
     return out
 
 
 def table4_notes(tables: dict[str, pd.DataFrame]) -> list[str]:
     """What differs between the paper's Table 4 and ours, stated from the numbers themselves."""
     notes = []
+    tables = {k: t.apply(pd.to_numeric) for k, t in tables.items()}  # the paper's columns are text
     dist = tables["Dist (m)"]
     for model in ("grid", "visibility"):
         if f"exact {model}" not in dist:

@@ -15,7 +15,7 @@ from ..runner.jobs import expand  # noqa: E402
 from .analysis import hv_ratio, mean_ci, nondominated  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
-POINT_SOLVERS = ("ortools", "pyvrp", "lkh")  # heuristics that return one solution, drawn as points
+ARCHIVE_SOLVERS = ("aco", "aco-ls")  # a Pareto archive a run, pooled; every other solver: one point a run
 COLORS = dict(
     zip(
         ["aco", "aco-ls", "ortools", "ilp-highs", "ilp-cbc", "ilp-cvxpy", "greedy", "dp", "lkh", "pyvrp"],
@@ -36,19 +36,21 @@ def _solutions(rows: pd.DataFrame, solver: str) -> pd.DataFrame:
 
 
 def pareto(rows: pd.DataFrame, path) -> list[dict]:
-    """Exact front, pooled ACO archives and their median attainment surface, OR-Tools points; hypervolume
+    """Exact front, pooled ACO archives and their median attainment surface, every other solver's runs as
+    points (ortools, pyvrp, lkh, greedy, the ilp-* and dp single-objective optima, plug-ins); hypervolume
     of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point
     (1.1, 1.1); and, where the exact front is known, each solver's median per-run ratio to it."""
     sets = {}
     exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
     if len(exact):
         sets["exact front"] = np.array([[a["f1"], a["f2"]] for a in exact.iloc[0].archive])
-    for solver in ("aco", "aco-ls"):
+    for solver in ARCHIVE_SOLVERS:
         arch = rows[(rows.solver == solver) & rows.archive.map(len).gt(0)]
         if len(arch):
             pts = [(a["f1"], a["f2"], k) for k, (_, r) in enumerate(arch.iterrows()) for a in r.archive]
             sets[f"{solver} (pooled)"] = np.array(pts)
-    for solver in POINT_SOLVERS:  # one solution a run: its points
+    points = sorted(set(rows.solver) - set(ARCHIVE_SOLVERS))
+    for solver in points:  # one solution a run: its points
         runs = _solutions(rows, solver)
         if len(runs):
             sets[solver] = runs[["f1", "f2"]].to_numpy()
@@ -67,7 +69,7 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
         if label == "exact front":
             ax.step(front[:, 0], front[:, 1], where="post", color="black", lw=1.5, label=label, zorder=3)
             ax.scatter(front[:, 0], front[:, 1], color="black", s=18, zorder=3)
-        elif label in POINT_SOLVERS:
+        elif label in points:
             ax.scatter(pts[:, 0], pts[:, 1], marker="x", color=color, s=40, label=label, zorder=4)
         else:
             ax.scatter(pts[:, 0], pts[:, 1], color=color, s=8, alpha=0.25, label=label)

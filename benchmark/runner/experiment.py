@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
@@ -37,22 +37,49 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
+def _non_empty(omitted: str):
+    """A list that, when given, names at least one item; `omitted` says what leaving the key out means."""
+
+    def check(items: list) -> list:
+        if not items:
+            raise ValueError(f"empty list: name at least one, or {omitted}")
+        return items
+
+    return AfterValidator(check)
+
+
 class _SolverSpec(_Strict):
     name: str
-    params: dict[str, object] = {}  # a list value expands into a grid
+    params: dict[str, object] = {}  # a list value expands into a grid (an empty one is an error)
     repetitions: int = Field(1, ge=1)
     iterations: int | None = Field(None, ge=1, le=MAX_ITERATIONS)
     time_limit: float | None = Field(None, gt=0, le=MAX_SECONDS)
     max_waypoints: int | None = Field(None, ge=1)  # applicability: skip larger instances
-    objectives: list[Literal["sum", "max", "pareto"]] | None = None  # default: the group's
+    objectives: Annotated[
+        list[Literal["sum", "max", "pareto"]] | None, _non_empty("omit the key for the group's objectives")
+    ] = None
+
+    @field_validator("params")
+    @classmethod
+    def _no_empty_grid(cls, params: dict) -> dict:
+        empty = next((k for k, v in params.items() if v == []), None)
+        if empty is not None:
+            raise ValueError(f"{empty} = []: a list value is a grid of values; name at least one")
+        return params
 
 
 class _Group(_Strict):
-    instances: Annotated[list[str], Field(min_length=1)]
-    models: list[Literal["grid", "visibility", "euclidean"]] | None = None  # default: each file's own
-    fleet: list[Annotated[int, Field(ge=1, le=MAX_UAVS)]] | None = None  # default: each file's fleet.sizes
-    objectives: list[Literal["sum", "max", "pareto"]] = ["max"]
-    solvers: Annotated[list[_SolverSpec], Field(min_length=1)]
+    instances: Annotated[list[str], _non_empty("remove the group")]
+    models: Annotated[
+        list[Literal["grid", "visibility", "euclidean"]] | None,
+        _non_empty("omit the key for each file's own model"),
+    ] = None
+    fleet: Annotated[
+        list[Annotated[int, Field(ge=1, le=MAX_UAVS)]] | None,
+        _non_empty("omit the key for each file's fleet.sizes"),
+    ] = None
+    objectives: Annotated[list[Literal["sum", "max", "pareto"]], _non_empty("omit the key for max")] = ["max"]
+    solvers: Annotated[list[_SolverSpec], _non_empty("remove the group")]
 
 
 def _plain_name(name: str) -> str:
@@ -67,7 +94,7 @@ class _Experiment(_Strict):
     description: str = ""
     seed: int = 0
     grace: float = Field(60.0, gt=0, le=MAX_SECONDS)  # seconds past a job's time limit before the hard kill
-    group: Annotated[list[_Group], Field(min_length=1)]
+    group: Annotated[list[_Group], _non_empty("add a [[group]]")]
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ def experiment_store(experiment: str, results: str | Path | None = None) -> Stor
         raise InputError(
             str(db), "", f"no results for experiment {experiment!r} (run `uavbench bench` first)"
         )
-    return Store(db)
+    return Store(db, readonly=True)
 
 
 _local = threading.local()

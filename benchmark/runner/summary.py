@@ -8,7 +8,7 @@ from .store import Store
 
 
 def print_summary(db, experiment: str) -> None:
-    df = Store(db).frame(experiment)
+    df = Store(db, readonly=True).frame(experiment)
     if df.empty:
         print("no results")
         return

@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import psutil
 
 from ..errors import InputError
 from ..instance import MODELS, Instance
@@ -47,6 +48,12 @@ class CostModel:
         return True
 
     @classmethod
+    def memory(cls, instance: Instance, **params) -> int:
+        """Bytes needed to build the matrix, estimated before anything is allocated: here the n x n
+        float64 result alone; models with work arrays add theirs."""
+        return 8 * instance.n**2
+
+    @classmethod
     def compute(cls, instance: Instance, **params) -> dict:
         raise NotImplementedError
 
@@ -68,6 +75,12 @@ def cache_dir() -> Path:
 def load_costs(instance: Instance, model: str | None = None, cache: bool = True, **params) -> CostModel:
     """The cost model `model` (default: the instance's own) for `instance`, cached on disk."""
     cls = model_class(model or instance.model)
+    check_memory(
+        cls.memory(instance, **params),
+        instance.path,
+        "waypoints",
+        f"the {cls.name} cost matrix of {instance.n:,} waypoints",
+    )
     key = json.dumps([instance.content_hash(), cls.name, sorted(params.items()), COST_VERSION])
     file = cache_dir() / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.npz"
     state = None
@@ -88,6 +101,24 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
     costs = cls(instance, state, params)
     check_reachable(instance, costs.matrix)
     return costs
+
+
+def available_memory() -> int:
+    """Bytes of memory the system can give without swapping."""
+    return psutil.virtual_memory().available
+
+
+def check_memory(need: int, source: str, field: str, what: str, hint: str = "") -> None:
+    """Refuse (one line) work whose estimate `need` exceeds half the available memory: the other half is
+    left to the solvers and the rest of the machine."""
+    avail = available_memory()
+    if need > avail // 2:
+        raise InputError(
+            source,
+            field,
+            f"{what} needs ~{need / 2**30:.1f} GiB, more than half the {avail / 2**30:.1f} GiB available"
+            + (f"; {hint}" if hint else ""),
+        )
 
 
 def check_reachable(instance: Instance, matrix: np.ndarray) -> None:

@@ -16,7 +16,6 @@ found on demand by A* (a few milliseconds each).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from numba import njit, prange
@@ -24,7 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from ..errors import InputError
-from . import CostModel
+from . import CostModel, available_memory, check_memory
 from .geometry import Obstacles
 
 # the 8 moves; the first 4 are the canonical directions E, N, NE, NW, the last 4 their reverses
@@ -43,12 +42,9 @@ class Grid:
 
     @classmethod
     def build(cls, bounds, resolution: float, obstacles: Obstacles, source: str = "<memory>") -> Grid:
-        xmin, ymin, xmax, ymax = bounds
-        r = float(resolution)
-        nx = int(math.floor((xmax - xmin) / r + 1e-9)) + 1
-        ny = int(math.floor((ymax - ymin) / r + 1e-9)) + 1
-        check_memory(nx * ny, (xmax - xmin) * (ymax - ymin), r, source)
-        grid = cls(xmin, ymin, r, nx, ny)
+        check_grid_memory(bounds, resolution, 0, source)
+        nx, ny = grid_shape(bounds, resolution)
+        grid = cls(bounds[0], bounds[1], float(resolution), nx, ny)
         grid.free = grid._free_moves(obstacles)
         return grid
 
@@ -108,19 +104,30 @@ class Grid:
         return connected_components(self.csr(), directed=False)[1]
 
 
-def check_memory(n_nodes: int, area: float, r: float, source: str) -> None:
-    """Refuse a grid whose work arrays would not fit in half the available memory."""
-    avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    max_nodes = avail // 2 // BYTES_PER_NODE
-    if n_nodes > max_nodes:
-        fit = math.sqrt(area / max_nodes)
-        fit = float(f"{fit * 1.05:.2g}")
-        raise InputError(
-            source,
-            "map.resolution",
-            f"grid of {n_nodes:,} nodes at {r:g} m needs ~{n_nodes * BYTES_PER_NODE / 2**30:.1f} GiB, "
-            f"more than half the {avail / 2**30:.1f} GiB available; resolution {fit:g} m would fit",
-        )
+def grid_shape(bounds, resolution: float) -> tuple[int, int]:
+    xmin, ymin, xmax, ymax = bounds
+    r = float(resolution)
+    return int(math.floor((xmax - xmin) / r + 1e-9)) + 1, int(math.floor((ymax - ymin) / r + 1e-9)) + 1
+
+
+def check_grid_memory(bounds, resolution: float, n_waypoints: int, source: str) -> None:
+    """Refuse a grid whose work arrays (with the n x n matrix) would not fit in half the available memory,
+    naming a resolution that would fit."""
+    nx, ny = grid_shape(bounds, resolution)
+    need = nx * ny * BYTES_PER_NODE + 8 * n_waypoints**2
+    room = available_memory() // 2 - 8 * n_waypoints**2
+    if room <= 0:
+        return  # the matrix alone is too big: the check of every model's matrix names the waypoints
+    xmin, ymin, xmax, ymax = bounds
+    fit = math.sqrt((xmax - xmin) * (ymax - ymin) / max(room // BYTES_PER_NODE, 1))
+    hint = f"resolution {float(f'{fit * 1.05:.2g}'):g} m would fit"
+    check_memory(
+        need,
+        source,
+        "map.resolution",
+        f"grid of {nx * ny:,} nodes at {float(resolution):g} m with {n_waypoints:,} waypoints",
+        hint,
+    )
 
 
 # ---------------------------------------------------------------- A* (numba)
@@ -258,11 +265,10 @@ def astar_matrix(grid: Grid, nodes: np.ndarray) -> np.ndarray:
 def dijkstra_matrix(grid: Grid, nodes: np.ndarray, chunk: int = 16) -> np.ndarray:
     """Node-to-node grid distances by scipy's Dijkstra from each node (chunked to bound memory)."""
     graph, nodes = grid.csr(), np.asarray(nodes, dtype=np.int64)
-    rows = [
-        dijkstra(graph, directed=False, indices=nodes[c : c + chunk])[:, nodes]
-        for c in range(0, len(nodes), chunk)
-    ]
-    return np.vstack(rows)
+    out = np.empty((len(nodes), len(nodes)))
+    for c in range(0, len(nodes), chunk):
+        out[c : c + chunk] = dijkstra(graph, directed=False, indices=nodes[c : c + chunk])[:, nodes]
+    return out
 
 
 def astar_path(grid: Grid, s: int, t: int) -> np.ndarray:
@@ -275,6 +281,12 @@ def astar_path(grid: Grid, s: int, t: int) -> np.ndarray:
 
 class GridCosts(CostModel):
     name = "grid"
+
+    @classmethod
+    def memory(cls, instance, method: str = "dijkstra") -> int:
+        check_grid_memory(instance.bounds, instance.resolution, instance.n, instance.path)
+        nx, ny = grid_shape(instance.bounds, instance.resolution)
+        return nx * ny * BYTES_PER_NODE + 8 * instance.n**2
 
     @classmethod
     def compute(cls, instance, method: str = "dijkstra") -> dict:
@@ -310,7 +322,9 @@ class GridCosts(CostModel):
             d = dijkstra_matrix(grid, nodes)
         else:
             raise InputError("--method", "method", f"unknown grid method {method!r} (known: astar, dijkstra)")
-        matrix = d + connector[:, None] + connector[None, :]
+        matrix = d  # in place: no second n x n array
+        matrix += connector[:, None]
+        matrix += connector[None, :]
         np.fill_diagonal(matrix, 0.0)
         meta = np.array([grid.x0, grid.y0, grid.r, grid.nx, grid.ny], dtype=float)
         return {"matrix": matrix, "nodes": nodes, "meta": meta, "free": np.packbits(grid.free)}

@@ -22,6 +22,8 @@ from . import CostModel
 from .geometry import Obstacles
 
 QUAD_SEGS = 8
+PAIRS_PER_BLOCK = 1 << 18  # node pairs tested at a time: bounds the shapely work arrays (~100 MiB)
+BYTES_PER_PAIR = 40  # a visible pair kept as a graph edge: COO (i, j, w) and its CSR copy
 
 
 def grown(instance) -> Obstacles:
@@ -51,15 +53,18 @@ class VisibilityCosts(CostModel):
     grazing = True
 
     @classmethod
+    def memory(cls, instance) -> int:
+        """Every node pair may be an edge (BYTES_PER_PAIR), Dijkstra's distances and predecessors from
+        each waypoint (n x N), one block of pair tests."""
+        big = len(instance.xy) + len(_vertices(grown(instance), instance.bounds))
+        return BYTES_PER_PAIR * big * (big - 1) // 2 + 20 * instance.n * big + 100 * 2**20
+
+    @classmethod
     def compute(cls, instance) -> dict:
         obstacles = grown(instance)
         nodes = np.vstack([instance.xy, _vertices(obstacles, instance.bounds)])
-        i, j = np.triu_indices(len(nodes), 1)
-        seg = np.stack([nodes[i], nodes[j]], axis=1)
-        ok = ~obstacles.segments_blocked(seg, grazing=True)
-        w = np.hypot(*(nodes[i[ok]] - nodes[j[ok]]).T)
-        w = np.maximum(w, 1e-300)  # two coincident nodes: keep the edge (scipy drops explicit zeros)
-        graph = coo_matrix((w, (i[ok], j[ok])), shape=(len(nodes),) * 2).tocsr()
+        i, j, w = _visible_pairs(obstacles, nodes)
+        graph = coo_matrix((w, (i, j)), shape=(len(nodes),) * 2).tocsr()
         dist, pred = dijkstra(graph, directed=False, indices=np.arange(instance.n), return_predecessors=True)
         return {"matrix": dist[:, : instance.n], "nodes": nodes, "pred": pred.astype(np.int32)}
 
@@ -68,3 +73,28 @@ class VisibilityCosts(CostModel):
         while out[-1] != a and pred[out[-1]] >= 0:
             out.append(int(pred[out[-1]]))
         return self.state["nodes"][out[::-1]].astype(float)
+
+
+def _visible_pairs(obstacles: Obstacles, nodes: np.ndarray):
+    """Node pairs (i < j) whose straight segment is free, with its length, a block of rows at a time."""
+    n = len(nodes)
+    out_i, out_j, out_w = [], [], []
+    rows = max(1, PAIRS_PER_BLOCK // max(n, 1))
+    for a in range(0, n, rows):
+        i, j = _pairs(n, a, min(n, a + rows))
+        ok = ~obstacles.segments_blocked(np.stack([nodes[i], nodes[j]], axis=1), grazing=True)
+        i, j = i[ok], j[ok]
+        out_i.append(i.astype(np.int32))
+        out_j.append(j.astype(np.int32))
+        # two coincident nodes: keep the edge (scipy drops explicit zeros)
+        out_w.append(np.maximum(np.hypot(*(nodes[i] - nodes[j]).T), 1e-300))
+    return np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_w)
+
+
+def _pairs(n: int, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i, j), a <= i < b, i < j < n."""
+    rows = np.arange(a, b)
+    counts = n - 1 - rows  # row i pairs with i + 1 .. n - 1
+    i = np.repeat(rows, counts)
+    offset = np.arange(len(i)) - np.repeat(np.cumsum(counts) - counts, counts)  # 0, 1, .. within a row
+    return i, i + 1 + offset
