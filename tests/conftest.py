@@ -1,7 +1,9 @@
+import multiprocessing
 import os
 import subprocess
 import sys
 import textwrap
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -9,6 +11,31 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
 SEED = ROOT / "instances" / "seed" / "aguiar16.toml"
+
+
+def _compile(names: tuple[str, ...]) -> None:
+    from benchmark.library.readers import read_instance
+    from solvers.costs.grid import astar_matrix
+    from solvers.problem import Problem
+    from solvers.registry import get_solver
+
+    for name in names:
+        if name == "grid":
+            grid = Problem.from_instance(read_instance(SEED), "grid", cache=False).costs
+            grid.path(0, 1)
+            astar_matrix(grid.grid, grid.state["nodes"][:3])
+        else:
+            get_solver(name).setup()
+
+
+def pytest_sessionstart(session):
+    """Compile every numba kernel once, into numba's on-disk cache, before any test process starts (two
+    processes side by side): the xdist workers and the CLI children then load it instead of compiling the
+    same code at the same time."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: its controller has done this
+        return
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid")]))
 
 
 @pytest.fixture(autouse=True, scope="session")

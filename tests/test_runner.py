@@ -42,6 +42,7 @@ def _rows(results, name):
         return pd.read_sql_query("SELECT * FROM results", db)
 
 
+@pytest.mark.slow
 def test_local_and_dask_give_identical_results(tmp_path):
     exp = _experiment(tmp_path)
     a, b = tmp_path / "local", tmp_path / "dask"
