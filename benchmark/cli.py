@@ -169,6 +169,53 @@ def cmd_solve(args) -> int:
     return 0 if report.valid else 1
 
 
+def cmd_bound(args) -> int:
+    from solvers.bounds import Certificate, check, lower_bound
+
+    inst = read_instance(args.file)
+    problem = Problem.from_instance(inst, args.model)
+    if args.check:
+        cert = Certificate.load(args.check)
+        ok = cert.n_uavs == args.uavs and check(problem, cert)
+        print(f"{args.check}: {'valid' if ok else 'INVALID'}: f2 > {cert.value:.6f} for N_v = {cert.n_uavs}")
+        return 0 if ok else 1
+    with _library_output_to_stderr():
+        upper, solver = args.upper, None
+        if upper is None:
+            solver = args.solver
+            found = get_solver(solver).solve(problem, args.uavs, "max", Budget(time_limit=args.solver_time))
+            report = validate(problem, found.routes, args.uavs)
+            upper = report.f2 if report.valid else None
+        result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
+    if args.certificate and result.certificate:
+        result.certificate.save(args.certificate)
+    gap = None if upper is None else (upper - result.value) / result.value * 100
+    out = {
+        "instance": inst.name,
+        "model": problem.costs.name,
+        "n_uavs": args.uavs,
+        "bound": result.value,
+        "certified": result.certificate is not None,
+        "round_trip": result.round_trip,
+        "upper": upper,
+        "upper_from": solver or "--upper",
+        "certified_gap_pct": gap,
+        "seconds": result.seconds,
+        "steps": len(result.steps),
+    }
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    kind = "certificate (column generation)" if result.certificate else "round-trip bound max_k c(s,k)+c(k,e)"
+    print(f"{inst.name} · {problem.costs.name} model · N_v = {args.uavs}")
+    print(f"f2 > {result.value:.4f} m  ({kind}; {len(result.steps)} steps, {result.seconds:.1f} s)")
+    if upper is not None:
+        print(f"f2 of {out['upper_from']}: {upper:.4f} m  -> at most {gap:.2f} % above the optimum")
+    if args.certificate and result.certificate:
+        print(f"certificate: {args.certificate} (uavbench bound FILE --uavs {args.uavs} --check it)")
+    return 0
+
+
 def cmd_perf(args) -> int:
     from .perf import main as perf_main
 
@@ -313,6 +360,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw the map and the routes",
     )
     c.set_defaults(run=cmd_solve)
+
+    c = sub.add_parser("bound", help="a certified lower bound on the min-max objective f2 (with certificate)")
+    c.add_argument("file", metavar="FILE")
+    c.add_argument("--uavs", type=_positive(int, MAX_UAVS), required=True, help="fleet size N_v")
+    c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
+    c.add_argument(
+        "--time-limit", type=_positive(float, MAX_SECONDS), default=120.0, metavar="T", help="seconds (120)"
+    )
+    c.add_argument(
+        "--upper", type=_positive(float), metavar="F2", help="a known solution's f2 (else --solver's)"
+    )
+    c.add_argument("--solver", default="aco-ls", help="heuristic for the upper value (default: aco-ls)")
+    c.add_argument("--solver-time", type=_positive(float, MAX_SECONDS), default=5.0, metavar="T")
+    c.add_argument(
+        "--resolution", type=_positive(int, 10**6), default=2000, help="resource units per T (2000)"
+    )
+    c.add_argument("--certificate", type=_output_file(".json"), metavar="FILE.json", help="write it here")
+    c.add_argument("--check", metavar="FILE.json", help="re-check a certificate (exact arithmetic)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(run=cmd_bound)
 
     c = sub.add_parser("perf", help="performance benchmarks (what `make perf` runs)")
     c.add_argument("--repeats", type=_positive(int), default=5, help="runs per figure; medians are reported")

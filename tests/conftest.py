@@ -20,7 +20,11 @@ def _compile(names: tuple[str, ...]) -> None:
     from solvers.registry import get_solver
 
     for name in names:
-        if name == "grid":
+        if name == "bounds":
+            from solvers.bounds import lower_bound
+
+            lower_bound(Problem.from_instance(read_instance(SEED), "grid", cache=False), 2, 30.0, 10.0)
+        elif name == "grid":
             grid = Problem.from_instance(read_instance(SEED), "grid", cache=False).costs
             grid.path(0, 1)
             astar_matrix(grid.grid, grid.state["nodes"][:3])
@@ -35,7 +39,7 @@ def pytest_sessionstart(session):
     if hasattr(session.config, "workerinput"):  # an xdist worker: its controller has done this
         return
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid")]))
+        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid", "bounds")]))
 
 
 @pytest.fixture(autouse=True, scope="session")

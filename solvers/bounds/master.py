@@ -1,0 +1,206 @@
+"""The certified min-max lower bound: bisection on T, column generation on HiGHS at each T.
+
+LP(T) = min sum_r c_r lambda_r  s.t.  sum_r a_ir lambda_r >= 1 (every task i),  sum_r lambda_r = N_v,
+lambda >= 0, over relaxed routes of length <= T (q-routes, `solvers.bounds.pricing`; the idle route
+start -> end included). If LP(T) > N_v T, no solution has f2 <= T (`solvers.bounds.certificate`).
+
+The master is solved by HiGHS (highspy; a slack of cost BIG_M per covering row keeps it feasible from the
+first column on); its duals, smoothed towards the best duals so far (Wentges 1997: pi = alpha pi_best +
+(1 - alpha) pi_LP), are floored to integers and priced exactly. Any duals give a valid bound, so T is
+certified as soon as one pricing shows L(pi) > N_v T, long before the LP converges; when the LP converges
+with LP(T) <= N_v T, this relaxation cannot certify T, and the bisection goes lower. The column pool is
+kept across the bisection's steps (a column longer than the T at hand is left out of that master).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import highspy
+import numpy as np
+
+from ..problem import Problem
+from .certificate import Certificate, IntegerData, matrix_hash, route_limit
+
+BIG_M = 10.0  # slack cost per covering row, as a multiple of T
+ALPHA = 0.5  # Wentges smoothing weight of the best duals
+COLUMNS_PER_PRICING = 30
+
+
+@dataclass
+class BoundResult:
+    value: float  # certified: every solution has f2 > value (>= for the round-trip bound)
+    certificate: Certificate | None  # None: only the round-trip bound was certified
+    round_trip: float  # max_k c(s, k) + c(k, e), the cheap bound
+    upper: float | None  # the value the bisection started below
+    steps: list[dict] = field(default_factory=list)  # per tested T: certified?, pricing rounds, seconds
+    seconds: float = 0.0
+
+
+def round_trip_bound(problem: Problem) -> float:
+    """Some UAV flies start -> k -> end for every task k: f2 >= max_k c(s, k) + c(k, e)."""
+    c, s, e = problem.matrix, problem.start, problem.end
+    tasks = problem.tasks
+    return float(max(c[s, k] + c[k, e] for k in tasks)) if tasks else float(c[s, e])
+
+
+class _Pool:
+    """Columns found so far (task tuples), with their true lengths."""
+
+    def __init__(self, problem: Problem):
+        self.problem, self.routes, self.lengths = problem, [], []
+        self.known = set()
+        for k in range(len(problem.tasks)):  # the single-task routes start the pool
+            self.add((k,))
+
+    def add(self, route: tuple[int, ...]) -> bool:
+        if route in self.known:
+            return False
+        self.known.add(route)
+        t = self.problem.tasks
+        nodes = [self.problem.start, *(t[k] for k in route), self.problem.end]
+        self.routes.append(route)
+        self.lengths.append(self.problem.route_length(nodes))
+        return True
+
+
+class _Master:
+    """The restricted master LP at one T, on HiGHS."""
+
+    def __init__(self, data: IntegerData, unit: int, n_uavs: int, bound: float):
+        m = len(data.cs)
+        self.data, self.unit, self.m = data, unit, m
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        self.h.addRows(
+            m + 1, np.r_[np.ones(m), n_uavs], np.r_[np.full(m, highspy.kHighsInf), n_uavs], 0, [], [], []
+        )
+        big = BIG_M * bound
+        for i in range(m):  # slacks
+            self.h.addCol(big, 0.0, highspy.kHighsInf, 1, np.array([i], dtype=np.int32), np.array([1.0]))
+        self.h.addCol(
+            data.idle / unit, 0.0, highspy.kHighsInf, 1, np.array([m], dtype=np.int32), np.array([1.0])
+        )
+        self.columns: set[tuple[int, ...]] = set()
+
+    def cost(self, route) -> int:
+        d = self.data
+        return int(d.cs[route[0]] + d.cost[route[:-1], route[1:]].sum() + d.ce[route[-1]])
+
+    def add(self, route: tuple[int, ...]) -> None:
+        self.columns.add(route)
+        rows, counts = np.unique(np.asarray(route), return_counts=True)
+        index = np.r_[rows, self.m].astype(np.int32)
+        self.h.addCol(self.cost(np.asarray(route)) / self.unit, 0.0, highspy.kHighsInf, len(index), index,
+                      np.r_[counts, 1].astype(float))  # fmt: skip
+
+    def duals(self) -> tuple[np.ndarray, float]:
+        self.h.run()
+        y = np.asarray(self.h.getSolution().row_dual)
+        return np.maximum(y[: self.m], 0.0), float(y[self.m])
+
+    def reduced_cost(self, route, pi, mu) -> float:
+        r = np.asarray(route)
+        return self.cost(r) / self.unit - float(pi[r].sum()) - mu
+
+
+def certify_at(problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolution: int, deadline: float):
+    """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
+    number of pricing rounds."""
+    limit_length = route_limit(problem, bound)
+    data = None
+    for scale in (1, 2, 4, 8, 16, 32, 64):  # a finer resource until every edge takes a unit
+        delta = Fraction(limit_length) / (resolution * scale)
+        data = IntegerData.build(problem, unit, delta, limit_length)
+        if data.well_formed():
+            break
+    else:
+        return None, 0
+    master = _Master(data, unit, n_uavs, float(bound))
+    for route, length in zip(pool.routes, pool.lengths):
+        if length <= float(limit_length):
+            master.add(route)
+    target = n_uavs * bound * unit
+    center, best, rounds = None, None, 0
+    while time.perf_counter() < deadline:
+        pi_lp, mu = master.duals()
+        for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
+            pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
+            pi_int = np.floor(pi * unit).astype(np.int64)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
+            rounds += 1
+            if value > target:
+                cert = Certificate(
+                    n_uavs, str(bound), unit, str(delta), tuple(int(p) for p in pi_int), matrix_hash(problem)
+                )
+                return cert, rounds
+            if best is None or value > best:
+                best, center = value, pi
+            new = [
+                r for r, _ in routes if r not in master.columns and master.reduced_cost(r, pi_lp, mu) < -1e-9
+            ]
+            for r in new:
+                pool.add(r)
+                master.add(r)
+            if new:
+                break  # re-solve the master
+        else:
+            return None, rounds  # exact pricing at the LP duals found nothing: LP(T) <= N_v T
+    return None, rounds
+
+
+def _fraction(x: float) -> Fraction:
+    return Fraction(round(x * 10**6), 10**6)
+
+
+def _unit(problem: Problem) -> int:
+    """Cost integers per metre: about 7 significant digits for the longest leg."""
+    longest = float(np.max(problem.matrix[np.isfinite(problem.matrix)], initial=1.0))
+    return 10 ** max(0, 7 - len(str(int(max(longest, 1.0)))))
+
+
+def lower_bound(
+    problem: Problem,
+    n_uavs: int,
+    upper: float | None = None,
+    time_limit: float = 120.0,
+    resolution: int = 2000,
+    tolerance: float = 1e-4,
+) -> BoundResult:
+    """The largest T that this relaxation certifies (f2 > T for every solution) within `time_limit`,
+    by bisection between the round-trip bound and `upper` (a solution's f2: nothing above it can be
+    certified); `resolution` resource units span T."""
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
+    rt = round_trip_bound(problem)
+    result = BoundResult(rt, None, rt, upper)
+    if not problem.tasks:
+        return result
+    cap = problem.max_route_length
+    hi = upper if upper is not None else (cap if cap is not None else _one_route(problem))
+    lo, pool, unit = rt, _Pool(problem), _unit(problem)
+    while hi - lo > tolerance * lo and time.perf_counter() < deadline:
+        mid = _fraction((lo + hi) / 2)
+        start = time.perf_counter()
+        cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, resolution, deadline)
+        out_of_time = cert is None and time.perf_counter() >= deadline
+        result.steps.append(dict(bound=float(mid), certified=cert is not None, rounds=rounds,
+                                 seconds=time.perf_counter() - start, out_of_time=out_of_time))  # fmt: skip
+        if cert is not None:
+            lo, result.certificate, result.value = float(mid), cert, float(mid)
+        elif not out_of_time:
+            hi = float(mid)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _one_route(problem: Problem) -> float:
+    """f2 of one UAV visiting every task by nearest neighbour: no optimum is longer."""
+    c, left, at, length = problem.matrix, set(problem.tasks), problem.start, 0.0
+    while left:
+        nxt = min(left, key=lambda k: c[at, k])
+        length, at = length + c[at, nxt], nxt
+        left.remove(nxt)
+    return float(length + c[at, problem.end])

@@ -1,0 +1,151 @@
+"""Certified min-max lower bounds: never above the exact optimum (open and closed tours, obstacle maps,
+flight-time limits), certificates re-checked exactly and rejected when tampered with, and the pricing DP
+equal to a brute-force enumeration of its relaxed routes."""
+
+import dataclasses
+import itertools
+import json
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from conftest import SEED, run_cli
+from tiny import tiny_problem
+
+from benchmark.library.generate import generated_problem
+from benchmark.library.readers import read_instance
+from solvers.bounds import check, lower_bound, round_trip_bound
+from solvers.bounds.certificate import IntegerData
+from solvers.bounds.pricing import INF, min_reduced_cost
+from solvers.instance import Fleet
+from solvers.problem import Problem
+from solvers.registry import get_solver
+
+
+def optimum_f2(problem, n_uavs):
+    r = get_solver("dp").solve(problem, n_uavs, "max")
+    return r.f2 if r.status == "optimal" else None
+
+
+CASES = [(7, False, 1, 2), (7, True, 2, 3), (8, False, 3, 2), (6, True, 4, 1), (9, False, 5, 3)]
+
+
+@pytest.mark.parametrize("n_tasks, closed, seed, n_uavs", CASES)
+def test_the_bound_never_exceeds_the_exact_optimum_and_its_certificate_checks(n_tasks, closed, seed, n_uavs):
+    p = tiny_problem(n_tasks, closed, seed)
+    opt = optimum_f2(p, n_uavs)
+    b = lower_bound(p, n_uavs, upper=opt, time_limit=30)
+    assert round_trip_bound(p) <= b.value <= opt + 1e-9
+    assert b.certificate is not None or round_trip_bound(p) >= opt * (1 - 1e-3)  # certified, or no room
+    assert b.value >= opt * (1 - 0.01)  # within 1 % on these small cases (0.01-0.13 % measured)
+    if b.certificate is not None:
+        assert check(p, b.certificate) and b.certificate.value == b.value
+        # no certificate can claim the optimum itself: f2 > OPT is false
+        claim = dataclasses.replace(
+            b.certificate, bound=str(Fraction(opt).limit_denominator(10**9) + Fraction(1, 10**9))
+        )
+        assert not check(p, claim)
+
+
+@pytest.mark.parametrize("n_waypoints, seed, closed", [(10, 1, False), (12, 2, True), (14, 3, False)])
+def test_obstacle_maps_within_dp_reach(n_waypoints, seed, closed):
+    p = generated_problem(n_waypoints, seed, closed)
+    for n_uavs in (2, 3):
+        opt = optimum_f2(p, n_uavs)
+        b = lower_bound(p, n_uavs, upper=opt, time_limit=30)
+        assert b.value <= opt + 1e-9
+        assert b.certificate is None or check(p, b.certificate)
+
+
+def test_a_flight_time_limit_caps_the_routes_and_the_bound_stays_below_the_constrained_optimum():
+    p = tiny_problem(8, False, 7)
+    free = optimum_f2(p, 3)
+    limit = 1.02 * free  # a tight limit: the constrained min-max optimum is still `free`
+    inst = dataclasses.replace(p.instance, fleet=Fleet((3,), speed=1.0, max_flight_time=limit))
+    capped = Problem(inst, p.costs)
+    opt = optimum_f2(capped, 3)
+    b = lower_bound(capped, 3, upper=opt, time_limit=30)
+    assert b.value <= opt + 1e-9 and (b.certificate is None or check(capped, b.certificate))
+    if b.certificate:  # the same certificate on the free problem: its routes may be longer, so recheck
+        assert check(capped, b.certificate)
+
+
+def test_tampered_certificates_are_rejected():
+    p = Problem.from_instance(read_instance(SEED), "grid")
+    b = lower_bound(p, 2, upper=optimum_f2(p, 2), time_limit=30)
+    cert = b.certificate
+    assert cert is not None and check(p, cert)
+    pi = list(cert.pi)
+    k = int(np.argmax(pi))
+    for bad in (
+        dataclasses.replace(cert, pi=tuple(pi[:k] + [pi[k] * 3] + pi[k + 1 :])),  # one dual raised
+        dataclasses.replace(cert, pi=tuple(pi[:k] + [-1] + pi[k + 1 :])),  # a negative dual
+        dataclasses.replace(cert, pi=tuple(pi[:-1])),  # one dual short
+        dataclasses.replace(cert, bound=str(Fraction(cert.bound) * Fraction(101, 100))),  # a higher claim
+        dataclasses.replace(cert, n_uavs=3),  # another fleet
+        dataclasses.replace(cert, delta=str(Fraction(cert.delta) * 1000)),  # a resource too coarse
+    ):
+        assert not check(p, bad)
+    other = Problem.from_instance(read_instance(SEED), "visibility")
+    assert not check(other, cert)  # computed on another matrix
+
+
+def _walks(data: IntegerData, pi):
+    """Brute force: every q-route (no i -> j -> i) within the resource limit, its reduced cost."""
+    m, best = len(pi), data.idle
+    stack = [((j,), int(data.rs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.rs[j] <= data.limit]
+    while stack:
+        route, used, value = stack.pop()
+        j = route[-1]
+        if used + data.re[j] <= data.limit:
+            best = min(best, value + int(data.ce[j]))
+        for k in range(m):
+            if k == j or (len(route) > 1 and k == route[-2]):
+                continue
+            u = used + int(data.res[j, k])
+            if u <= data.limit:
+                stack.append(((*route, k), u, value + int(data.cost[j, k] - pi[k])))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_route(seed):
+    rng = np.random.default_rng(seed)
+    p = tiny_problem(5, bool(seed % 2), seed)
+    t = np.asarray(p.tasks)
+    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
+    delta = Fraction(max(1, int(shortest)))  # every task-to-task edge takes a unit, walks stay few
+    data = IntegerData.build(p, 1000, delta, Fraction(int(rng.integers(80, 200))))
+    assert data.well_formed()
+    pi = rng.integers(0, 60_000, len(p.tasks)).astype(np.int64)
+    got, routes = min_reduced_cost(data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit,
+                                   data.idle, 5)  # fmt: skip
+    assert got == _walks(data, pi)
+    for route, value in routes:  # the routes it returns cost what it says
+        r = np.asarray(route)
+        assert value == data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
+    elementary = [
+        data.cs[r[0]] + data.cost[list(r[:-1]), list(r[1:])].sum() + data.ce[r[-1]] - pi[list(r)].sum()
+        for size in range(1, 6)
+        for r in itertools.permutations(range(5), size)
+        if data.rs[r[0]] + data.res[list(r[:-1]), list(r[1:])].sum() + data.re[r[-1]] <= data.limit
+    ]
+    assert got <= min([data.idle, *elementary]) < INF
+
+
+def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
+    cert = tmp_path / "c.json"
+    r = run_cli("bound", SEED, "--uavs", "2", "--certificate", cert, "--json", "--solver-time", "0.5")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["certified"] and out["bound"] <= 26.4853 + 1e-6 and out["certified_gap_pct"] >= 0
+    r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
+    assert r.returncode == 0 and "valid" in r.stdout
+    raw = json.loads(cert.read_text())
+    raw["pi"][0] += 10**7
+    cert.write_text(json.dumps(raw))
+    r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
+    assert r.returncode == 1 and "INVALID" in r.stdout
+    cert.write_text("{not json")
+    r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a bound certificate" in r.stderr
