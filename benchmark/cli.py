@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import sys
@@ -127,6 +128,12 @@ def cmd_solve(args) -> int:
         budget = Budget(time_limit=args.time_limit, iterations=args.iterations)
         result = solver.solve(problem, args.uavs, args.objective, budget, args.seed)
         report = validate(problem, result.routes, args.uavs, result.f1, result.f2)
+        certified = None
+        if args.bound:
+            from solvers.bounds import lower_bound
+
+            upper = report.f2 if report.valid else None
+            certified = lower_bound(problem, args.uavs, upper, args.bound).value
     out = {
         "instance": inst.name,
         "solver": args.solver,
@@ -144,6 +151,10 @@ def cmd_solve(args) -> int:
         "setup_time": result.setup_time,
         "valid": report.valid,
         "violations": report.violations,
+        "certified_bound": certified,  # --bound: every solution has f2 above it
+        "certified_gap": None
+        if certified is None or not report.valid
+        else (report.f2 - certified) / certified,
     }
     if args.json:
         print(json.dumps(out))
@@ -154,6 +165,13 @@ def cmd_solve(args) -> int:
             f"(+ {result.setup_time * 1e3:.0f} ms one-off setup)"
         )
         print(f"f1 = {report.f1:.4f} m   f2 = {report.f2:.4f} m   T_max = {report.t_max:.2f} s")
+        if certified is not None:
+            gap = (
+                ""
+                if out["certified_gap"] is None
+                else f": at most {100 * out['certified_gap']:.2f} % above it"
+            )
+            print(f"certified: every solution has f2 > {certified:.4f} m{gap}")
         for u, (route, length) in enumerate(zip(out["routes"], report.route_lengths), 1):
             print(f"  UAV {u}: {' '.join(map(str, route))}   ({length:.4f} m)")
         print("valid" if report.valid else "INVALID:\n  " + "\n  ".join(report.violations))
@@ -188,7 +206,8 @@ def cmd_bound(args) -> int:
             upper = report.f2 if report.valid else None
         result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
     if args.certificate and result.certificate:
-        result.certificate.save(args.certificate)
+        provenance = {"instance": str(args.file), "model": problem.costs.name}
+        dataclasses.replace(result.certificate, **provenance).save(args.certificate)
     gap = None if upper is None else (upper - result.value) / result.value * 100
     out = {
         "instance": inst.name,
@@ -352,6 +371,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="solver parameter, e.g. --param q0=0.8 (repeatable)",
     )
     c.add_argument("--balance", action="store_true", help="enforce eq. 9: f1 >= (N_v / 2) f2")
+    c.add_argument(
+        "--bound",
+        type=_positive(float, MAX_SECONDS),
+        metavar="SECONDS",
+        help="also certify a lower bound on f2 (uavbench bound) within SECONDS",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument(
         "--plot",
@@ -402,7 +427,10 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("quality", help="min-max gaps of a solver to the best known values (a benchmark)")
     c.add_argument("--solver", default="ortools", help="solver name (default: ortools)")
     c.add_argument(
-        "--suite", action="append", choices=("mtsplib", "mils200", "seed", "fronts", "exact"), required=True
+        "--suite",
+        action="append",
+        choices=("mtsplib", "mils200", "seed", "fronts", "exact", "bounds"),
+        required=True,
     )
     c.add_argument(
         "--time-limit", type=_positive(float, MAX_SECONDS), default=10.0, metavar="T", help="seconds a run"

@@ -6,7 +6,9 @@ instances of at most 200 cities), one time-limited run each, in parallel process
 exact f2 optimum from `ilp-highs`, for every fleet size; `fronts`: the hypervolume ratio of the solver's
 archive to the exact Pareto front (`dp`) on the seed map (grid and visibility, every fleet size) and on
 generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each; `exact`: on the same maps,
-one time-limited run per objective against the exact optimum (`dp`), for any solver.
+one time-limited run per objective against the exact optimum (`dp`), for any solver; `bounds`: the
+certified min-max lower bound (`solvers.bounds`) of each MTSPLib case within the time limit, and the gap
+of the best known value above it.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import itertools
 import statistics
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 
 import numpy as np
 
@@ -28,7 +31,7 @@ from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
-SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact")
+SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds")
 
 
 def suite_jobs(suite: str) -> list[tuple[str, int]]:
@@ -143,8 +146,42 @@ def exact_suite(solver: str, params: dict, seconds: float) -> None:
         )
 
 
+def bound_job(file: str, m: int, upper: float, seconds: float) -> dict:
+    from solvers.bounds import check, lower_bound
+
+    inst = read_instance(file)
+    problem = Problem.from_instance(inst)
+    b = lower_bound(problem, m, upper, seconds)
+    ok = b.certificate is None or check(problem, b.certificate)
+    return {"instance": inst.name, "m": m, "bound": b.value, "checked": ok, "time": b.seconds}
+
+
+def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
+    print(f"certified min-max lower bounds · {seconds:g} s a case · {n_jobs} parallel · {machine()}")
+    print(f"{'instance':<12} {'m':>3} {'best known':>12} {'bound':>12} {'gap %':>7} {'time s':>7}")
+    gaps = []
+    with ProcessPoolExecutor(n_jobs) as pool:
+        futures = [
+            pool.submit(bound_job, f, m, refs[(Path(f).stem, m)].value, seconds)
+            for f, m in suite_jobs("mtsplib")
+        ]
+        for fut in as_completed(futures):
+            r = fut.result()
+            ref = refs[(r["instance"], r["m"])]
+            gap = (ref.value - r["bound"]) / r["bound"] * 100
+            gaps.append(gap)
+            print(
+                f"{r['instance']:<12} {r['m']:>3} {ref.value:>12.4f} {r['bound']:>12.4f} {gap:>7.2f} "
+                f"{r['time']:>7.1f}" + ("" if r["checked"] else "  CERTIFICATE REJECTED"),
+                flush=True,
+            )
+    print(f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} cases")
+
+
 def main(args) -> int:
     refs = load_references()
+    if "bounds" in args.suite:
+        bounds_suite(refs, args.time_limit, args.jobs)
     params = dict(args.param or [])
     if "seed" in args.suite:
         seed_suite(args.solver, params)

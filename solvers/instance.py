@@ -24,6 +24,7 @@ class Reference:
     proven: bool
     source: str
     printed: str = ""  # the value with exactly the digits its source printed (for display)
+    lower_bound: float | None = None  # certified: every solution is above it (instances/bounds/)
 
 
 @dataclass(frozen=True)

@@ -67,6 +67,16 @@ def test_pages_tables_and_figures_are_written(report):
     assert "http://" not in index and "https://" not in index  # offline: no CDN
 
 
+def test_summary_carries_certified_gaps_to_the_proven_optima(report):
+    import pandas as pd
+
+    summary = pd.read_csv(report / "tables" / "summary.csv")
+    assert {"median certified gap %", "worst certified gap %"} <= set(summary.columns)
+    # every configuration here has an exact optimum: the certified gap is the gap to it
+    assert (summary["median certified gap %"] - summary["median gap %"]).abs().max() < 1e-9
+    assert (summary[summary.solver == "ilp-highs"]["worst certified gap %"] == 0).all()
+
+
 def test_pareto_captions_name_every_solver_drawn(report):
     page = next(report.glob("instance-*.html")).read_text()
     assert "OR-Tools points" not in page

@@ -30,6 +30,7 @@ def load_references(
                     row["proven_optimal"] == "true",
                     row["source"],
                     row["value"],
+                    float(row["lower_bound"]) if row.get("lower_bound") else None,
                 )
     return out
 

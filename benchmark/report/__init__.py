@@ -178,7 +178,8 @@ def _instance_blocks(
     w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_figs, fleet_figs
 ) -> list[dict]:
     blocks = []
-    r = refs.set_index(["instance_name", "model", "n_uavs", "objective"]).reference
+    indexed = refs.set_index(["instance_name", "model", "n_uavs", "objective"])
+    r, lower = indexed.reference, indexed.lower_bound
     for model in sorted(rows.model.unique()):
         problem = Problem.from_instance(inst, model) if inst.n <= 200 else None
         for m in sorted(rows[rows.model == model].n_uavs.unique()):
@@ -186,7 +187,7 @@ def _instance_blocks(
             tag = f"{inst.name}-{model}-{m}"
             block = {"title": f"{model} model · N_v = {m}", "figures": [], "hv": None}
             fpath, src = w.figure(f"{tag}-pareto")
-            hv = figures.pareto(g, fpath)
+            hv = figures.pareto(g, fpath, lower.get((inst.name, model, m, "max")))
             if hv:
                 drawn = ", ".join(h["set"] for h in hv)
                 for h in hv:
@@ -198,7 +199,8 @@ def _instance_blocks(
                         "caption": f"Pareto front, {inst.name}, {model}, N_v = {m}, drawn: {drawn}. "
                         "The exact front is black; ACO archives are pooled over seeds (dots) with their "
                         "median attainment surface (dashed); every other solver's runs are points (x), one "
-                        "per run. Hypervolumes are computed "
+                        "per run; the shaded band lies below the proven lower bound on f2 (no solution "
+                        "there), where there is one. Hypervolumes are computed "
                         "after normalising both objectives to [0, 1] by the ideal and nadir points of "
                         "all sets shown, with reference point (1.1, 1.1).",
                     }

@@ -30,7 +30,8 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
             exact = g[(g.status == "optimal") & (g.objective == objective)]  # proven, by any solver
             ref = known[objective].get((name, m)) if model == "euclidean" else None
             if len(exact):
-                rows.append((name, model, m, objective, exact[col].min(), True, "exact", None))
+                best = exact[col].min()
+                rows.append((name, model, m, objective, best, True, "exact", None, best))
             elif ref is not None:
                 found = g[col].min()
                 # shipped values carry 2 to 4 decimals: within REF_TOLERANCE they are equal, and nothing
@@ -38,10 +39,11 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
                 beats = not ref.proven and found < ref.value * (1 - REF_TOLERANCE)
                 source = "found here (beats best known)" if beats else "best known"
                 value, printed = (found, None) if beats else (ref.value, ref.printed)
-                rows.append((name, model, m, objective, value, ref.proven, source, printed))
+                bound = ref.value if ref.proven else ref.lower_bound
+                rows.append((name, model, m, objective, value, ref.proven, source, printed, bound))
             else:
-                rows.append((name, model, m, objective, g[col].min(), False, "best found here", None))
-    columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed"]
+                rows.append((name, model, m, objective, g[col].min(), False, "best found here", None, None))
+    columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed", "lower_bound"]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -69,6 +71,9 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     # rounding noise is no gap; a shipped value is only as exact as its printed decimals
     noise = np.where(runs.reference_source == "best known", REF_TOLERANCE * 100, 1e-7)
     runs["gap_pct"] = np.where(np.abs(gap) < noise, 0.0, gap)
+    # to a proven lower bound (an exact optimum, or a shipped certified bound): at most this far from optimal
+    certified = (value - runs.lower_bound.astype(float)) / runs.lower_bound.astype(float) * 100
+    runs["certified_gap_pct"] = np.where(np.abs(certified) < 1e-7, 0.0, certified)
     runs["success"] = runs.status.isin(OK) & (runs.valid == 1)
     return runs
 
@@ -91,6 +96,8 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             "median gap %": g.gap_pct.median(),
             "mean gap %": g.gap_pct.mean(),
             "worst gap %": g.gap_pct.max(),
+            "median certified gap %": g.certified_gap_pct.median(),
+            "worst certified gap %": g.certified_gap_pct.max(),
             "at reference %": g.apply(lambda x: 100 * (x.gap_pct < 1e-6).mean(), include_groups=False),
             "success %": g.success.mean() * 100,
             "median time s": g.wall_time.median(),

@@ -35,11 +35,12 @@ def _solutions(rows: pd.DataFrame, solver: str) -> pd.DataFrame:
     return rows[(rows.solver == solver) & rows.f1.notna() & (rows.objective != "pareto")]
 
 
-def pareto(rows: pd.DataFrame, path) -> list[dict]:
+def pareto(rows: pd.DataFrame, path, f2_bound: float | None = None) -> list[dict]:
     """Exact front, pooled ACO archives and their median attainment surface, every other solver's runs as
     points (ortools, pyvrp, lkh, greedy, the ilp-* and dp single-objective optima, plug-ins); hypervolume
     of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point
-    (1.1, 1.1); and, where the exact front is known, each solver's median per-run ratio to it."""
+    (1.1, 1.1); and, where the exact front is known, each solver's median per-run ratio to it. Below a
+    proven lower bound `f2_bound` on f2 lies a shaded band: no solution can be there."""
     sets = {}
     exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
     if len(exact):
@@ -95,6 +96,10 @@ def pareto(rows: pd.DataFrame, path) -> list[dict]:
                 for x in runs.itertuples()
             ]
             r["median ratio to exact (per run)"] = float(np.median(ratios)) if ratios else None
+    if f2_bound is not None and np.isfinite(f2_bound):
+        bottom = min(ax.get_ylim()[0], f2_bound - 0.02 * span[1])
+        ax.axhspan(bottom, f2_bound, color="grey", alpha=0.15, lw=0, label="below the proven f2 bound")
+        ax.set_ylim(bottom=bottom)
     ax.set_xlabel("f1, total distance (m)")
     ax.set_ylabel("f2, longest route (m)")
     ax.legend(fontsize=7)

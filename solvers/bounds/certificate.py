@@ -42,6 +42,8 @@ class Certificate:
     delta: str  # resource unit in metres, an exact fraction
     pi: tuple[int, ...]  # one dual per task (problem.tasks order), in cost integers
     matrix: str  # sha256 of the cost matrix it was computed on
+    instance: str = ""  # provenance: the instance file and cost model it was computed for
+    model: str = ""
 
     @property
     def value(self) -> float:
