@@ -399,7 +399,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--solver", default="aco-ls", help="heuristic for the upper value (default: aco-ls)")
     c.add_argument("--solver-time", type=_positive(float, MAX_SECONDS), default=5.0, metavar="T")
     c.add_argument(
-        "--resolution", type=_positive(int, 10**6), default=2000, help="resource units per T (2000)"
+        "--resolution",
+        type=_positive(int, 10**6),
+        default=4000,
+        help="resource units per T (4000; x4 to refine)",
     )
     c.add_argument("--certificate", type=_output_file(".json"), metavar="FILE.json", help="write it here")
     c.add_argument("--check", metavar="FILE.json", help="re-check a certificate (exact arithmetic)")

@@ -133,6 +133,61 @@ def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_
     assert got <= min([data.idle, *elementary]) < INF
 
 
+def _ng_walks(data: IntegerData, pi, ng):
+    """Brute force: every ng-route within the resource limit (memory at k = (memory at j) & N_k + {k})."""
+    m, best = len(pi), data.idle
+    hood = [set(row) for row in ng.tolist()]
+    stack = [(j, {j}, int(data.rs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.rs[j] <= data.limit]
+    while stack:
+        j, memory, used, value = stack.pop()
+        if used + data.re[j] <= data.limit:
+            best = min(best, value + int(data.ce[j]))
+        for k in range(m):
+            u = used + int(data.res[j, k])
+            if k not in memory and u <= data.limit:
+                stack.append((k, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
+    return best
+
+
+@pytest.mark.parametrize("seed, size", [(0, 2), (1, 3), (2, 3), (3, 4), (4, 5), (5, 6)])
+def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
+    from solvers.bounds.pricing import ng_min_reduced_cost, ng_neighbourhoods
+
+    rng = np.random.default_rng(seed)
+    p = tiny_problem(6, bool(seed % 2), seed)
+    t = np.asarray(p.tasks)
+    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
+    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(80, 200))))
+    ng = ng_neighbourhoods(data.cost, size)
+    pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
+    args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, data.idle)
+    got, routes = ng_min_reduced_cost(*args, ng, 5)
+    assert got == _ng_walks(data, pi, ng)
+    q_routes, _ = min_reduced_cost(*args)
+    if size >= 2:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
+        elementary = min(
+            [data.idle]
+            + [
+                int(
+                    data.cs[r[0]]
+                    + data.cost[list(r[:-1]), list(r[1:])].sum()
+                    + data.ce[r[-1]]
+                    - pi[list(r)].sum()
+                )
+                for n in range(1, 7)
+                for r in itertools.permutations(range(6), n)
+                if data.rs[r[0]] + data.res[list(r[:-1]), list(r[1:])].sum() + data.re[r[-1]] <= data.limit
+            ]
+        )
+        assert got <= elementary
+    if size == 6:  # N_j = every task: ng-routes are the elementary routes
+        assert got == elementary
+    for route, value in routes:
+        r = np.asarray(route)
+        assert value == data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
+    assert q_routes < INF
+
+
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     cert = tmp_path / "c.json"
     r = run_cli("bound", SEED, "--uavs", "2", "--certificate", cert, "--json", "--solver-time", "0.5")

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from .pricing import min_reduced_cost
+from .pricing import min_reduced_cost, ng_min_reduced_cost
 
 MARGIN = 1e-12  # relative trust in the matrix entries
 
@@ -44,6 +44,7 @@ class Certificate:
     matrix: str  # sha256 of the cost matrix it was computed on
     instance: str = ""  # provenance: the instance file and cost model it was computed for
     model: str = ""
+    ng: tuple[tuple[int, ...], ...] = ()  # ng-route neighbourhoods (task positions); () = q-routes
 
     @property
     def value(self) -> float:
@@ -56,7 +57,8 @@ class Certificate:
     def load(cls, path: str | Path) -> Certificate:
         try:
             raw = json.loads(Path(path).read_text())
-            return cls(**{**raw, "pi": tuple(int(p) for p in raw["pi"])})
+            ng = tuple(tuple(int(t) for t in row) for row in raw.get("ng", ()))
+            return cls(**{**raw, "pi": tuple(int(p) for p in raw["pi"]), "ng": ng})
         except (OSError, ValueError, TypeError, KeyError) as e:
             raise InputError(path, "", f"not a bound certificate: {e}") from None
 
@@ -107,11 +109,16 @@ class IntegerData:
         off = ~np.eye(len(self.cost), dtype=bool)
         return bool((self.res[off] >= 1).all())
 
-    def lagrangian(self, pi: np.ndarray, n_uavs: int, n_routes: int = 0):
-        """(L(pi) = sum pi + N_v min reduced cost, in cost integers; the cheapest routes)."""
-        best, routes = min_reduced_cost(
-            self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle, n_routes
-        )
+    def lagrangian(self, pi: np.ndarray, n_uavs: int, n_routes: int = 0, ng: np.ndarray | None = None):
+        """(L(pi) = sum pi + N_v min reduced cost, in cost integers, or None when the ng labelling ran out
+        of room; the cheapest routes). Over ng-routes with neighbourhoods `ng`, else q-routes."""
+        args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
+        if ng is None:
+            best, routes = min_reduced_cost(*args, n_routes)
+        else:
+            best, routes = ng_min_reduced_cost(*args, ng, n_routes)
+            if best is None:
+                return None, []
         return int(pi.sum()) + n_uavs * best, routes
 
 
@@ -126,5 +133,13 @@ def check(problem: Problem, cert: Certificate) -> bool:
     data = IntegerData.build(problem, cert.unit, delta, route_limit(problem, bound))
     if not data.well_formed():
         return False
-    value, _ = data.lagrangian(pi, cert.n_uavs)
-    return Fraction(value) > cert.n_uavs * bound * cert.unit
+    ng = None
+    if cert.ng:
+        ng = np.asarray(cert.ng, dtype=np.int64)
+        m = len(pi)
+        if ng.ndim != 2 or len(ng) != m or ng.shape[1] > 16 or (ng < 0).any() or (ng >= m).any():
+            return False
+        if (ng[:, 0] != np.arange(m)).any() or any(len(set(row)) != len(row) for row in cert.ng):
+            return False  # N_j starts with j and names each task once
+    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng)
+    return value is not None and Fraction(value) > cert.n_uavs * bound * cert.unit

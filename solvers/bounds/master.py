@@ -23,10 +23,12 @@ import numpy as np
 
 from ..problem import Problem
 from .certificate import Certificate, IntegerData, matrix_hash, route_limit
+from .pricing import ng_neighbourhoods
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
 ALPHA = 0.5  # Wentges smoothing weight of the best duals
 COLUMNS_PER_PRICING = 30
+NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
 
 
 @dataclass
@@ -106,7 +108,9 @@ class _Master:
         return self.cost(r) / self.unit - float(pi[r].sum()) - mu
 
 
-def certify_at(problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolution: int, deadline: float):
+def certify_at(
+    problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolution: int, deadline: float, ng_size: int
+):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds."""
     limit_length = route_limit(problem, bound)
@@ -118,6 +122,7 @@ def certify_at(problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolut
             break
     else:
         return None, 0
+    ng = ng_neighbourhoods(data.cost, ng_size) if ng_size > 1 else None
     master = _Master(data, unit, n_uavs, float(bound))
     for route, length in zip(pool.routes, pool.lengths):
         if length <= float(limit_length):
@@ -129,11 +134,16 @@ def certify_at(problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolut
         for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
             pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
             pi_int = np.floor(pi * unit).astype(np.int64)
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, ng)
+            if value is None:  # the ng labelling ran out of room: q-routes from here on
+                ng = None
+                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
             rounds += 1
             if value > target:
+                hoods = () if ng is None else tuple(tuple(int(t) for t in row) for row in ng)
+                duals = tuple(int(p) for p in pi_int)
                 cert = Certificate(
-                    n_uavs, str(bound), unit, str(delta), tuple(int(p) for p in pi_int), matrix_hash(problem)
+                    n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods
                 )
                 return cert, rounds
             if best is None or value > best:
@@ -166,12 +176,15 @@ def lower_bound(
     n_uavs: int,
     upper: float | None = None,
     time_limit: float = 120.0,
-    resolution: int = 2000,
+    resolution: int = 4000,
+    refine: int = 4,
     tolerance: float = 1e-4,
+    ng_size: int = NG_SIZE,
 ) -> BoundResult:
     """The largest T that this relaxation certifies (f2 > T for every solution) within `time_limit`,
     by bisection between the round-trip bound and `upper` (a solution's f2: nothing above it can be
-    certified); `resolution` resource units span T."""
+    certified): first with `resolution` resource units per T to within 0.1 %, then with `refine` times as
+    many near the T found (a finer resource relaxes the route length less, so it certifies more)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     rt = round_trip_bound(problem)
@@ -179,19 +192,26 @@ def lower_bound(
     if not problem.tasks:
         return result
     cap = problem.max_route_length
-    hi = upper if upper is not None else (cap if cap is not None else _one_route(problem))
-    lo, pool, unit = rt, _Pool(problem), _unit(problem)
-    while hi - lo > tolerance * lo and time.perf_counter() < deadline:
-        mid = _fraction((lo + hi) / 2)
-        start = time.perf_counter()
-        cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, resolution, deadline)
-        out_of_time = cert is None and time.perf_counter() >= deadline
-        result.steps.append(dict(bound=float(mid), certified=cert is not None, rounds=rounds,
-                                 seconds=time.perf_counter() - start, out_of_time=out_of_time))  # fmt: skip
-        if cert is not None:
-            lo, result.certificate, result.value = float(mid), cert, float(mid)
-        elif not out_of_time:
-            hi = float(mid)
+    top = upper if upper is not None else (cap if cap is not None else _one_route(problem))
+    pool, unit = _Pool(problem), _unit(problem)
+
+    def bisect(lo: float, hi: float, units: int, tol: float) -> float:
+        while hi - lo > tol * lo and time.perf_counter() < deadline:
+            mid = _fraction((lo + hi) / 2)
+            start = time.perf_counter()
+            cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size)
+            out_of_time = cert is None and time.perf_counter() >= deadline
+            result.steps.append(dict(bound=float(mid), resolution=units, certified=cert is not None,
+                                     rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
+            if cert is not None:
+                lo, result.certificate, result.value = float(mid), cert, float(mid)
+            elif not out_of_time:
+                hi = float(mid)
+        return hi
+
+    hi = bisect(rt, top, resolution, max(tolerance, 1e-3))
+    if refine > 1:
+        bisect(result.value, min(top, hi + 0.01 * result.value), resolution * refine, tolerance)
     result.seconds = time.perf_counter() - t0
     return result
 

@@ -8,7 +8,9 @@ unit, lengths in resource units), so the minimum is exact: no float rounding can
 
 Labels: for each resource value u and last task j, the two cheapest partial routes whose predecessors
 differ (the second is needed when the best one's predecessor is the task to extend to). Every edge uses at
-least one resource unit, so the layers u = 0, 1, ... are final when they are extended.
+least one resource unit, so the layers u = 0, 1, ... are final when they are extended. A label is dropped
+when labels at j with less resource already cover every extension it has at no greater value (one with the
+same predecessor, or the two best, whose predecessors differ): dropping it changes no minimum.
 """
 
 from __future__ import annotations
@@ -43,21 +45,30 @@ def label(cost, res, cs, rs, ce, re, pi, limit):
         if rs[j] <= limit:
             _insert(val, pred, rank, rs[j], j, cs[j] - pi[j], -1, 0)
     closed = np.full((limit + 1, m, 2), INF, dtype=np.int64)
+    best = np.full((1, m, 2), INF, dtype=np.int64)  # the two best labels at each task over lower layers
+    best_pred = np.full((1, m, 2), -2, dtype=np.int64)
+    best_rank = np.zeros((1, m, 2), dtype=np.int64)
     for u in range(limit + 1):
         for i in range(m):
             for k in range(2):
                 v = val[u, i, k]
                 if v >= INF:
                     continue
+                p = pred[u, i, k]
+                if best[0, i, 0] <= v and (best_pred[0, i, 0] == p or best[0, i, 1] <= v):
+                    val[u, i, k] = INF  # dominated
+                    continue
                 if u + re[i] <= limit:
                     closed[u, i, k] = v + ce[i]
-                p = pred[u, i, k]
                 for j in range(m):
                     if j == i or j == p:  # 2-cycle elimination
                         continue
                     u2 = u + res[i, j]
                     if u2 <= limit:
                         _insert(val, pred, rank, u2, j, v + cost[i, j] - pi[j], i, k)
+            for k in range(2):  # this layer's survivors join the best over lower layers
+                if val[u, i, k] < INF:
+                    _insert(best, best_pred, best_rank, 0, i, val[u, i, k], pred[u, i, k], 0)
     return val, pred, rank, closed
 
 
@@ -94,3 +105,115 @@ def min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, n_routes: 
             if len(routes) == n_routes:
                 break
     return best, routes
+
+
+# ---------------------------------------------------------------- ng-routes
+
+
+def ng_neighbourhoods(cost: np.ndarray, size: int) -> np.ndarray:
+    """N_j: task j and its `size` - 1 nearest tasks (by cost), as an (m, size) array, j first."""
+    m = len(cost)
+    size = min(size, m)
+    order = np.argsort(cost + np.diag(np.full(m, -1)), axis=1, kind="stable")  # j itself first
+    return np.ascontiguousarray(order[:, :size]).astype(np.int64)
+
+
+@njit(cache=True)
+def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
+    """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) within the resource
+    limit: a route may revisit task k only if k has left its memory, the memory of a label at j being the
+    tasks of N_j it remembers ((memory at i) & N_j, plus j). Labels are kept sparse, popped in order of
+    resource, and dropped when a label at the same task with no more resource, no greater value and a
+    memory that is a subset of theirs exists (`best[j, mask]`: the least value over submasks of mask).
+    Returns (minimum or INF if `capacity` labels did not suffice (then -1 as the status), the routes'
+    label indices and values, and the label arrays to rebuild them)."""
+    m, size = ng.shape
+    full = 1 << size
+    pos = np.full((m, m), -1, dtype=np.int64)
+    for j in range(m):
+        for b in range(size):
+            pos[j, ng[j, b]] = b
+    node = np.empty(capacity, dtype=np.int32)
+    value = np.empty(capacity, dtype=np.int64)
+    mask = np.empty(capacity, dtype=np.int32)
+    parent = np.empty(capacity, dtype=np.int32)
+    nxt = np.empty(capacity, dtype=np.int32)
+    head = np.full(limit + 1, -1, dtype=np.int64)
+    best = np.full((m, full), INF, dtype=np.int64)
+    top_val = np.full(n_routes, INF, dtype=np.int64)
+    top_idx = np.full(n_routes, -1, dtype=np.int64)
+    count = 0
+    status = 0
+    for j in range(m):
+        if rs[j] <= limit:
+            node[count], value[count], mask[count], parent[count] = j, cs[j] - pi[j], 1, -1
+            nxt[count] = head[rs[j]]
+            head[rs[j]] = count
+            count += 1
+    for u in range(limit + 1):
+        a = head[u]
+        while a >= 0:
+            j, v, mk = node[a], value[a], mask[a]
+            if best[j, mk] <= v:  # dominated
+                a = nxt[a]
+                continue
+            free = (full - 1) ^ mk  # the label now bounds every superset of its memory
+            sub = free
+            while True:
+                s = mk | sub
+                if v < best[j, s]:
+                    best[j, s] = v
+                if sub == 0:
+                    break
+                sub = (sub - 1) & free
+            if u + re[j] <= limit:
+                c = v + ce[j]
+                if c < top_val[n_routes - 1]:  # keep the n_routes best closed labels, sorted
+                    q = n_routes - 1
+                    while q > 0 and top_val[q - 1] > c:
+                        top_val[q], top_idx[q] = top_val[q - 1], top_idx[q - 1]
+                        q -= 1
+                    top_val[q], top_idx[q] = c, a
+            for k in range(m):
+                pk = pos[j, k]
+                if pk >= 0 and (mk >> pk) & 1:
+                    continue  # k is remembered: no revisit yet
+                u2 = u + res[j, k]
+                if u2 > limit:
+                    continue
+                new = 1
+                for b in range(size):
+                    if (mk >> b) & 1:
+                        q = pos[k, ng[j, b]]
+                        if q >= 0:
+                            new |= 1 << q
+                v2 = v + cost[j, k] - pi[k]
+                if best[k, new] <= v2:
+                    continue
+                if count == capacity:
+                    return INF, -1, top_idx, top_val, node, parent
+                node[count], value[count], mask[count], parent[count] = k, v2, new, a
+                nxt[count] = head[u2]
+                head[u2] = count
+                count += 1
+            a = nxt[a]
+    return top_val[0], status, top_idx, top_val, node, parent
+
+
+def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, n_routes=0, capacity=8_000_000):
+    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng`; None when out of label capacity."""
+    best, status, top_idx, top_val, node, parent = ng_label(
+        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), capacity
+    )
+    if status < 0:
+        return None, []
+    routes = []
+    for a, v in zip(top_idx[:n_routes], top_val[:n_routes]):
+        if a < 0:
+            break
+        r = []
+        while a >= 0:
+            r.append(int(node[a]))
+            a = parent[a]
+        routes.append((tuple(r[::-1]), int(v)))
+    return min(int(best), int(idle_cost)), routes
