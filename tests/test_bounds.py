@@ -134,18 +134,21 @@ def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_
 
 
 def _ng_walks(data: IntegerData, pi, ng):
-    """Brute force: every ng-route within the resource limit (memory at k = (memory at j) & N_k + {k})."""
+    """Brute force: every ng-route without 2-cycles within the resource limit (memory at k = (memory at j)
+    & N_k + {k})."""
     m, best = len(pi), data.idle
     hood = [set(row) for row in ng.tolist()]
-    stack = [(j, {j}, int(data.rs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.rs[j] <= data.limit]
+    stack = [
+        (j, -1, {j}, int(data.rs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.rs[j] <= data.limit
+    ]
     while stack:
-        j, memory, used, value = stack.pop()
+        j, before, memory, used, value = stack.pop()
         if used + data.re[j] <= data.limit:
             best = min(best, value + int(data.ce[j]))
         for k in range(m):
             u = used + int(data.res[j, k])
-            if k not in memory and u <= data.limit:
-                stack.append((k, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
+            if k not in memory and k != before and u <= data.limit:
+                stack.append((k, j, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
     return best
 
 
@@ -185,7 +188,7 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
     for route, value in routes:
         r = np.asarray(route)
         assert value == data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
-    assert q_routes < INF
+    assert q_routes <= got  # ng-routes without 2-cycles are q-routes: never cheaper
 
 
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):

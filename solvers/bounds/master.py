@@ -7,8 +7,9 @@ start -> end included). If LP(T) > N_v T, no solution has f2 <= T (`solvers.boun
 The master is solved by HiGHS (highspy; a slack of cost BIG_M per covering row keeps it feasible from the
 first column on); its duals, smoothed towards the best duals so far (Wentges 1997: pi = alpha pi_best +
 (1 - alpha) pi_LP), are floored to integers and priced exactly. Any duals give a valid bound, so T is
-certified as soon as one pricing shows L(pi) > N_v T, long before the LP converges; when the LP converges
-with LP(T) <= N_v T, this relaxation cannot certify T, and the bisection goes lower. The column pool is
+certified as soon as one pricing shows L(pi) > N_v T, long before the LP converges; as soon as the restricted
+master's value (an upper bound on LP(T)) is at most N_v T, or the LP converges, this relaxation cannot
+certify T, and the bisection goes lower. The column pool is
 kept across the bisection's steps (a column longer than the T at hand is left out of that master).
 """
 
@@ -29,6 +30,7 @@ BIG_M = 10.0  # slack cost per covering row, as a multiple of T
 ALPHA = 0.5  # Wentges smoothing weight of the best duals
 COLUMNS_PER_PRICING = 30
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
+NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
 
 
 @dataclass
@@ -98,10 +100,15 @@ class _Master:
         self.h.addCol(self.cost(np.asarray(route)) / self.unit, 0.0, highspy.kHighsInf, len(index), index,
                       np.r_[counts, 1].astype(float))  # fmt: skip
 
-    def duals(self) -> tuple[np.ndarray, float]:
+    def duals(self) -> tuple[np.ndarray, float, float]:
+        """(covering duals, convexity dual, the restricted master's value)."""
         self.h.run()
         y = np.asarray(self.h.getSolution().row_dual)
-        return np.maximum(y[: self.m], 0.0), float(y[self.m])
+        return (
+            np.maximum(y[: self.m], 0.0),
+            float(y[self.m]),
+            float(self.h.getInfo().objective_function_value),
+        )
 
     def reduced_cost(self, route, pi, mu) -> float:
         r = np.asarray(route)
@@ -128,19 +135,24 @@ def certify_at(
         if length <= float(limit_length):
             master.add(route)
     target = n_uavs * bound * unit
-    center, best, rounds = None, None, 0
+    center, best, rounds, ng_retry = None, None, 0, 0
     while time.perf_counter() < deadline:
-        pi_lp, mu = master.duals()
+        pi_lp, mu, restricted = master.duals()
+        if restricted <= n_uavs * float(bound) * (1 - 1e-9):
+            # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
+            # LP(T) <= N_v T already, so this T cannot be certified
+            return None, rounds
         for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
             pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
             pi_int = np.floor(pi * unit).astype(np.int64)
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, ng)
-            if value is None:  # the ng labelling ran out of room: q-routes from here on
-                ng = None
+            hood = ng if rounds >= ng_retry else None
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood)
+            if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
+                hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
             rounds += 1
             if value > target:
-                hoods = () if ng is None else tuple(tuple(int(t) for t in row) for row in ng)
+                hoods = () if hood is None else tuple(tuple(int(t) for t in row) for row in hood)
                 duals = tuple(int(p) for p in pi_int)
                 cert = Certificate(
                     n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods

@@ -119,16 +119,47 @@ def ng_neighbourhoods(cost: np.ndarray, size: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
-    """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) within the resource
-    limit: a route may revisit task k only if k has left its memory, the memory of a label at j being the
-    tasks of N_j it remembers ((memory at i) & N_j, plus j). Labels are kept sparse, popped in order of
-    resource, and dropped when a label at the same task with no more resource, no greater value and a
-    memory that is a subset of theirs exists (`best[j, mask]`: the least value over submasks of mask).
-    Returns (minimum or INF if `capacity` labels did not suffice (then -1 as the status), the routes'
-    label indices and values, and the label arrays to rebuild them)."""
+def completion_bounds(cost, res, cs, rs, ce, re, pi, limit):
+    """For each remaining resource r and task j: the two least reduced costs of q-route completions
+    j -> ... -> end within r (pi_j included) whose first steps differ, with those first steps (-1: the end).
+    Computed by the labelling itself on the reversed graph, then as minima over r' <= r."""
+    val, pred, _, _ = label(cost.T.copy(), res.T.copy(), ce, re, cs, rs, pi, limit)
+    m = len(pi)
+    out = np.full((limit + 1, m, 2), INF, dtype=np.int64)
+    nxt = np.full((limit + 1, m, 2), -2, dtype=np.int64)
+    rank = np.zeros((limit + 1, m, 2), dtype=np.int64)
+    for r in range(limit + 1):
+        for j in range(m):
+            if r > 0:
+                out[r, j], nxt[r, j] = out[r - 1, j], nxt[r - 1, j]
+            for k in range(2):
+                if val[r, j, k] < INF:
+                    _insert(out, nxt, rank, r, j, val[r, j, k], pred[r, j, k], 0)
+    return out, nxt
+
+
+@njit(cache=True)
+def _completion(comp, comp_next, r, j, p):
+    """The least completion from j within r whose first step is not back to p."""
+    if comp_next[r, j, 0] != p:
+        return comp[r, j, 0]
+    return comp[r, j, 1]
+
+
+@njit(cache=True)
+def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle):
+    """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles, within
+    the resource limit, or `idle` if nothing is cheaper: a route may revisit task k only if k has left its
+    memory (the memory of a label at j: the tasks of N_j it remembers, (memory at i) & N_j, plus j) and
+    never right after leaving it. Labels are kept sparse and popped in order of resource. A label is
+    dropped when a label at the same task with no more resource, no greater value and a memory that is a
+    subset of its own exists (`best[j, mask]`: the least value over submasks of mask), or when even its
+    cheapest q-route completion (`completion_bounds`, a relaxation of every ng completion) cannot beat
+    the least closed value so far. Returns (minimum, status: -1 if `capacity` labels did not suffice,
+    the best routes' label indices and values, and the label arrays to rebuild them)."""
     m, size = ng.shape
     full = 1 << size
+    comp, comp_next = completion_bounds(cost, res, cs, rs, ce, re, pi, limit)
     pos = np.full((m, m), -1, dtype=np.int64)
     for j in range(m):
         for b in range(size):
@@ -142,10 +173,13 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
     best = np.full((m, full), INF, dtype=np.int64)
     top_val = np.full(n_routes, INF, dtype=np.int64)
     top_idx = np.full(n_routes, -1, dtype=np.int64)
+    incumbent = idle
     count = 0
-    status = 0
     for j in range(m):
-        if rs[j] <= limit:
+        if (
+            rs[j] <= limit
+            and cs[j] - pi[j] + _completion(comp, comp_next, limit - rs[j], j, -1) + pi[j] < incumbent
+        ):
             node[count], value[count], mask[count], parent[count] = j, cs[j] - pi[j], 1, -1
             nxt[count] = head[rs[j]]
             head[rs[j]] = count
@@ -154,7 +188,8 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
         a = head[u]
         while a >= 0:
             j, v, mk = node[a], value[a], mask[a]
-            if best[j, mk] <= v:  # dominated
+            p = node[parent[a]] if parent[a] >= 0 else -1
+            if best[j, mk] <= v or v + _completion(comp, comp_next, limit - u, j, p) + pi[j] >= incumbent:
                 a = nxt[a]
                 continue
             free = (full - 1) ^ mk  # the label now bounds every superset of its memory
@@ -168,6 +203,7 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
                 sub = (sub - 1) & free
             if u + re[j] <= limit:
                 c = v + ce[j]
+                incumbent = min(incumbent, c)
                 if c < top_val[n_routes - 1]:  # keep the n_routes best closed labels, sorted
                     q = n_routes - 1
                     while q > 0 and top_val[q - 1] > c:
@@ -176,10 +212,13 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
                     top_val[q], top_idx[q] = c, a
             for k in range(m):
                 pk = pos[j, k]
-                if pk >= 0 and (mk >> pk) & 1:
-                    continue  # k is remembered: no revisit yet
+                if k == p or (pk >= 0 and (mk >> pk) & 1):
+                    continue  # no 2-cycle, and k is remembered: no revisit yet
                 u2 = u + res[j, k]
                 if u2 > limit:
+                    continue
+                v2 = v + cost[j, k] - pi[k]
+                if v2 + _completion(comp, comp_next, limit - u2, k, j) + pi[k] >= incumbent:
                     continue
                 new = 1
                 for b in range(size):
@@ -187,7 +226,6 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
                         q = pos[k, ng[j, b]]
                         if q >= 0:
                             new |= 1 << q
-                v2 = v + cost[j, k] - pi[k]
                 if best[k, new] <= v2:
                     continue
                 if count == capacity:
@@ -197,13 +235,13 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity):
                 head[u2] = count
                 count += 1
             a = nxt[a]
-    return top_val[0], status, top_idx, top_val, node, parent
+    return incumbent, 0, top_idx, top_val, node, parent
 
 
 def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, n_routes=0, capacity=8_000_000):
     """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng`; None when out of label capacity."""
     best, status, top_idx, top_val, node, parent = ng_label(
-        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), capacity
+        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), capacity, idle_cost
     )
     if status < 0:
         return None, []
@@ -216,4 +254,4 @@ def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, n_r
             r.append(int(node[a]))
             a = parent[a]
         routes.append((tuple(r[::-1]), int(v)))
-    return min(int(best), int(idle_cost)), routes
+    return int(best), routes
