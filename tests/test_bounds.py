@@ -207,3 +207,15 @@ def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     cert.write_text("{not json")
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a bound certificate" in r.stderr
+
+
+def test_solve_with_bound_reports_the_certified_interval():
+    r = run_cli(
+        "solve", SEED, "--solver", "greedy", "--uavs", "2", "--objective", "max", "--bound", "20", "--json"
+    )
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["certified_bound"] <= 26.4853 + 1e-6 <= out["f2"] + 1e-6  # bound <= optimum <= found
+    assert out["certified_gap"] == pytest.approx(
+        (out["f2"] - out["certified_bound"]) / out["certified_bound"]
+    )

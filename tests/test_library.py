@@ -107,6 +107,7 @@ def test_references_proven_by_the_depot_bound_meet_it():
         assert float(r["value"]) == pytest.approx(bound, abs=5e-3), r["instance"]  # sources round to 0.01
 
 
+@pytest.mark.slow
 def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic():
     """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
     file (recomputed here from the matrix in integer and rational arithmetic), below the best known."""
@@ -117,7 +118,7 @@ def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_ari
 
     with open(INSTANCES / "references.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if r.get("lower_bound")]
-    assert len(rows) >= 12
+    assert len(rows) >= 11  # the 16 MTSPLib cases but the 5 where the round-trip bound is all there is
     for r in rows:
         cert = Certificate.load(INSTANCES / r["lower_bound_certificate"])
         p = Problem.from_instance(read_instance(INSTANCES / r["file"]), cert.model or None)

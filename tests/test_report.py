@@ -210,3 +210,34 @@ def test_shipped_values_keep_their_printed_digits_and_ours_are_rounded():
     assert shown["eil51"] == printed.loc[("eil51", "3"), "value"]
     assert shown["berlin52"] == printed.loc[("berlin52", "2"), "value"]
     assert shown["mine"] == "12.3457"  # found here: our rounding
+
+
+def test_certified_gaps_use_shipped_lower_bounds_and_proven_values():
+    import pandas as pd
+
+    from benchmark.library.references import load_references
+    from benchmark.report.analysis import references, with_gaps
+
+    refs = load_references()
+    df = pd.DataFrame(
+        [
+            dict(
+                instance_name="eil51",
+                model="euclidean",
+                n_uavs=m,
+                objective="max",
+                status="feasible",
+                valid=1,
+                f1=999.0,
+                f2=f2,
+            )  # fmt: skip
+            for m, f2 in ((3, 160.0), (2, 230.0), (7, 113.0))
+        ]
+    )
+    gaps = with_gaps(df, references(df)).set_index("n_uavs").certified_gap_pct
+    bound3 = refs[("eil51", 3)].lower_bound  # a certified bound from instances/bounds/
+    assert bound3 is not None and bound3 < refs[("eil51", 3)].value
+    assert gaps[3] == pytest.approx((160.0 - bound3) / bound3 * 100)
+    for m, f2 in ((2, 230.0), (7, 113.0)):  # proven optima are their own lower bounds
+        assert refs[("eil51", m)].proven
+        assert gaps[m] == pytest.approx((f2 - refs[("eil51", m)].value) / refs[("eil51", m)].value * 100)

@@ -51,7 +51,9 @@ def references_shown(refs: pd.DataFrame) -> pd.DataFrame:
     """The references table as the report shows it: a shipped value with exactly its printed digits,
     ours rounded like every other measurement."""
     shown = refs.assign(
-        reference=[p if isinstance(p, str) else display(v) for v, p in zip(refs.reference, refs.printed)]
+        reference=[p if isinstance(p, str) else display(v) for v, p in zip(refs.reference, refs.printed)],
+        # a lower bound is rounded down, so the page never shows more than was proven
+        lower_bound=[display(np.floor(v * 1e4) / 1e4) if pd.notna(v) else "" for v in refs.lower_bound],
     )
     return shown.drop(columns="printed")
 
