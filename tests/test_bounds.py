@@ -219,3 +219,15 @@ def test_solve_with_bound_reports_the_certified_interval():
     assert out["certified_gap"] == pytest.approx(
         (out["f2"] - out["certified_bound"]) / out["certified_bound"]
     )
+
+
+def test_bounds_and_ilp_share_highs_in_one_process_whatever_their_thread_counts():
+    """HiGHS's thread pool is global: the bounds' LPs and ILP solves with 1 or 2 threads, in any order."""
+    from solvers.interface import Budget
+
+    p = tiny_problem(5, False, 1)
+    opt = optimum_f2(p, 2)
+    for threads in (1, 2, 1):
+        lower_bound(p, 2, upper=opt, time_limit=5)
+        r = get_solver("ilp-highs", threads=threads).solve(p, 2, "max", Budget(time_limit=60))
+        assert r.status == "optimal" and r.f2 == pytest.approx(opt)

@@ -22,6 +22,7 @@ from fractions import Fraction
 import highspy
 import numpy as np
 
+from ..highs import new_highs
 from ..problem import Problem
 from .certificate import Certificate, IntegerData, matrix_hash, route_limit
 from .pricing import ng_neighbourhoods
@@ -76,8 +77,7 @@ class _Master:
     def __init__(self, data: IntegerData, unit: int, n_uavs: int, bound: float):
         m = len(data.cs)
         self.data, self.unit, self.m = data, unit, m
-        self.h = highspy.Highs()
-        self.h.setOptionValue("output_flag", False)
+        self.h = new_highs(threads=1)
         self.h.addRows(
             m + 1, np.r_[np.ones(m), n_uavs], np.r_[np.full(m, highspy.kHighsInf), n_uavs], 0, [], [], []
         )

@@ -9,10 +9,8 @@ Bounds: HiGHS's dual bound (highspy and cvxpy, from its info); CBC's from its lo
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
-import sys
 import tempfile
 import time
 import warnings
@@ -20,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..highs import new_highs, quiet_stdout
 from .model import INF, MilpModel
 
 BACKENDS = ("highs", "cbc", "cvxpy")
@@ -33,20 +32,6 @@ class BackendResult:
     x: np.ndarray | None = None
     objective: float | None = None
     bound: float | None = None
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """HiGHS prints a banner from C at its first construction; keep stdout clean (--json)."""
-    sys.stdout.flush()
-    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
 
 
 def solve(
@@ -67,11 +52,8 @@ def solve(
 def _highs(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     import highspy
 
-    with _quiet_stdout():
-        h = highspy.Highs()
+    h = new_highs(threads)
     for key, value in (
-        ("output_flag", False),
-        ("threads", int(threads)),
         ("mip_rel_gap", float(gap)),
         *TOLERANCES.items(),
     ):
@@ -212,7 +194,7 @@ def _cvxpy(model, cost, time_limit, gap, threads, warm, trace) -> BackendResult:
     if time_limit:
         opts["time_limit"] = float(time_limit)
     try:
-        with _quiet_stdout():  # cvxpy's HiGHS interface prints its banner on stdout
+        with quiet_stdout():  # cvxpy's HiGHS interface prints its banner on stdout
             prob.solve(solver=cp.HIGHS, **opts)
     except cp.SolverError:
         return BackendResult("error")
