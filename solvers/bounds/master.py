@@ -116,7 +116,15 @@ class _Master:
 
 
 def certify_at(
-    problem, n_uavs, bound: Fraction, pool: _Pool, unit: int, resolution: int, deadline: float, ng_size: int
+    problem,
+    n_uavs,
+    bound: Fraction,
+    pool: _Pool,
+    unit: int,
+    resolution: int,
+    deadline: float,
+    ng_size: int,
+    start: np.ndarray | None = None,
 ):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds."""
@@ -135,7 +143,7 @@ def certify_at(
         if length <= float(limit_length):
             master.add(route)
     target = n_uavs * bound * unit
-    center, best, rounds, ng_retry = None, None, 0, 0
+    center, best, rounds, ng_retry = start, None, 0, 0  # the duals of the last certified T lead
     while time.perf_counter() < deadline:
         pi_lp, mu, restricted = master.duals()
         if restricted <= n_uavs * float(bound) * (1 - 1e-9):
@@ -211,7 +219,8 @@ def lower_bound(
         while hi - lo > tol * lo and time.perf_counter() < deadline:
             mid = _fraction((lo + hi) / 2)
             start = time.perf_counter()
-            cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size)
+            start_pi = None if result.certificate is None else np.asarray(result.certificate.pi) / unit
+            cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size, start_pi)
             out_of_time = cert is None and time.perf_counter() >= deadline
             result.steps.append(dict(bound=float(mid), resolution=units, certified=cert is not None,
                                      rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
