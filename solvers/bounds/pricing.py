@@ -19,8 +19,8 @@ import numpy as np
 from numba import njit
 
 INF = np.iinfo(np.int64).max // 4
-LABEL_BYTES = 24  # an ng label: task, value, memory, parent, bucket link
-_capacity = [4_000_000]  # labels that sufficed so far in this process (grows, never shrinks)
+CAPACITY = 8_000_000  # ng labels a pricing may store (24 bytes each); a fixed number, so a check is
+# reproducible on any machine
 
 
 @njit(cache=True)
@@ -241,21 +241,14 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle)
 
 
 def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, n_routes=0):
-    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng`. The label store grows fourfold
-    while it overflows, up to a quarter of the available memory; past that, (None, [])."""
-    from ..costs import available_memory
-
-    most = available_memory() // 4 // LABEL_BYTES
-    while True:
-        capacity = min(_capacity[0], most)
-        best, status, top_idx, top_val, node, parent = ng_label(
-            cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), capacity, idle_cost
-        )
-        if status == 0:
-            break
-        if capacity >= most:
-            return None, []
-        _capacity[0] = capacity * 4
+    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng`; (None, []) when the labels exceed
+    CAPACITY (measured: letting the store grow bought berlin52 m = 2 a better bound but cost the other
+    m = 2 and 3 cases more than it gave within 120 s)."""
+    best, status, top_idx, top_val, node, parent = ng_label(
+        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost
+    )
+    if status < 0:
+        return None, []
     routes = []
     for a, v in zip(top_idx[:n_routes], top_val[:n_routes]):
         if a < 0:
