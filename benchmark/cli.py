@@ -205,6 +205,13 @@ def cmd_bound(args) -> int:
             report = validate(problem, found.routes, args.uavs)
             upper = report.f2 if report.valid else None
         result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
+    if upper is not None and upper < result.round_trip * (1 - 1e-9):
+        raise InputError(
+            "--upper",
+            "upper",
+            f"{upper:g} is below the round-trip bound {result.round_trip:.6g}: no solution has so short a "
+            "longest route (pass the f2 of a real solution)",
+        )
     if args.certificate and result.certificate:
         provenance = {"instance": str(args.file), "model": problem.costs.name}
         dataclasses.replace(result.certificate, **provenance).save(args.certificate)
@@ -227,7 +234,8 @@ def cmd_bound(args) -> int:
         return 0
     kind = "certificate (column generation)" if result.certificate else "round-trip bound max_k c(s,k)+c(k,e)"
     print(f"{inst.name} · {problem.costs.name} model · N_v = {args.uavs}")
-    print(f"f2 > {result.value:.4f} m  ({kind}; {len(result.steps)} steps, {result.seconds:.1f} s)")
+    sign = ">" if result.certificate else ">="
+    print(f"f2 {sign} {result.value:.4f} m  ({kind}; {len(result.steps)} steps, {result.seconds:.1f} s)")
     if upper is not None:
         print(f"f2 of {out['upper_from']}: {upper:.4f} m  -> at most {gap:.2f} % above the optimum")
     if args.certificate and result.certificate:

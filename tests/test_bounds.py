@@ -204,6 +204,8 @@ def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     cert.write_text(json.dumps(raw))
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 1 and "INVALID" in r.stdout
+    r = run_cli("bound", SEED, "--uavs", "2", "--upper", "20")  # below the round-trip bound 20.2426
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "below the round-trip bound" in r.stderr
     cert.write_text("{not json")
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a bound certificate" in r.stderr
