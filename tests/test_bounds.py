@@ -233,3 +233,31 @@ def test_bounds_and_ilp_share_highs_in_one_process_whatever_their_thread_counts(
         lower_bound(p, 2, upper=opt, time_limit=5)
         r = get_solver("ilp-highs", threads=threads).solve(p, 2, "max", Budget(time_limit=60))
         assert r.status == "optimal" and r.f2 == pytest.approx(opt)
+
+
+def test_an_experiment_job_certifies_its_own_bound_and_the_report_uses_it(tmp_path):
+    import sqlite3
+
+    import pandas as pd
+    from conftest import ROOT
+
+    exp = tmp_path / "boundcheck.toml"
+    exp.write_text(
+        f'name = "boundcheck"\n[[group]]\ninstances = ["{SEED.relative_to(ROOT)}"]\nfleet = [2]\n'
+        'objectives = ["max", "sum"]\nsolvers = [{ name = "greedy", repetitions = 2, bound = 10.0 }]\n'
+    )
+    r = run_cli("bench", exp, "--results", tmp_path / "results", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    with sqlite3.connect(tmp_path / "results" / "boundcheck.sqlite") as db:
+        rows = pd.read_sql_query("SELECT objective, f2, certified_bound FROM results", db)
+    mx, sm = rows[rows.objective == "max"], rows[rows.objective == "sum"]
+    assert len(mx) == 2 and (mx.certified_bound <= 26.4853 + 1e-6).all() and (mx.certified_bound > 26.0).all()
+    assert (
+        mx.certified_bound <= mx.f2 + 1e-9
+    ).all() and sm.certified_bound.isna().all()  # f2 bounds, max only
+    r = run_cli("report", "boundcheck", "--results", tmp_path / "results", "--out", tmp_path / "site")
+    assert r.returncode == 0, r.stderr
+    summary = pd.read_csv(tmp_path / "site" / "tables" / "summary.csv")
+    row = summary[(summary.solver == "greedy") & (summary.objective == "max")].iloc[0]
+    worst = ((mx.f2 - mx.certified_bound) / mx.certified_bound * 100).max()
+    assert row["worst certified gap %"] == pytest.approx(worst, abs=1e-3)  # no exact run here: its own bound

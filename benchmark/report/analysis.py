@@ -73,8 +73,11 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     # rounding noise is no gap; a shipped value is only as exact as its printed decimals
     noise = np.where(runs.reference_source == "best known", REF_TOLERANCE * 100, 1e-7)
     runs["gap_pct"] = np.where(np.abs(gap) < noise, 0.0, gap)
-    # to a proven lower bound (an exact optimum, or a shipped certified bound): at most this far from optimal
-    certified = (value - runs.lower_bound.astype(float)) / runs.lower_bound.astype(float) * 100
+    # to a proven lower bound (an exact optimum, a shipped certified bound, or the one this run's job
+    # certified itself, the larger): the run is at most this far from optimal
+    own = runs.get("certified_bound", pd.Series(np.nan, index=runs.index))
+    lower = np.fmax(runs.lower_bound.astype(float), pd.to_numeric(own, errors="coerce"))
+    certified = (value - lower) / lower * 100
     runs["certified_gap_pct"] = np.where(np.abs(certified) < 1e-7, 0.0, certified)
     runs["success"] = runs.status.isin(OK) & (runs.valid == 1)
     return runs

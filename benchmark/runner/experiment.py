@@ -55,6 +55,7 @@ class _SolverSpec(_Strict):
     iterations: int | None = Field(None, ge=1, le=MAX_ITERATIONS)
     time_limit: float | None = Field(None, gt=0, le=MAX_SECONDS)
     max_waypoints: int | None = Field(None, ge=1)  # applicability: skip larger instances
+    bound: float | None = Field(None, gt=0, le=MAX_SECONDS)  # seconds for a certified f2 bound a max run
     objectives: Annotated[
         list[Literal["sum", "max", "pareto"]] | None, _non_empty("omit the key for the group's objectives")
     ] = None
@@ -114,6 +115,7 @@ class Job:
     time_limit: float | None = None
     seed: int = 0
     hard_limit: float = 60.0
+    bound_time: float | None = None  # `bound`: seconds to certify a lower bound on f2 after a max run
 
     @property
     def key(self) -> str:
@@ -130,6 +132,8 @@ class Job:
             self.time_limit,
             __version__,
         ]
+        if self.bound_time is not None:  # (keys of jobs without it stay as they were)
+            ident.append(self.bound_time)
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
 
     def to_dict(self) -> dict:
@@ -208,7 +212,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                             seed = derive_seed(
                                 spec.seed, inst.content_hash(), sol.name, grid, m, objective, rep
                             )
-                            hard = (sol.time_limit or 0.0) * 1.25 + spec.grace
+                            hard = (sol.time_limit or 0.0) * 1.25 + (sol.bound or 0.0) * 1.25 + spec.grace
                             jobs.append(
                                 Job(
                                     spec.name,
@@ -226,6 +230,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                                     sol.time_limit,
                                     seed,
                                     hard,
+                                    sol.bound if objective == "max" else None,
                                 )
                             )
     return spec, jobs

@@ -64,6 +64,7 @@ def execute(job: dict) -> dict:
         "cpu_time": cpu,
         "bound": bound,
         "gap": info.get("gap"),
+        "certified_bound": None,
         "history": improvements(history),
         "message": info.get("reason", ""),
         "info": info,
@@ -91,4 +92,14 @@ def execute(job: dict) -> dict:
         if not rep.valid:
             out["valid"] = False
             out["violations"].append(f"archive member invalid: {rep.violations[0]}")
+    if job.get("bound_time") and job["objective"] == "max" and out["valid"]:
+        certify(problem, m, out, job["bound_time"])
     return out
+
+
+def certify(problem: Problem, n_uavs: int, out: dict, seconds: float) -> None:
+    """The solver spec's `bound`: a lower bound on f2 that the harness certifies itself (`solvers.bounds`,
+    below this run's f2), stored apart from the solver's own claimed `bound`."""
+    from solvers.bounds import lower_bound
+
+    out["certified_bound"] = lower_bound(problem, n_uavs, out["f2"], seconds).value

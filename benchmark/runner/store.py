@@ -26,7 +26,7 @@ CREATE TABLE IF NOT EXISTS results (
     instance_hash TEXT, n_waypoints INTEGER, model TEXT, solver TEXT, params TEXT, n_uavs INTEGER,
     objective TEXT, repetition INTEGER, seed INTEGER, iterations INTEGER, time_limit REAL,
     status TEXT, f1 REAL, f2 REAL, t_max REAL, wall_time REAL, cpu_time REAL, bound REAL, gap REAL,
-    setup_time REAL,
+    setup_time REAL, certified_bound REAL,
     valid INTEGER, violations TEXT, message TEXT, routes TEXT, history TEXT, archive TEXT, finished TEXT
 );
 CREATE TABLE IF NOT EXISTS runs (
@@ -35,7 +35,9 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 JSON_COLUMNS = ("params", "violations", "routes", "history", "archive")
 HEADER = b"SQLite format 3\x00"
-ADDED_LATER = {"results": {"setup_time": "REAL"}}  # columns a store from an older uavbench may lack
+ADDED_LATER = {
+    "results": {"setup_time": "REAL", "certified_bound": "REAL"}
+}  # columns a store from an older uavbench may lack
 HINT = "move it away or pass another --results folder"
 READ_ONLY = "cannot be written (read-only file or folder); pass another --results folder"
 
@@ -175,8 +177,9 @@ class Store:
         if experiment:
             q, args = q + " WHERE experiment = ?", (experiment,)
         df = self._read(q, args)
-        if "setup_time" not in df:  # an older store, read without migrating it
-            df["setup_time"] = None
+        for column in ADDED_LATER["results"]:  # an older store, read without migrating it
+            if column not in df:
+                df[column] = None
         for k in JSON_COLUMNS:
             df[k] = df[k].map(lambda text, k=k: self._json(text, k))
         return df
@@ -200,6 +203,7 @@ class Store:
 JOB_COLUMNS = ("experiment", "instance", "instance_name", "instance_hash", "n_waypoints", "model", "solver",
                "params", "n_uavs", "objective", "repetition", "seed", "iterations", "time_limit")  # fmt: skip
 RESULT_COLUMNS = ("status", "f1", "f2", "t_max", "wall_time", "setup_time", "cpu_time", "bound", "gap",
+                  "certified_bound",
                   "valid", "violations", "message", "routes", "history", "archive")  # fmt: skip
 
 
