@@ -63,6 +63,13 @@ class Problem:
         t = self.instance.fleet.max_flight_time
         return None if t is None else t * self.speed
 
+    @property
+    def round_trip(self) -> float:
+        """max_k c(start, k) + c(k, end) (c(start, end) with no task): some route flies through each task
+        k, so no solution has f2 below it."""
+        c, s, e = self.matrix, self.start, self.end
+        return float(max((c[s, k] + c[k, e] for k in self.tasks), default=c[s, e]))
+
     def route_length(self, route: Route) -> float:
         return float(self.matrix[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
 

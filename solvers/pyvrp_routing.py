@@ -107,8 +107,7 @@ class PyVrpSolver(Solver):
             return SolveResult([], "infeasible", info={"reason": "PyVRP found no complete feasible solution"})
         history = [(time.perf_counter() - t0, *problem.objectives(best))]
         if objective == "max":
-            c = problem.matrix
-            lo = max(c[problem.start, k] + c[k, problem.end] for k in problem.tasks)
+            lo = problem.round_trip
             hi = problem.objectives(best)[1]
             for _ in range(self.probes):
                 if hi - lo <= 1e-6 * hi or time.perf_counter() - t0 > seconds:

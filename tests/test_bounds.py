@@ -14,7 +14,7 @@ from tiny import tiny_problem
 
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
-from solvers.bounds import check, lower_bound, round_trip_bound
+from solvers.bounds import check, lower_bound
 from solvers.bounds.certificate import IntegerData
 from solvers.bounds.pricing import INF, min_reduced_cost
 from solvers.instance import Fleet
@@ -35,8 +35,8 @@ def test_the_bound_never_exceeds_the_exact_optimum_and_its_certificate_checks(n_
     p = tiny_problem(n_tasks, closed, seed)
     opt = optimum_f2(p, n_uavs)
     b = lower_bound(p, n_uavs, upper=opt, time_limit=30)
-    assert round_trip_bound(p) <= b.value <= opt + 1e-9
-    assert b.certificate is not None or round_trip_bound(p) >= opt * (1 - 1e-3)  # certified, or no room
+    assert p.round_trip <= b.value <= opt + 1e-9
+    assert b.certificate is not None or p.round_trip >= opt * (1 - 1e-3)  # certified, or no room
     assert b.value >= opt * (1 - 0.01)  # within 1 % on these small cases (0.01-0.13 % measured)
     if b.certificate is not None:
         assert check(p, b.certificate) and b.certificate.value == b.value

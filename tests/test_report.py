@@ -160,14 +160,16 @@ def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report)
     assert "its T_max is not f2 / speed" in index
 
 
+def max_run(instance: str, m: int, f2: float) -> dict:
+    """A stored row of a valid min-max run on a Euclidean instance, as the analysis reads it."""
+    return dict(instance_name=instance, model="euclidean", n_uavs=m, objective="max", status="feasible",
+                valid=1, f1=9999.0, f2=f2)  # fmt: skip
+
+
 def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
     import pandas as pd
 
     from benchmark.report.analysis import references, with_gaps
-
-    def run(m, f2):
-        return dict(instance_name="eil51", model="euclidean", n_uavs=m, objective="max", status="feasible",
-                    valid=1, f1=500.0, f2=f2)  # fmt: skip
 
     unproven, proven = 159.5715, 222.7334  # eil51 m = 3 and m = 2 in instances/references.csv
     cases = {
@@ -175,7 +177,7 @@ def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
         5: (118.1338 * (1 - 1e-3), "found here (beats best known)", 118.1338 * (1 - 1e-3)),
         2: (proven * (1 - 1e-4), "best known", proven),  # nothing beats a proven optimum
     }
-    df = pd.DataFrame([run(m, f2) for m, (f2, _, _) in cases.items()])
+    df = pd.DataFrame([max_run("eil51", m, f2) for m, (f2, _, _) in cases.items()])
     refs = references(df).set_index("n_uavs")
     assert set(refs.objective) == {"max"}  # no sum rows: nobody optimised f1 here
     for m, (_, source, value) in cases.items():
@@ -189,21 +191,8 @@ def test_shipped_values_keep_their_printed_digits_and_ours_are_rounded():
 
     from benchmark.report.analysis import references, references_shown
 
-    df = pd.DataFrame(
-        [
-            dict(
-                instance_name=name,
-                model="euclidean",
-                n_uavs=m,
-                objective="max",
-                status="feasible",
-                valid=1,
-                f1=9999.0,
-                f2=f2,
-            )  # fmt: skip
-            for name, m, f2 in (("eil51", 3, 170.0), ("berlin52", 2, 4200.0), ("mine", 2, 12.3456789))
-        ]
-    )
+    cases = (("eil51", 3, 170.0), ("berlin52", 2, 4200.0), ("mine", 2, 12.3456789))
+    df = pd.DataFrame([max_run(name, m, f2) for name, m, f2 in cases])
     shown = references_shown(references(df)).set_index("instance_name").reference
     printed = pd.read_csv(ROOT / "instances" / "references.csv", dtype=str)
     printed = printed[printed.objective == "minmax"].set_index(["instance", "m"])
@@ -219,21 +208,7 @@ def test_certified_gaps_use_shipped_lower_bounds_and_proven_values():
     from benchmark.report.analysis import references, with_gaps
 
     refs = load_references()
-    df = pd.DataFrame(
-        [
-            dict(
-                instance_name="eil51",
-                model="euclidean",
-                n_uavs=m,
-                objective="max",
-                status="feasible",
-                valid=1,
-                f1=999.0,
-                f2=f2,
-            )  # fmt: skip
-            for m, f2 in ((3, 160.0), (2, 230.0), (7, 113.0))
-        ]
-    )
+    df = pd.DataFrame([max_run("eil51", m, f2) for m, f2 in ((3, 160.0), (2, 230.0), (7, 113.0))])
     gaps = with_gaps(df, references(df)).set_index("n_uavs").certified_gap_pct
     bound3 = refs[("eil51", 3)].lower_bound  # a certified bound from instances/bounds/
     assert bound3 is not None and bound3 < refs[("eil51", 3)].value

@@ -88,12 +88,16 @@ def check_refused(exp, results, reason, commands=("report", "bench", "export")):
     return lines[0]
 
 
-def _damaged(tmp_path, good_store, content: bytes):
-    exp, _ = good_store
+def _results(tmp_path, content: bytes = b"", *sql: str):
+    """A results folder whose store file holds `content`, then has `sql` run on it."""
     results = tmp_path / "results"
     results.mkdir()
     (results / "storecheck.sqlite").write_bytes(content)
-    return exp, results
+    if sql:
+        with sqlite3.connect(results / "storecheck.sqlite") as con:
+            for statement in sql:
+                con.execute(statement)
+    return results
 
 
 @pytest.mark.parametrize(
@@ -107,28 +111,23 @@ def _damaged(tmp_path, good_store, content: bytes):
 def test_a_file_that_is_not_a_whole_store_is_refused_and_kept(tmp_path, good_store, what, reason):
     data = good_store[1].read_bytes()
     content = {"text": b"name,value\n1,2\n" * 100, "header only": data[:100], "half": data[: len(data) // 2]}
-    exp, results = _damaged(tmp_path, good_store, content[what])
-    line = check_refused(exp, results, reason)
+    line = check_refused(good_store[0], _results(tmp_path, content[what]), reason)
     assert "--results" in line or "truncated" in line  # says how to go on
 
 
 def test_another_programs_database_is_refused_and_kept(tmp_path, good_store):
-    exp, _ = good_store
-    results = tmp_path / "results"
-    results.mkdir()
-    with sqlite3.connect(results / "storecheck.sqlite") as con:
-        con.execute("CREATE TABLE invoices (id INTEGER, total REAL)")
-    check_refused(exp, results, "not a uavbench results store (its tables: invoices)")
+    results = _results(tmp_path, b"", "CREATE TABLE invoices (id INTEGER, total REAL)")
+    check_refused(good_store[0], results, "not a uavbench results store (its tables: invoices)")
 
 
 def test_a_results_table_without_our_columns_is_refused_and_kept(tmp_path, good_store):
-    exp, _ = good_store
-    results = tmp_path / "results"
-    results.mkdir()
-    with sqlite3.connect(results / "storecheck.sqlite") as con:
-        con.execute("CREATE TABLE results (key TEXT PRIMARY KEY, f2 REAL)")
-        con.execute("CREATE TABLE runs (run_id INTEGER PRIMARY KEY, experiment TEXT, started TEXT)")
-    check_refused(exp, results, "results.run_id: column missing")
+    results = _results(
+        tmp_path,
+        b"",
+        "CREATE TABLE results (key TEXT PRIMARY KEY, f2 REAL)",
+        "CREATE TABLE runs (run_id INTEGER PRIMARY KEY, experiment TEXT, started TEXT)",
+    )
+    check_refused(good_store[0], results, "results.run_id: column missing")
 
 
 HOLD_LOCK = """
@@ -144,9 +143,7 @@ sys.stdin.read()  # hold it until the test closes our stdin
 
 def test_a_store_locked_by_another_process_is_one_line(tmp_path, good_store):
     exp, db = good_store
-    results = tmp_path / "results"
-    results.mkdir()
-    (results / db.name).write_bytes(db.read_bytes())
+    results = _results(tmp_path, db.read_bytes())
     holder = subprocess.Popen(
         [sys.executable, "-c", HOLD_LOCK, results / db.name], stdin=subprocess.PIPE, stdout=subprocess.PIPE
     )
@@ -178,9 +175,7 @@ def read_only(folder):
 
 def test_a_read_only_results_folder(tmp_path, good_store):
     exp, db = good_store
-    results = tmp_path / "results"
-    results.mkdir()
-    (results / db.name).write_bytes(db.read_bytes())
+    results = _results(tmp_path, db.read_bytes())
     with read_only(results):
         with pytest.raises(OSError):
             (results / "probe").write_text("x")  # truly read-only, even for root
@@ -197,13 +192,10 @@ def test_a_read_only_results_folder(tmp_path, good_store):
 def test_an_old_store_is_read_without_a_write_and_migrated_by_bench(tmp_path, good_store):
     """A store from before setup times were kept: `report` reads it untouched, `bench` adds the column."""
     exp, db = good_store
-    results = tmp_path / "results"
-    results.mkdir()
+    results = _results(
+        tmp_path, db.read_bytes(), "ALTER TABLE results DROP COLUMN setup_time", "PRAGMA journal_mode=DELETE"
+    )
     old = results / db.name
-    old.write_bytes(db.read_bytes())
-    with sqlite3.connect(old) as con:
-        con.execute("ALTER TABLE results DROP COLUMN setup_time")
-        con.execute("PRAGMA journal_mode=DELETE")
     before = digest(old)
     assert cli("report", "storecheck", "--results", results, "--out", tmp_path / "site").returncode == 0
     assert digest(old) == before

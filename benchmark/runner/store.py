@@ -125,7 +125,8 @@ class Store:
                     if column not in have:
                         self.db.execute(f"ALTER TABLE {table} ADD COLUMN {column} {kind}")
 
-    def _error(self, e: sqlite3.Error) -> InputError:
+    def _error(self, e: Exception) -> InputError:
+        """A SQLite failure (or pandas' wrapping of one) as one line naming the store."""
         text = str(e)
         if "locked" in text or "busy" in text:
             reason = f"locked by another process for more than {self.timeout:g} s (UAVBENCH_STORE_TIMEOUT)"
@@ -151,7 +152,7 @@ class Store:
         try:
             return pd.read_sql_query(sql, self.db, params=args)
         except (sqlite3.Error, pd.errors.DatabaseError) as e:
-            raise self._error(e if isinstance(e, sqlite3.Error) else sqlite3.DatabaseError(str(e))) from None
+            raise self._error(e) from None
 
     def keys(self) -> set[str]:
         return set(self._read("SELECT key FROM results").key)

@@ -6,6 +6,6 @@ over relaxed routes (`pricing`), and returns the largest T it certifies with a `
 """
 
 from .certificate import Certificate, check
-from .master import BoundResult, lower_bound, round_trip_bound
+from .master import BoundResult, lower_bound
 
-__all__ = ["BoundResult", "Certificate", "check", "lower_bound", "round_trip_bound"]
+__all__ = ["BoundResult", "Certificate", "check", "lower_bound"]

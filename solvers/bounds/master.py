@@ -1,16 +1,17 @@
 """The certified min-max lower bound: bisection on T, column generation on HiGHS at each T.
 
 LP(T) = min sum_r c_r lambda_r  s.t.  sum_r a_ir lambda_r >= 1 (every task i),  sum_r lambda_r = N_v,
-lambda >= 0, over relaxed routes of length <= T (q-routes, `solvers.bounds.pricing`; the idle route
-start -> end included). If LP(T) > N_v T, no solution has f2 <= T (`solvers.bounds.certificate`).
+lambda >= 0, over relaxed routes of length <= T (ng-routes, or q-routes where those overflow:
+`solvers.bounds.pricing`; the idle route start -> end included). If LP(T) > N_v T, no solution has
+f2 <= T (`solvers.bounds.certificate`).
 
 The master is solved by HiGHS (highspy; a slack of cost BIG_M per covering row keeps it feasible from the
 first column on); its duals, smoothed towards the best duals so far (Wentges 1997: pi = alpha pi_best +
 (1 - alpha) pi_LP), are floored to integers and priced exactly. Any duals give a valid bound, so T is
-certified as soon as one pricing shows L(pi) > N_v T, long before the LP converges; as soon as the restricted
-master's value (an upper bound on LP(T)) is at most N_v T, or the LP converges, this relaxation cannot
-certify T, and the bisection goes lower. The column pool is
-kept across the bisection's steps (a column longer than the T at hand is left out of that master).
+certified as soon as one pricing shows L(pi) > N_v T, long before the LP converges; as soon as the
+restricted master's value (an upper bound on LP(T)) is at most N_v T, or the LP converges, this relaxation
+cannot certify T, and the bisection goes lower. The column pool is kept across the bisection's steps (a
+column longer than the T at hand is left out of that master).
 """
 
 from __future__ import annotations
@@ -44,13 +45,6 @@ class BoundResult:
     seconds: float = 0.0
 
 
-def round_trip_bound(problem: Problem) -> float:
-    """Some UAV flies start -> k -> end for every task k: f2 >= max_k c(s, k) + c(k, e)."""
-    c, s, e = problem.matrix, problem.start, problem.end
-    tasks = problem.tasks
-    return float(max(c[s, k] + c[k, e] for k in tasks)) if tasks else float(c[s, e])
-
-
 class _Pool:
     """Columns found so far (task tuples), with their true lengths."""
 
@@ -60,15 +54,14 @@ class _Pool:
         for k in range(len(problem.tasks)):  # the single-task routes start the pool
             self.add((k,))
 
-    def add(self, route: tuple[int, ...]) -> bool:
+    def add(self, route: tuple[int, ...]) -> None:
         if route in self.known:
-            return False
+            return
         self.known.add(route)
         t = self.problem.tasks
         nodes = [self.problem.start, *(t[k] for k in route), self.problem.end]
         self.routes.append(route)
         self.lengths.append(self.problem.route_length(nodes))
-        return True
 
 
 class _Master:
@@ -129,7 +122,6 @@ def certify_at(
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds."""
     limit_length = route_limit(problem, bound)
-    data = None
     for scale in (1, 2, 4, 8, 16, 32, 64):  # a finer resource until every edge takes a unit
         delta = Fraction(limit_length) / (resolution * scale)
         data = IntegerData.build(problem, unit, delta, limit_length)
@@ -207,7 +199,7 @@ def lower_bound(
     many near the T found (a finer resource relaxes the route length less, so it certifies more)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
-    rt = round_trip_bound(problem)
+    rt = problem.round_trip
     result = BoundResult(rt, None, rt, upper)
     if not problem.tasks:
         return result

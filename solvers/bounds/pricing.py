@@ -75,7 +75,7 @@ def label(cost, res, cs, rs, ce, re, pi, limit):
 
 
 @njit(cache=True)
-def route_of(pred, rank, res, rs, u, j, k):
+def route_of(pred, rank, res, u, j, k):
     """The tasks of label (u, j, k), in order from the start."""
     out = []
     while True:
@@ -100,7 +100,7 @@ def min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, n_routes: 
             u, j, k = np.unravel_index(f, closed.shape)
             if closed[u, j, k] >= INF:
                 break
-            r = tuple(route_of(pred, rank, res, rs, u, j, k))
+            r = tuple(route_of(pred, rank, res, u, j, k))
             if r not in seen:
                 seen.add(r)
                 routes.append((r, int(closed[u, j, k])))
