@@ -16,6 +16,7 @@ from .interface import Solver
 SOLVERS = {
     "aco": "solvers.aco:AcoSolver",
     "aco-ls": "solvers.aco:AcoLsSolver",
+    "bnp": "solvers.bnp:BnpSolver",
     "dp": "solvers.dp:DpSolver",
     "greedy": "solvers.greedy:GreedySolver",
     "ilp-cbc": "solvers.ilp.solver:CbcSolver",

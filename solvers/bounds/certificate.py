@@ -21,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 
@@ -85,6 +85,7 @@ class IntegerData:
     re: np.ndarray
     idle: int
     limit: int
+    delta: Fraction
 
     @classmethod
     def build(cls, problem: Problem, unit: int, delta: Fraction, limit_length: Fraction) -> IntegerData:
@@ -102,7 +103,18 @@ class IntegerData:
             re=floor_res(c[t, e]),
             idle=int(floor_cost(np.array(c[s, e]))),
             limit=math.floor(limit_length / delta),
+            delta=delta,
         )
+
+    def without(self, arcs: np.ndarray) -> IntegerData:
+        """A copy without the arcs where `arcs` (m + 1, m + 1) is True: row m is the start, column m the
+        end (their resource goes beyond the limit, so no relaxed route takes them)."""
+        m, far = len(self.cs), self.limit + 1
+        res, rs, re = self.res.copy(), self.rs.copy(), self.re.copy()
+        res[arcs[:m, :m]] = far
+        rs[arcs[m, :m]] = far
+        re[arcs[:m, m]] = far
+        return replace(self, res=res, rs=rs, re=re)
 
     def well_formed(self) -> bool:
         """Every task-to-task edge takes a resource unit (the labelling's layers are final in order)."""

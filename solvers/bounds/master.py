@@ -65,47 +65,134 @@ class _Pool:
 
 
 class _Master:
-    """The restricted master LP at one T, on HiGHS."""
+    """The restricted master LP at one T, on HiGHS: covering rows (sum_r a_ir lambda_r >= 1, duals >= 0)
+    for the bound, partitioning rows (= 1, free duals) inside the branch-and-price; a slack column of
+    cost `slack` per row keeps it feasible from the first column on."""
 
-    def __init__(self, data: IntegerData, unit: int, n_uavs: int, bound: float):
+    def __init__(self, data: IntegerData, unit: int, n_uavs: int, slack: float, partition: bool = False):
         m = len(data.cs)
-        self.data, self.unit, self.m = data, unit, m
+        self.data, self.unit, self.m, self.partition = data, unit, m, partition
         self.h = new_highs(threads=1)
-        self.h.addRows(
-            m + 1, np.r_[np.ones(m), n_uavs], np.r_[np.full(m, highspy.kHighsInf), n_uavs], 0, [], [], []
-        )
-        big = BIG_M * bound
+        upper = np.ones(m) if partition else np.full(m, highspy.kHighsInf)
+        self.h.addRows(m + 1, np.r_[np.ones(m), n_uavs], np.r_[upper, n_uavs], 0, [], [], [])
         for i in range(m):  # slacks
-            self.h.addCol(big, 0.0, highspy.kHighsInf, 1, np.array([i], dtype=np.int32), np.array([1.0]))
+            self.h.addCol(slack, 0.0, highspy.kHighsInf, 1, np.array([i], dtype=np.int32), np.array([1.0]))
         self.h.addCol(
             data.idle / unit, 0.0, highspy.kHighsInf, 1, np.array([m], dtype=np.int32), np.array([1.0])
         )
         self.columns: set[tuple[int, ...]] = set()
+        self.order: list[tuple[int, ...]] = []  # the routes by column, after the slacks and the idle route
 
     def cost(self, route) -> int:
         d = self.data
         return int(d.cs[route[0]] + d.cost[route[:-1], route[1:]].sum() + d.ce[route[-1]])
 
+    def resource(self, route) -> int:
+        d = self.data
+        return int(d.rs[route[0]] + d.res[route[:-1], route[1:]].sum() + d.re[route[-1]])
+
     def add(self, route: tuple[int, ...]) -> None:
         self.columns.add(route)
+        self.order.append(route)
         rows, counts = np.unique(np.asarray(route), return_counts=True)
         index = np.r_[rows, self.m].astype(np.int32)
         self.h.addCol(self.cost(np.asarray(route)) / self.unit, 0.0, highspy.kHighsInf, len(index), index,
                       np.r_[counts, 1].astype(float))  # fmt: skip
 
+    def add_pool(self, pool: _Pool) -> None:
+        """Every pooled route inside this master's relaxed set (its discretised length within the limit;
+        an arc the branching removed has a length beyond it)."""
+        for route in pool.routes:
+            if route not in self.columns and self.resource(np.asarray(route)) <= self.data.limit:
+                self.add(route)
+
     def duals(self) -> tuple[np.ndarray, float, float]:
-        """(covering duals, convexity dual, the restricted master's value)."""
+        """(covering or partitioning duals, convexity dual, the restricted master's value)."""
         self.h.run()
         y = np.asarray(self.h.getSolution().row_dual)
-        return (
-            np.maximum(y[: self.m], 0.0),
-            float(y[self.m]),
-            float(self.h.getInfo().objective_function_value),
-        )
+        pi = y[: self.m] if self.partition else np.maximum(y[: self.m], 0.0)
+        return pi, float(y[self.m]), float(self.h.getInfo().objective_function_value)
+
+    def values(self) -> tuple[np.ndarray, float, list[float]]:
+        """The last solve's (slack values, idle route value, route values in `order`)."""
+        x = np.asarray(self.h.getSolution().col_value)
+        return x[: self.m], float(x[self.m]), list(x[self.m + 1 :])
 
     def reduced_cost(self, route, pi, mu) -> float:
         r = np.asarray(route)
         return self.cost(r) / self.unit - float(pi[r].sum()) - mu
+
+
+@dataclass
+class Priced:
+    """How column generation ended: `certified` (L(pi) > N_v T: no solution has f2 <= T in this master's
+    route set), `converged` (exact pricing at the LP duals found no column), `cannot` (the restricted
+    master is at most N_v T, asked to stop there) or `timeout`; with the duals and neighbourhoods of the
+    last pricing and the number of pricing rounds."""
+
+    outcome: str
+    pi: np.ndarray | None = None
+    ng: np.ndarray | None = None
+    rounds: int = 0
+
+
+def column_generation(
+    master: _Master,
+    pool: _Pool,
+    n_uavs: int,
+    bound: Fraction,
+    deadline: float,
+    ng: np.ndarray | None,
+    center: np.ndarray | None = None,
+    stop_below: bool = True,
+) -> Priced:
+    """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: duals to smooth
+    towards first (a neighbouring T's or the parent node's)."""
+    data, unit = master.data, master.unit
+    target = n_uavs * bound * unit
+    best, rounds, ng_retry = None, 0, 0
+    while time.perf_counter() < deadline:
+        pi_lp, mu, restricted = master.duals()
+        if stop_below and restricted <= n_uavs * float(bound) * (1 - 1e-9):
+            # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
+            # LP(T) <= N_v T already, so this T cannot be certified
+            return Priced("cannot", rounds=rounds)
+        for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
+            pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
+            pi_int = np.floor(pi * unit).astype(np.int64)
+            hood = ng if rounds >= ng_retry else None
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood)
+            if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
+                hood, ng_retry = None, rounds + NG_PAUSE
+                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
+            rounds += 1
+            if value > target:
+                return Priced("certified", pi_int, hood, rounds)
+            if best is None or value > best:
+                best, center = value, pi
+            new = [
+                r for r, _ in routes if r not in master.columns and master.reduced_cost(r, pi_lp, mu) < -1e-9
+            ]
+            for r in new:
+                pool.add(r)
+                master.add(r)
+            if new:
+                break  # re-solve the master
+        else:
+            return Priced("converged", pi_lp, rounds=rounds)  # exact pricing at the LP duals found nothing
+    return Priced("timeout", rounds=rounds)
+
+
+def integer_data(problem: Problem, bound: Fraction, unit: int, resolution: int) -> IntegerData | None:
+    """The problem floored for T = `bound`: `resolution` resource units per T' (finer until every edge
+    takes a unit), or None if no resolution up to 64 times finer does."""
+    limit_length = route_limit(problem, bound)
+    for scale in (1, 2, 4, 8, 16, 32, 64):
+        delta = Fraction(limit_length) / (resolution * scale)
+        data = IntegerData.build(problem, unit, delta, limit_length)
+        if data.well_formed():
+            return data
+    return None
 
 
 def certify_at(
@@ -121,56 +208,19 @@ def certify_at(
 ):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds."""
-    limit_length = route_limit(problem, bound)
-    for scale in (1, 2, 4, 8, 16, 32, 64):  # a finer resource until every edge takes a unit
-        delta = Fraction(limit_length) / (resolution * scale)
-        data = IntegerData.build(problem, unit, delta, limit_length)
-        if data.well_formed():
-            break
-    else:
+    data = integer_data(problem, bound, unit, resolution)
+    if data is None:
         return None, 0
     ng = ng_neighbourhoods(data.cost, ng_size) if ng_size > 1 else None
-    master = _Master(data, unit, n_uavs, float(bound))
-    for route, length in zip(pool.routes, pool.lengths):
-        if length <= float(limit_length):
-            master.add(route)
-    target = n_uavs * bound * unit
-    center, best, rounds, ng_retry = start, None, 0, 0  # the duals of the last certified T lead
-    while time.perf_counter() < deadline:
-        pi_lp, mu, restricted = master.duals()
-        if restricted <= n_uavs * float(bound) * (1 - 1e-9):
-            # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
-            # LP(T) <= N_v T already, so this T cannot be certified
-            return None, rounds
-        for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
-            pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
-            pi_int = np.floor(pi * unit).astype(np.int64)
-            hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood)
-            if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
-                hood, ng_retry = None, rounds + NG_PAUSE
-                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
-            rounds += 1
-            if value > target:
-                hoods = () if hood is None else tuple(tuple(int(t) for t in row) for row in hood)
-                duals = tuple(int(p) for p in pi_int)
-                cert = Certificate(
-                    n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods
-                )
-                return cert, rounds
-            if best is None or value > best:
-                best, center = value, pi
-            new = [
-                r for r, _ in routes if r not in master.columns and master.reduced_cost(r, pi_lp, mu) < -1e-9
-            ]
-            for r in new:
-                pool.add(r)
-                master.add(r)
-            if new:
-                break  # re-solve the master
-        else:
-            return None, rounds  # exact pricing at the LP duals found nothing: LP(T) <= N_v T
-    return None, rounds
+    master = _Master(data, unit, n_uavs, BIG_M * float(bound))
+    master.add_pool(pool)
+    out = column_generation(master, pool, n_uavs, bound, deadline, ng, start)
+    if out.outcome != "certified":
+        return None, out.rounds
+    hoods = () if out.ng is None else tuple(tuple(int(t) for t in row) for row in out.ng)
+    duals = tuple(int(p) for p in out.pi)
+    cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem), ng=hoods)
+    return cert, out.rounds
 
 
 def _fraction(x: float) -> Fraction:

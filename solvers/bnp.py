@@ -1,0 +1,68 @@
+"""`bnp`: branch-and-price for proven min-max optima (f2), from a heuristic start.
+
+The start ("aco-ls": 300 iterations or 10 % of the time limit; "greedy"; or routes) is the incumbent U;
+`solvers.bounds.branch.prove` then decides, by branch-and-price on the certified bound's master, whether a
+solution with f2 <= U (1 - gap) exists, improving U until none does (status optimal, `bound` = that T) or
+time runs out (status feasible, `bound` = the round-trip bound). f2 alone is optimised: f1 is whatever the
+proven routes fly. The flight-time limit caps every route (with no feasible start the search looks for
+one, and a complete search without one proves the instance infeasible); eq. 9 is not supported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .aco import AcoLsSolver
+from .bounds.branch import GAP, RESOLUTION, prove
+from .errors import InputError
+from .greedy import greedy_routes
+from .interface import Budget, Solver, SolveResult
+from .problem import Problem
+
+STARTS = ("aco-ls", "greedy")
+DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
+
+
+class BnpSolver(Solver):
+    name = "bnp"
+
+    def __init__(self, warm_start="aco-ls", gap: float = GAP, resolution: int = RESOLUTION):
+        if isinstance(warm_start, str) and warm_start not in STARTS:
+            raise InputError(self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}")
+        if not 0 < gap < 1:
+            raise InputError(self.name, "gap", f"must lie in (0, 1), got {gap}")
+        if not isinstance(resolution, int) or resolution < 10:
+            raise InputError(self.name, "resolution", f"must be an integer >= 10, got {resolution!r}")
+        self.warm, self.gap, self.resolution = warm_start, gap, resolution
+
+    def _start(self, problem: Problem, n_uavs: int, limit: float, rng: np.random.Generator):
+        if self.warm == "greedy":
+            routes = greedy_routes(problem, n_uavs, rng)
+        elif self.warm == "aco-ls":
+            seed = int(rng.integers(2**31))
+            routes = AcoLsSolver().solve(problem, n_uavs, "max", Budget(0.1 * limit, 300), seed).routes
+        else:
+            routes = self.warm
+        cap = problem.max_route_length
+        if not routes or (cap is not None and max(map(problem.route_length, routes)) > cap):
+            return None
+        return routes
+
+    def _solve(
+        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
+    ) -> SolveResult:
+        if objective != "max":
+            raise InputError(self.name, "objective", "bnp proves min-max optima (f2): use --objective max")
+        if problem.balance:
+            raise InputError(self.name, "balance", "bnp does not take eq. 9 (--balance): use ilp-highs")
+        limit = budget.time_limit if budget.time_limit is not None else DEFAULT_LIMIT
+        start = self._start(problem, n_uavs, limit, rng)
+        if start is None and problem.max_route_length is None:
+            start = greedy_routes(problem, n_uavs, rng)  # any solution is feasible without a limit
+        proof = prove(problem, n_uavs, start, max(0.01, 0.9 * limit), self.gap, self.resolution)
+        info = {"nodes": proof.nodes}
+        if proof.routes is None:
+            return SolveResult([], proof.status, bound=proof.bound, info=info)
+        f1, f2 = problem.objectives(proof.routes)
+        info["gap"] = (f2 - proof.bound) / f2 if f2 > 0 else 0.0
+        return SolveResult(proof.routes, proof.status, f1, f2, bound=proof.bound, info=info)
