@@ -83,7 +83,8 @@ def test_tampered_certificates_are_rejected():
         dataclasses.replace(cert, pi=tuple(pi[:-1])),  # one dual short
         dataclasses.replace(cert, bound=str(Fraction(cert.bound) * Fraction(101, 100))),  # a higher claim
         dataclasses.replace(cert, n_uavs=3),  # another fleet
-        dataclasses.replace(cert, delta=str(Fraction(cert.delta) * 1000)),  # a resource too coarse
+        # q-routes on a coarse resource (ng-routes measure exact lengths: their delta only shapes bounds)
+        dataclasses.replace(cert, ng=(), delta=str(Fraction(cert.delta) * 1000)),
     ):
         assert not check(p, bad)
     other = Problem.from_instance(read_instance(SEED), "visibility")
@@ -134,20 +135,18 @@ def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_
 
 
 def _ng_walks(data: IntegerData, pi, ng):
-    """Brute force: every ng-route without 2-cycles within the resource limit (memory at k = (memory at j)
-    & N_k + {k})."""
-    m, best = len(pi), data.idle
+    """Brute force: every ng-route without 2-cycles whose floored length is within the length limit
+    (memory at k = (memory at j) & N_k + {k})."""
+    m, best, limit = len(pi), data.idle, data.length_limit
     hood = [set(row) for row in ng.tolist()]
-    stack = [
-        (j, -1, {j}, int(data.rs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.rs[j] <= data.limit
-    ]
+    stack = [(j, -1, {j}, int(data.cs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.cs[j] <= limit]
     while stack:
         j, before, memory, used, value = stack.pop()
-        if used + data.re[j] <= data.limit:
+        if used + data.ce[j] <= limit:
             best = min(best, value + int(data.ce[j]))
         for k in range(m):
-            u = used + int(data.res[j, k])
-            if k not in memory and k != before and u <= data.limit:
+            u = used + int(data.cost[j, k])
+            if k not in memory and k != before and u <= limit:
                 stack.append((k, j, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
     return best
 
@@ -164,9 +163,9 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
     ng = ng_neighbourhoods(data.cost, size)
     pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
     args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, data.idle)
-    got, routes = ng_min_reduced_cost(*args, ng, 5)
+    width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
+    got, routes = ng_min_reduced_cost(*args, ng, (data.length_limit, width, per_unit), 5)
     assert got == _ng_walks(data, pi, ng)
-    q_routes, _ = min_reduced_cost(*args)
     if size >= 2:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
         elementary = min(
             [data.idle]
@@ -179,7 +178,8 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
                 )
                 for n in range(1, 7)
                 for r in itertools.permutations(range(6), n)
-                if data.rs[r[0]] + data.res[list(r[:-1]), list(r[1:])].sum() + data.re[r[-1]] <= data.limit
+                if data.cs[r[0]] + data.cost[list(r[:-1]), list(r[1:])].sum() + data.ce[r[-1]]
+                <= data.length_limit
             ]
         )
         assert got <= elementary
@@ -188,7 +188,6 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
     for route, value in routes:
         r = np.asarray(route)
         assert value == data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
-    assert q_routes <= got  # ng-routes without 2-cycles are q-routes: never cheaper
 
 
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):

@@ -12,9 +12,11 @@ routes are re-measured on the true matrix: the discretised resource may let a ro
 T in, and such a route is cut off by branching on its path (child k keeps its first k arcs and removes
 arc k + 1), which excludes exactly that route.
 
-`prove` runs the decision at T = U (1 - gap), U the incumbent's f2: a solution found there becomes the
-incumbent, and a complete search without one proves that no solution has f2 <= T. Search is depth-first;
-the column pool is shared by every node and T.
+`prove` runs the decision at T = U (1 - gap), U the incumbent's f2 (the heuristic start is often
+optimal). A solution found at T becomes the incumbent, and a complete search without one proves that no
+solution has f2 <= T (the new lower bound); after an improvement T bisects between the two, back to
+U (1 - gap) as soon as a search needed branching (the optimum is then likely close). Optimal when the
+lower bound reaches U (1 - gap). Search is depth-first; the column pool is shared by every node and T.
 """
 
 from __future__ import annotations
@@ -68,21 +70,28 @@ def prove(
     f2 = None if routes is None else problem.objectives(routes)[1]
     if f2 is None and cap is None:
         raise ValueError("prove needs a starting solution when routes have no length limit")
-    nodes = 0
+    nodes, lower, near = 0, problem.round_trip, True  # no solution has f2 < lower
     while True:
-        if f2 is not None and problem.round_trip >= f2 * (1 - gap):
-            return Proof("optimal", routes, f2, problem.round_trip, nodes, time.perf_counter() - t0)
-        bound = Fraction(f2 * (1 - gap)) if f2 is not None else Fraction(cap)
+        if f2 is not None and lower >= f2 * (1 - gap):
+            return Proof("optimal", routes, f2, lower, nodes, time.perf_counter() - t0)
+        if f2 is None:
+            bound = Fraction(cap)
+        elif near:  # the incumbent looks optimal (the start often is): test just below it
+            bound = Fraction(f2 * (1 - gap))
+        else:  # bisect between the proven `lower` and the incumbent
+            bound = Fraction((lower + f2) / 2)
         found = _search(problem, n_uavs, bound, pool, unit, resolution, ng_size, deadline)
         nodes += found.nodes
         if found.routes is not None:
-            routes, f2 = found.routes, problem.objectives(found.routes)[1]
-            continue
-        if found.complete:
-            status = "optimal" if f2 is not None else "infeasible"
-            return Proof(status, routes, f2, float(bound), nodes, time.perf_counter() - t0)
-        status = "feasible" if f2 is not None else "timeout"
-        return Proof(status, routes, f2, problem.round_trip, nodes, time.perf_counter() - t0)
+            routes, f2, near = found.routes, problem.objectives(found.routes)[1], False
+        elif found.complete:
+            if f2 is None:
+                return Proof("infeasible", None, None, float(bound), nodes, time.perf_counter() - t0)
+            lower = float(bound)
+            near = found.nodes > 1  # it took branching: the optimum is likely close above
+        else:
+            status = "feasible" if f2 is not None else "timeout"
+            return Proof(status, routes, f2, lower, nodes, time.perf_counter() - t0)
 
 
 def _search(problem, n_uavs, bound: Fraction, pool, unit, resolution, ng_size, deadline) -> _Search:
@@ -110,7 +119,7 @@ def _search(problem, n_uavs, bound: Fraction, pool, unit, resolution, ng_size, d
         flow = np.zeros((m + 1, m + 1))
         for route, v in zip(master.order, values):
             if v > EPS:
-                flow[_arcs(route, m)] += v
+                np.add.at(flow, _arcs(route, m), v)  # an arc flown twice counts twice
         fractional = np.abs(flow - np.round(flow))
         if fractional.max() > EPS:  # branch on the arc farthest from integer
             i, j = np.unravel_index(np.argmax(fractional), flow.shape)

@@ -86,6 +86,8 @@ class IntegerData:
     idle: int
     limit: int
     delta: Fraction
+    unit: int
+    length_limit: int  # T' in floored cost integers: the ng-routes' exact length limit
 
     @classmethod
     def build(cls, problem: Problem, unit: int, delta: Fraction, limit_length: Fraction) -> IntegerData:
@@ -104,17 +106,20 @@ class IntegerData:
             idle=int(floor_cost(np.array(c[s, e]))),
             limit=math.floor(limit_length / delta),
             delta=delta,
+            unit=unit,
+            length_limit=math.floor(limit_length * unit),
         )
 
     def without(self, arcs: np.ndarray) -> IntegerData:
         """A copy without the arcs where `arcs` (m + 1, m + 1) is True: row m is the start, column m the
         end (their resource goes beyond the limit, so no relaxed route takes them)."""
-        m, far = len(self.cs), self.limit + 1
+        m, far, farther = len(self.cs), self.limit + 1, self.length_limit + 1
         res, rs, re = self.res.copy(), self.rs.copy(), self.re.copy()
-        res[arcs[:m, :m]] = far
-        rs[arcs[m, :m]] = far
-        re[arcs[:m, m]] = far
-        return replace(self, res=res, rs=rs, re=re)
+        cost, cs, ce = self.cost.copy(), self.cs.copy(), self.ce.copy()
+        res[arcs[:m, :m]], cost[arcs[:m, :m]] = far, farther
+        rs[arcs[m, :m]], cs[arcs[m, :m]] = far, farther
+        re[arcs[:m, m]], ce[arcs[:m, m]] = far, farther
+        return replace(self, res=res, rs=rs, re=re, cost=cost, cs=cs, ce=ce)
 
     def well_formed(self) -> bool:
         """Every task-to-task edge takes a resource unit (the labelling's layers are final in order)."""
@@ -125,10 +130,12 @@ class IntegerData:
         """(L(pi) = sum pi + N_v min reduced cost, in cost integers, or None when the ng labelling ran out
         of room; the cheapest routes). Over ng-routes with neighbourhoods `ng`, else q-routes."""
         args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
-        if ng is None:
+        width = math.floor(self.delta * self.unit)  # every task-to-task edge's floored cost is >= width
+        if ng is None or width < 1:
             best, routes = min_reduced_cost(*args, n_routes)
         else:
-            best, routes = ng_min_reduced_cost(*args, ng, n_routes)
+            per_unit = 1 / float(self.delta * self.unit) * (1 + 1e-9)
+            best, routes = ng_min_reduced_cost(*args, ng, (self.length_limit, width, per_unit), n_routes)
             if best is None:
                 return None, []
         return int(pi.sum()) + n_uavs * best, routes

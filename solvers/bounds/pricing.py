@@ -149,50 +149,74 @@ def _completion(comp, comp_next, r, j, p):
 
 
 @njit(cache=True)
-def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle):
-    """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles, within
-    the resource limit, or `idle` if nothing is cheaper: a route may revisit task k only if k has left its
-    memory (the memory of a label at j: the tasks of N_j it remembers, (memory at i) & N_j, plus j) and
-    never right after leaving it. Labels are kept sparse and popped in order of resource. A label is
-    dropped when a label at the same task with no more resource, no greater value and a memory that is a
-    subset of its own exists (`best[j, mask]`: the least value over submasks of mask), or when even its
-    cheapest q-route completion (`completion_bounds`, a relaxation of every ng completion) cannot beat
-    the least closed value so far. Returns (minimum, status: -1 if `capacity` labels did not suffice,
-    the best routes' label indices and values, and the label arrays to rebuild them)."""
+def _units(length, width, per_unit):
+    """Resource units that every path of floored length <= `length` fits in: an edge of floored cost c
+    takes at most (c + 1) `per_unit` units (`per_unit` >= 1 / (unit delta)), and the path has at most
+    length // width + 1 edges (every task-to-task edge is at least `width` long, the last may not be)."""
+    return int((length + length // width + 2) * per_unit) + 1
+
+
+@njit(cache=True)
+def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle, length_limit, width, per_unit):
+    """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles whose
+    floored length (the sum of the integer costs) is at most `length_limit`, or `idle` if nothing is
+    cheaper: a route may revisit task k only if k has left its memory (the memory of a label at j: the
+    tasks of N_j it remembers, (memory at i) & N_j, plus j) and never right after leaving it. The length
+    is exact here (no resource discretisation), so no route longer than T' gets in. Labels are kept sparse
+    in buckets of `width` length units (every edge is at least that long, so a bucket is complete when it
+    is reached) and popped in order of length. A label is dropped when a label at the same task with no
+    more length, no greater value and a memory that is a subset of its own exists (`best[j, mask]`: the
+    least value over submasks of mask), or when even its cheapest q-route completion
+    (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
+    far. Returns (minimum, status: -1 if `capacity` labels did not suffice, the best routes' label
+    indices and values, and the label arrays to rebuild them)."""
     m, size = ng.shape
     full = 1 << size
-    comp, comp_next = completion_bounds(cost, res, cs, rs, ce, re, pi, limit)
+    room = _units(length_limit, width, per_unit)  # completion layers: every completion within the limit
+    comp, comp_next = completion_bounds(cost, res, cs, rs, ce, re, pi, room)
     pos = np.full((m, m), -1, dtype=np.int64)
     for j in range(m):
         for b in range(size):
             pos[j, ng[j, b]] = b
     node = np.empty(capacity, dtype=np.int32)
     value = np.empty(capacity, dtype=np.int64)
+    length = np.empty(capacity, dtype=np.int64)
     mask = np.empty(capacity, dtype=np.int32)
     parent = np.empty(capacity, dtype=np.int32)
     nxt = np.empty(capacity, dtype=np.int32)
-    head = np.full(limit + 1, -1, dtype=np.int64)
+    n_buckets = length_limit // width + 1
+    head = np.full(n_buckets, -1, dtype=np.int64)
     best = np.full((m, full), INF, dtype=np.int64)
     top_val = np.full(n_routes, INF, dtype=np.int64)
     top_idx = np.full(n_routes, -1, dtype=np.int64)
     incumbent = idle
     count = 0
     for j in range(m):
-        if (
-            rs[j] <= limit
-            and cs[j] - pi[j] + _completion(comp, comp_next, limit - rs[j], j, -1) + pi[j] < incumbent
-        ):
-            node[count], value[count], mask[count], parent[count] = j, cs[j] - pi[j], 1, -1
-            nxt[count] = head[rs[j]]
-            head[rs[j]] = count
+        r = _units(length_limit - cs[j], width, per_unit)
+        if cs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
+            node[count], value[count], length[count], mask[count], parent[count] = j, cs[j] - pi[j], cs[j], 1, -1
+            nxt[count] = head[cs[j] // width]
+            head[cs[j] // width] = count
             count += 1
-    for u in range(limit + 1):
-        a = head[u]
+    for bucket in range(n_buckets):
+        n_in = 0
+        a = head[bucket]
         while a >= 0:
-            j, v, mk = node[a], value[a], mask[a]
+            n_in += 1
+            a = nxt[a]
+        members = np.empty(n_in, dtype=np.int64)
+        a, q = head[bucket], 0
+        while a >= 0:
+            members[q] = a
+            q += 1
+            a = nxt[a]
+        order = np.argsort(length[members], kind="mergesort")
+        for q in range(n_in):
+            a = members[order[q]]
+            j, v, mk, ln = node[a], value[a], mask[a], length[a]
             p = node[parent[a]] if parent[a] >= 0 else -1
-            if best[j, mk] <= v or v + _completion(comp, comp_next, limit - u, j, p) + pi[j] >= incumbent:
-                a = nxt[a]
+            r = _units(length_limit - ln, width, per_unit)
+            if best[j, mk] <= v or v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
             free = (full - 1) ^ mk  # the label now bounds every superset of its memory
             sub = free
@@ -203,49 +227,50 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle)
                 if sub == 0:
                     break
                 sub = (sub - 1) & free
-            if u + re[j] <= limit:
+            if ln + ce[j] <= length_limit:
                 c = v + ce[j]
                 incumbent = min(incumbent, c)
                 if c < top_val[n_routes - 1]:  # keep the n_routes best closed labels, sorted
-                    q = n_routes - 1
-                    while q > 0 and top_val[q - 1] > c:
-                        top_val[q], top_idx[q] = top_val[q - 1], top_idx[q - 1]
-                        q -= 1
-                    top_val[q], top_idx[q] = c, a
+                    t = n_routes - 1
+                    while t > 0 and top_val[t - 1] > c:
+                        top_val[t], top_idx[t] = top_val[t - 1], top_idx[t - 1]
+                        t -= 1
+                    top_val[t], top_idx[t] = c, a
             for k in range(m):
                 pk = pos[j, k]
                 if k == p or (pk >= 0 and (mk >> pk) & 1):
                     continue  # no 2-cycle, and k is remembered: no revisit yet
-                u2 = u + res[j, k]
-                if u2 > limit:
+                ln2 = ln + cost[j, k]
+                if ln2 > length_limit:
                     continue
                 v2 = v + cost[j, k] - pi[k]
-                if v2 + _completion(comp, comp_next, limit - u2, k, j) + pi[k] >= incumbent:
+                r2 = _units(length_limit - ln2, width, per_unit)
+                if v2 + _completion(comp, comp_next, r2, k, j) + pi[k] >= incumbent:
                     continue
                 new = 1
                 for b in range(size):
                     if (mk >> b) & 1:
-                        q = pos[k, ng[j, b]]
-                        if q >= 0:
-                            new |= 1 << q
+                        t = pos[k, ng[j, b]]
+                        if t >= 0:
+                            new |= 1 << t
                 if best[k, new] <= v2:
                     continue
                 if count == capacity:
                     return INF, -1, top_idx, top_val, node, parent
-                node[count], value[count], mask[count], parent[count] = k, v2, new, a
-                nxt[count] = head[u2]
-                head[u2] = count
+                node[count], value[count], length[count], mask[count], parent[count] = k, v2, ln2, new, a
+                nxt[count] = head[ln2 // width]
+                head[ln2 // width] = count
                 count += 1
-            a = nxt[a]
     return incumbent, 0, top_idx, top_val, node, parent
 
 
-def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, n_routes=0):
-    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng`; (None, []) when the labels exceed
-    CAPACITY (measured: letting the store grow bought berlin52 m = 2 a better bound but cost the other
+def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, length, n_routes=0):
+    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` and floored length at most
+    `length` = (length limit, bucket width, resource units per length unit); (None, []) when the labels
+    exceed CAPACITY (measured: letting the store grow bought berlin52 m = 2 a better bound but cost the other
     m = 2 and 3 cases more than it gave within 120 s)."""
     best, status, top_idx, top_val, node, parent = ng_label(
-        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost
+        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost, *length
     )
     if status < 0:
         return None, []

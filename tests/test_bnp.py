@@ -1,0 +1,84 @@
+"""Branch-and-price (`bnp`): the proven min-max optimum equals the exact DP's (open and closed tours,
+obstacle maps, flight-time limits, an infeasible limit), from a poor start, and its input errors."""
+
+import json
+from dataclasses import replace
+
+import pytest
+from conftest import SEED, run_cli
+from tiny import tiny_problem
+
+from benchmark.library.generate import generated_problem
+from solvers.bounds.branch import prove
+from solvers.errors import InputError
+from solvers.interface import Budget
+from solvers.problem import Problem
+from solvers.registry import get_solver
+from solvers.validator import validate
+
+CASES = [(7, False, 1, 2), (8, True, 2, 3), (9, False, 3, 2), (6, True, 4, 1), (10, False, 5, 3),
+         (11, True, 6, 3), (12, False, 7, 4), (13, True, 8, 2)]  # fmt: skip
+
+
+def check_proven(problem, n_uavs, result, optimum):
+    assert result.status == "optimal"
+    assert validate(problem, result.routes, n_uavs).valid
+    assert result.f2 == pytest.approx(optimum, rel=1e-6)  # the gap: no solution below f2 (1 - 1e-6)
+    assert result.bound <= optimum + 1e-9
+
+
+@pytest.mark.parametrize("n_tasks, closed, seed, n_uavs", CASES)
+def test_the_proven_optimum_equals_the_exact_dp(n_tasks, closed, seed, n_uavs):
+    p = tiny_problem(n_tasks, closed, seed)
+    optimum = get_solver("dp").solve(p, n_uavs, "max").f2
+    check_proven(p, n_uavs, get_solver("bnp").solve(p, n_uavs, "max", Budget(time_limit=60)), optimum)
+
+
+@pytest.mark.parametrize("n_waypoints, seed, closed", [(12, 1, False), (14, 2, True)])
+def test_obstacle_maps_from_a_greedy_start(n_waypoints, seed, closed):
+    p = generated_problem(n_waypoints, seed, closed)
+    for n_uavs in (2, 3):
+        optimum = get_solver("dp").solve(p, n_uavs, "max").f2
+        r = get_solver("bnp", warm_start="greedy").solve(p, n_uavs, "max", Budget(time_limit=60))
+        check_proven(p, n_uavs, r, optimum)
+
+
+def test_the_search_improves_a_poor_start_to_the_optimum():
+    p = tiny_problem(12, False, 11)
+    optimum = get_solver("dp").solve(p, 3, "max").f2
+    one_uav = [[p.start, *p.tasks, p.end], [p.start, p.end], [p.start, p.end]]
+    proof = prove(p, 3, one_uav, time_limit=60)
+    assert proof.status == "optimal" and proof.f2 == pytest.approx(optimum, rel=1e-6)
+
+
+@pytest.mark.parametrize("factor", [1.0, 1.05, 0.97])
+def test_flight_time_limits_cap_the_routes_or_prove_infeasibility(factor):
+    p = tiny_problem(10, True, 9)
+    free = get_solver("dp").solve(p, 3, "max").f2
+    fleet = replace(p.instance.fleet, max_flight_time=free * factor / p.speed)
+    q = Problem(replace(p.instance, fleet=fleet), p.costs)
+    exact = get_solver("dp").solve(q, 3, "max")
+    proof = prove(q, 3, None, time_limit=60)  # no start: the search itself looks for a solution
+    if exact.status == "infeasible":
+        assert factor < 1 and proof.status == "infeasible" and proof.routes is None
+    else:
+        assert proof.status == "optimal" and proof.f2 == pytest.approx(exact.f2, rel=1e-6)
+        assert max(map(q.route_length, proof.routes)) <= q.max_route_length * (1 + 1e-9)
+
+
+def test_bnp_refuses_what_it_does_not_prove():
+    p = tiny_problem(6, False, 1)
+    with pytest.raises(InputError, match="objective"):
+        get_solver("bnp").solve(p, 2, "sum")
+    with pytest.raises(InputError, match="balance"):
+        get_solver("bnp").solve(replace(p, balance=True), 2, "max")
+    for bad in ({"gap": 0.0}, {"resolution": 3}, {"warm_start": "lkh"}):
+        with pytest.raises(InputError):
+            get_solver("bnp", **bad)
+
+
+def test_solve_cli_reports_the_proof():
+    out = run_cli("solve", SEED, "--solver", "bnp", "--uavs", "4", "--objective", "max", "--json")
+    assert out.returncode == 0, out.stderr
+    row = json.loads(out.stdout)
+    assert row["status"] == "optimal" and row["bound"] <= row["f2"]
