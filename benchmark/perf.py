@@ -108,19 +108,24 @@ def aco_figures(repeats: int) -> None:
     print("  targets: seed map <= 15 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 2 s\n")
 
 
+FRONTIERS = (  # (solver, its parameters, objective, sizes tried in order)
+    ("ilp-highs", {"lexicographic": False}, "max", (15, 20, 22, 25, 28, 30, 35)),
+    ("ilp-highs", {"lexicographic": False}, "sum", (20, 30, 40, 50, 60, 80, 100)),
+    ("bnp", {}, "max", (25, 30, 35, 40, 45, 50, 60)),
+)
+
+
 def exact_frontier(seconds: float, instances: int) -> None:
-    """The largest random Euclidean instance (N_v = 3, start != end) whose objective `ilp-highs` proves
-    optimal within `seconds`, as the median over `instances` random instances per size (an unproven
-    solve counts as infinitely slow). f2 is the min-max stage alone (lexicographic = false)."""
-    print(
-        f"Exact frontier: ilp-highs (compact model, aco-ls start, 1 thread), N_v = 3, start != end, "
-        f"{seconds:g} s a solve, median over {instances} random instances per size"
-    )
-    print(f"  {'objective':<9} {'waypoints':>9} {'proven':>7} {'median s':>9} {'median gap %':>13}")
-    sizes = {"max": (15, 20, 22, 25, 28, 30, 35), "sum": (20, 30, 40, 50, 60, 80, 100)}
-    solver = get_solver("ilp-highs", lexicographic=False)
-    for objective, ns in sizes.items():
-        largest, label = None, "f2" if objective == "max" else "f1"
+    """The largest random Euclidean instance (N_v = 3, start != end) whose objective each exact solver
+    proves optimal within `seconds`, as the median over `instances` random instances per size (an
+    unproven solve counts as infinitely slow): `ilp-highs` (compact model, aco-ls start, 1 thread; the
+    objective alone, lexicographic = false) and the branch-and-price `bnp` (aco-ls start) for f2."""
+    print(f"Exact frontier: N_v = 3, start != end, {seconds:g} s a solve, median over {instances} random "
+          "instances per size, 1 thread, aco-ls start")  # fmt: skip
+    head = f"  {'solver':<9} {'objective':<9} {'waypoints':>9} {'proven':>7} {'median s':>9}"
+    print(f"{head} {'median gap %':>13}")
+    for name, params, objective, ns in FRONTIERS:
+        solver, largest, label = get_solver(name, **params), None, "f2" if objective == "max" else "f1"
         for n in ns:
             times, gaps = [], []
             for seed in range(1, instances + 1):
@@ -130,14 +135,14 @@ def exact_frontier(seconds: float, instances: int) -> None:
                 gaps.append(100 * r.info["gap"] if r.info.get("gap") is not None else np.inf)
             median = float(np.median(times))
             print(
-                f"  {label:<9} {n:>9} {sum(np.isfinite(times)):>4}/{instances} {median:>9.1f} "
+                f"  {name:<9} {label:<9} {n:>9} {sum(np.isfinite(times)):>4}/{instances} {median:>9.1f} "
                 f"{float(np.median(gaps)):>13.2f}",
                 flush=True,
             )
             if not np.isfinite(median):
                 break
             largest = n
-        print(f"  -> {label} proven up to {largest} waypoints (median)")
+        print(f"  -> {name} {label} proven up to {largest} waypoints (median)")
     print()
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .aco import AcoLsSolver
-from .bounds.branch import GAP, RESOLUTION, prove
+from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
 from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult
@@ -26,14 +26,20 @@ DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
 class BnpSolver(Solver):
     name = "bnp"
 
-    def __init__(self, warm_start="aco-ls", gap: float = GAP, resolution: int = RESOLUTION):
+    def __init__(
+        self, warm_start="aco-ls", gap: float = GAP, resolution: int = RESOLUTION, ng_size: int = NG_SIZE
+    ):
         if isinstance(warm_start, str) and warm_start not in STARTS:
-            raise InputError(self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}")
+            raise InputError(
+                self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
+            )
         if not 0 < gap < 1:
             raise InputError(self.name, "gap", f"must lie in (0, 1), got {gap}")
         if not isinstance(resolution, int) or resolution < 10:
             raise InputError(self.name, "resolution", f"must be an integer >= 10, got {resolution!r}")
-        self.warm, self.gap, self.resolution = warm_start, gap, resolution
+        if not isinstance(ng_size, int) or not 1 <= ng_size <= 16:
+            raise InputError(self.name, "ng_size", f"must be an integer in [1, 16], got {ng_size!r}")
+        self.warm, self.gap, self.resolution, self.ng_size = warm_start, gap, resolution, ng_size
 
     def _start(self, problem: Problem, n_uavs: int, limit: float, rng: np.random.Generator):
         if self.warm == "greedy":
@@ -59,7 +65,7 @@ class BnpSolver(Solver):
         start = self._start(problem, n_uavs, limit, rng)
         if start is None and problem.max_route_length is None:
             start = greedy_routes(problem, n_uavs, rng)  # any solution is feasible without a limit
-        proof = prove(problem, n_uavs, start, max(0.01, 0.9 * limit), self.gap, self.resolution)
+        proof = prove(problem, n_uavs, start, max(0.01, 0.9 * limit), self.gap, self.resolution, self.ng_size)
         info = {"nodes": proof.nodes}
         if proof.routes is None:
             return SolveResult([], proof.status, bound=proof.bound, info=info)

@@ -25,14 +25,18 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 
+import highspy
 import numpy as np
 
+from ..highs import new_highs
 from ..problem import Problem, Route
 from .master import NG_SIZE, _Master, _Pool, _unit, column_generation, integer_data
 from .pricing import ng_neighbourhoods
 
 GAP = 1e-6  # relative: proven when no solution has f2 <= U (1 - GAP); the ILP solvers' default gap
-RESOLUTION = 4000
+RESOLUTION = 500  # resource units per T: ng lengths are exact, the resource only shapes pruning bounds
+# (measured on 30 random waypoints, N_v = 3: 500 proves in 12 s, 4000 in 30 s, with the same tree)
+POOL_MIP_SHARE = 0.1  # of the time left, for the min-max MIP over the pooled routes at each root
 EPS = 1e-6  # an arc flow within EPS of an integer counts as that integer
 
 
@@ -80,7 +84,7 @@ def prove(
             bound = Fraction(f2 * (1 - gap))
         else:  # bisect between the proven `lower` and the incumbent
             bound = Fraction((lower + f2) / 2)
-        found = _search(problem, n_uavs, bound, pool, unit, resolution, ng_size, deadline)
+        found = _search(problem, n_uavs, bound, f2, pool, unit, resolution, ng_size, deadline)
         nodes += found.nodes
         if found.routes is not None:
             routes, f2, near = found.routes, problem.objectives(found.routes)[1], False
@@ -94,8 +98,9 @@ def prove(
             return Proof(status, routes, f2, lower, nodes, time.perf_counter() - t0)
 
 
-def _search(problem, n_uavs, bound: Fraction, pool, unit, resolution, ng_size, deadline) -> _Search:
-    """Depth-first branch-and-price for a solution with f2 <= bound."""
+def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline) -> _Search:
+    """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
+    only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP."""
     root = integer_data(problem, bound, unit, resolution)
     if root is None:
         return _Search(None, False, 0)
@@ -109,13 +114,23 @@ def _search(problem, n_uavs, bound: Fraction, pool, unit, resolution, ng_size, d
         removed, center = stack.pop()
         master = _Master(root.without(removed), unit, n_uavs, (n_uavs + 1) * float(bound), partition=True)
         master.add_pool(pool)
-        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, stop_below=False)
+        # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
+        # branches on the restricted solution at once (converging first only when it still needs slack)
+        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center)
+        if out.outcome == "cannot" and master.values()[0].max() > EPS:
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, stop_below=False)
         nodes += 1
         if out.outcome == "certified":
             continue  # pruned: L(pi) > N_v T, exactly
         if out.outcome == "timeout":
             return _Search(None, False, nodes)
         slack, idle, values = master.values()
+        if nodes == 1:  # the root: the best min-max partition from the pooled routes
+            better = _pool_mip(problem, n_uavs, pool, deadline)
+            if better is not None:
+                f2 = problem.objectives(better)[1]
+                if f2 <= float(bound) or (upper is not None and f2 < upper * (1 - GAP)):
+                    return _Search(better, True, nodes)
         flow = np.zeros((m + 1, m + 1))
         for route, v in zip(master.order, values):
             if v > EPS:
@@ -125,7 +140,9 @@ def _search(problem, n_uavs, bound: Fraction, pool, unit, resolution, ng_size, d
             i, j = np.unravel_index(np.argmax(fractional), flow.shape)
             drop, keep = removed.copy(), _keep(removed, i, j, m)
             drop[i, j] = True
-            stack += [(drop, out.pi), (keep, out.pi)] if flow[i, j] >= 0.5 else [(keep, out.pi), (drop, out.pi)]
+            stack += (
+                [(drop, out.pi), (keep, out.pi)] if flow[i, j] >= 0.5 else [(keep, out.pi), (drop, out.pi)]
+            )
             continue
         if slack.max() > EPS:  # an uncovered task at converged duals that did not certify: leave it open
             complete = False
@@ -162,4 +179,47 @@ def _keep(removed: np.ndarray, i: int, j: int, m: int) -> np.ndarray:
     if j < m:
         out[:, j] = True
     out[i, j] = removed[i, j]
+    return out
+
+
+def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float) -> list[Route] | None:
+    """Min f2 over partitions of the tasks into at most N_v elementary pooled routes (HiGHS MIP, a share
+    of the time left): a primal heuristic, so its routes are re-measured and nothing is trusted."""
+    tasks, cap = problem.tasks, problem.max_route_length
+    routes, full, lengths = [], [], []
+    for r in pool.routes:
+        route = [problem.start, *(tasks[k] for k in r), problem.end]
+        length = problem.route_length(route)
+        if len(set(r)) == len(r) and (cap is None or length <= cap):
+            routes.append(r), full.append(route), lengths.append(length)
+    n, m = len(routes), len(tasks)
+    h = new_highs(threads=1)
+    h.setOptionValue("time_limit", max(0.01, POOL_MIP_SHARE * (deadline - time.perf_counter())))
+    inf = highspy.kHighsInf
+    # columns: lambda_r (binary), then z = f2; rows: each task once, at most N_v routes, z >= len_r lambda_r
+    h.addCols(n, np.zeros(n), np.zeros(n), np.ones(n), 0, [], [], [])
+    h.addCol(1.0, 0.0, inf, 0, [], [])
+    h.changeColsIntegrality(n, np.arange(n, dtype=np.int32), np.full(n, highspy.HighsVarType.kInteger))
+    for covering in _incidence(routes, m):
+        h.addRow(1.0, 1.0, len(covering), np.asarray(covering, dtype=np.int32), np.ones(len(covering)))
+    h.addRow(0.0, n_uavs, n, np.arange(n, dtype=np.int32), np.ones(n))
+    for k in range(n):
+        h.addRow(0.0, inf, 2, np.array([k, n], dtype=np.int32), np.array([-lengths[k], 1.0]))
+    h.run()
+    if h.getInfo().primal_solution_status != 2:  # no feasible point
+        return None
+    x = np.asarray(h.getSolution().col_value)[:n]
+    chosen = [full[k] for k in np.flatnonzero(x > 0.5)]
+    covered = sorted(w for r in chosen for w in r[1:-1])
+    if covered != sorted(tasks) or len(chosen) > n_uavs:
+        return None
+    return chosen + [[problem.start, problem.end]] * (n_uavs - len(chosen))
+
+
+def _incidence(routes, m: int) -> list[list[int]]:
+    """For each task, the routes that visit it."""
+    out = [[] for _ in range(m)]
+    for k, r in enumerate(routes):
+        for t in r:
+            out[t].append(k)
     return out

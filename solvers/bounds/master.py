@@ -46,22 +46,34 @@ class BoundResult:
 
 
 class _Pool:
-    """Columns found so far (task tuples), with their true lengths."""
+    """Columns found so far (task tuples), shared by every T and node; also kept flat, so a master can
+    take its share of them at once."""
 
     def __init__(self, problem: Problem):
-        self.problem, self.routes, self.lengths = problem, [], []
-        self.known = set()
-        for k in range(len(problem.tasks)):  # the single-task routes start the pool
+        self.m, self.routes, self.known = len(problem.tasks), [], set()
+        self._tasks, self._flat = [], None
+        for k in range(self.m):  # the single-task routes start the pool
             self.add((k,))
 
     def add(self, route: tuple[int, ...]) -> None:
-        if route in self.known:
-            return
-        self.known.add(route)
-        t = self.problem.tasks
-        nodes = [self.problem.start, *(t[k] for k in route), self.problem.end]
-        self.routes.append(route)
-        self.lengths.append(self.problem.route_length(nodes))
+        if route not in self.known:
+            self.known.add(route)
+            self.routes.append(route)
+            self._tasks.extend(route)
+            self._flat = None
+
+    def flat(self):
+        """(arcs from, arcs to: m is the start and the end; each route's first arc; the route, row and
+        visit count of each covering entry, by route then row)."""
+        if self._flat is None:
+            m, tasks = self.m, np.asarray(self._tasks, dtype=np.int64)
+            sizes = np.fromiter(map(len, self.routes), np.int64, len(self.routes))
+            first = np.r_[0, np.cumsum(sizes)[:-1]]
+            which = np.repeat(np.arange(len(sizes)), sizes)
+            keys, visits = np.unique(which * m + tasks, return_counts=True)
+            arcs = (np.insert(tasks, first, m), np.insert(tasks, first + sizes, m))
+            self._flat = (*arcs, first + np.arange(len(sizes)), keys // m, keys % m, visits)
+        return self._flat
 
 
 class _Master:
@@ -87,10 +99,6 @@ class _Master:
         d = self.data
         return int(d.cs[route[0]] + d.cost[route[:-1], route[1:]].sum() + d.ce[route[-1]])
 
-    def resource(self, route) -> int:
-        d = self.data
-        return int(d.rs[route[0]] + d.res[route[:-1], route[1:]].sum() + d.re[route[-1]])
-
     def add(self, route: tuple[int, ...]) -> None:
         self.columns.add(route)
         self.order.append(route)
@@ -100,11 +108,30 @@ class _Master:
                       np.r_[counts, 1].astype(float))  # fmt: skip
 
     def add_pool(self, pool: _Pool) -> None:
-        """Every pooled route inside this master's relaxed set (its discretised length within the limit;
-        an arc the branching removed has a length beyond it)."""
-        for route in pool.routes:
-            if route not in self.columns and self.resource(np.asarray(route)) <= self.data.limit:
-                self.add(route)
+        """Every pooled route inside this (new) master's relaxed set: its discretised length within the
+        limit (an arc the branching removed has a length beyond it)."""
+        d, m = self.data, self.m
+        res, cost = np.zeros((m + 1, m + 1), np.int64), np.zeros((m + 1, m + 1), np.int64)
+        res[:m, :m], res[m, :m], res[:m, m] = d.res, d.rs, d.re
+        cost[:m, :m], cost[m, :m], cost[:m, m] = d.cost, d.cs, d.ce
+        fr, to, first, route, row, visits = pool.flat()
+        keep = np.add.reduceat(res[fr, to], first) <= d.limit
+        keep_entry = keep[route]
+        chosen = np.flatnonzero(keep)
+        renumber = np.cumsum(keep) - 1
+        col = np.r_[renumber[route[keep_entry]], np.arange(len(chosen))]  # covering rows, then convexity
+        rows = np.r_[row[keep_entry], np.full(len(chosen), m)]
+        vals = np.r_[visits[keep_entry], np.ones(len(chosen))].astype(float)
+        order = np.lexsort((rows, col))
+        starts = np.searchsorted(col[order], np.arange(len(chosen)))
+        costs = np.add.reduceat(cost[fr, to], first)[chosen] / self.unit
+        n = len(chosen)
+        index = rows[order].astype(np.int32)
+        self.h.addCols(n, costs, np.zeros(n), np.full(n, highspy.kHighsInf), len(order),
+                       starts.astype(np.int32), index, vals[order])  # fmt: skip
+        routes = [pool.routes[k] for k in chosen]
+        self.order.extend(routes)
+        self.columns.update(routes)
 
     def duals(self) -> tuple[np.ndarray, float, float]:
         """(covering or partitioning duals, convexity dual, the restricted master's value)."""
@@ -156,7 +183,7 @@ def column_generation(
         if stop_below and restricted <= n_uavs * float(bound) * (1 - 1e-9):
             # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
             # LP(T) <= N_v T already, so this T cannot be certified
-            return Priced("cannot", rounds=rounds)
+            return Priced("cannot", pi_lp, rounds=rounds)
         for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
             pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
             pi_int = np.floor(pi * unit).astype(np.int64)

@@ -157,7 +157,9 @@ def _units(length, width, per_unit):
 
 
 @njit(cache=True)
-def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle, length_limit, width, per_unit):
+def ng_label(
+    cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle, length_limit, width, per_unit
+):
     """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles whose
     floored length (the sum of the integer costs) is at most `length_limit`, or `idle` if nothing is
     cheaper: a route may revisit task k only if k has left its memory (the memory of a label at j: the
@@ -194,7 +196,13 @@ def ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle,
     for j in range(m):
         r = _units(length_limit - cs[j], width, per_unit)
         if cs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
-            node[count], value[count], length[count], mask[count], parent[count] = j, cs[j] - pi[j], cs[j], 1, -1
+            node[count], value[count], length[count], mask[count], parent[count] = (
+                j,
+                cs[j] - pi[j],
+                cs[j],
+                1,
+                -1,
+            )
             nxt[count] = head[cs[j] // width]
             head[cs[j] // width] = count
             count += 1
