@@ -8,12 +8,14 @@ per task. For those N_v routes, f1 >= sum_r (c_r - pi a_r) + sum_i pi_i a_i(all)
 + sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
 (c_r - pi a_r) > N_v T is a contradiction: no such solution exists.
 
-Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost) and lengths to
-integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units, so it stays in
-the set); the minimum runs over q-routes with 2-cycle elimination, a superset of the true routes
-(`solvers.bounds.pricing`). All of it is integer arithmetic, and the last inequality is checked with
-Python integers and fractions. The matrix entries are trusted to a relative 1e-12 (the floors subtract
-that margin), which covers the rounding of a computed Euclidean or shortest-path length.
+Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost). Over ng-routes the
+length limit is T' in those integers (a route of length <= T' has floored length <= floor(T' unit)); over
+q-routes, and for the ng labelling's pruning bounds, lengths are floored to integers of `delta` m (a route
+of length <= T' then has at most floor(T' / delta) units). Either way every true route of length <= T'
+stays in a superset that the pricing minimises over exactly (`solvers.bounds.pricing`). All of it is
+integer arithmetic, and the last inequality is checked with Python integers and fractions. The matrix
+entries are trusted to a relative 1e-12 (the floors subtract that margin), which covers the rounding of a
+computed Euclidean or shortest-path length.
 """
 
 from __future__ import annotations
