@@ -134,25 +134,31 @@ def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_
     assert got <= min([data.idle, *elementary]) < INF
 
 
-def _ng_walks(data: IntegerData, pi, ng):
-    """Brute force: every ng-route without 2-cycles whose floored length is within the length limit
-    (memory at k = (memory at j) & N_k + {k})."""
-    m, best, limit = len(pi), data.idle, data.length_limit
+def _ng_walks(data: IntegerData, pi, ng, exact):
+    """Brute force: every ng-route without 2-cycles within the limit of its floored length (`exact`) or
+    of its discretised resource (memory at k = (memory at j) & N_k + {k})."""
+    m, best = len(pi), data.idle
+    key, ks, ke, limit = (
+        (data.cost, data.cs, data.ce, data.length_limit)
+        if exact
+        else (data.res, data.rs, data.re, data.limit)
+    )
     hood = [set(row) for row in ng.tolist()]
-    stack = [(j, -1, {j}, int(data.cs[j]), int(data.cs[j] - pi[j])) for j in range(m) if data.cs[j] <= limit]
+    stack = [(j, -1, {j}, int(ks[j]), int(data.cs[j] - pi[j])) for j in range(m) if ks[j] <= limit]
     while stack:
         j, before, memory, used, value = stack.pop()
-        if used + data.ce[j] <= limit:
+        if used + ke[j] <= limit:
             best = min(best, value + int(data.ce[j]))
         for k in range(m):
-            u = used + int(data.cost[j, k])
+            u = used + int(key[j, k])
             if k not in memory and k != before and u <= limit:
                 stack.append((k, j, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
     return best
 
 
+@pytest.mark.parametrize("exact", [False, True])
 @pytest.mark.parametrize("seed, size", [(0, 2), (1, 3), (2, 3), (3, 4), (4, 5), (5, 6)])
-def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
+def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
     from solvers.bounds.pricing import ng_min_reduced_cost, ng_neighbourhoods
 
     rng = np.random.default_rng(seed)
@@ -164,8 +170,13 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
     pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
     args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, data.idle)
     width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
-    got, routes = ng_min_reduced_cost(*args, ng, (data.length_limit, width, per_unit), 5)
-    assert got == _ng_walks(data, pi, ng)
+    got, routes = ng_min_reduced_cost(*args, ng, (data.length_limit, width, per_unit) if exact else None, 5)
+    assert got == _ng_walks(data, pi, ng, exact)
+    key, ks, ke, limit = (
+        (data.cost, data.cs, data.ce, data.length_limit)
+        if exact
+        else (data.res, data.rs, data.re, data.limit)
+    )
     if size >= 2:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
         elementary = min(
             [data.idle]
@@ -178,8 +189,7 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
                 )
                 for n in range(1, 7)
                 for r in itertools.permutations(range(6), n)
-                if data.cs[r[0]] + data.cost[list(r[:-1]), list(r[1:])].sum() + data.ce[r[-1]]
-                <= data.length_limit
+                if ks[r[0]] + key[list(r[:-1]), list(r[1:])].sum() + ke[r[-1]] <= limit
             ]
         )
         assert got <= elementary
@@ -188,6 +198,8 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size):
     for route, value in routes:
         r = np.asarray(route)
         assert value == data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
+    if not exact:  # ng-routes without 2-cycles are q-routes on the same resource: never cheaper
+        assert min_reduced_cost(*args)[0] <= got
 
 
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):

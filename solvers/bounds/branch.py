@@ -116,9 +116,9 @@ def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_
         master.add_pool(pool)
         # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
         # branches on the restricted solution at once (converging first only when it still needs slack)
-        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center)
+        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True)
         if out.outcome == "cannot" and master.values()[0].max() > EPS:
-            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, stop_below=False)
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, exact=True)
         nodes += 1
         if out.outcome == "certified":
             continue  # pruned: L(pi) > N_v T, exactly

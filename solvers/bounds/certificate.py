@@ -8,10 +8,10 @@ per task. For those N_v routes, f1 >= sum_r (c_r - pi a_r) + sum_i pi_i a_i(all)
 + sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
 (c_r - pi a_r) > N_v T is a contradiction: no such solution exists.
 
-Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost). Over ng-routes the
-length limit is T' in those integers (a route of length <= T' has floored length <= floor(T' unit)); over
-q-routes, and for the ng labelling's pruning bounds, lengths are floored to integers of `delta` m (a route
-of length <= T' then has at most floor(T' / delta) units). Either way every true route of length <= T'
+Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
+integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units); a certificate
+with `lengths` = "exact" limits its ng-routes by the floored costs instead (a route of length <= T' has
+floored length <= floor(T' unit)). Either way every true route of length <= T'
 stays in a superset that the pricing minimises over exactly (`solvers.bounds.pricing`). All of it is
 integer arithmetic, and the last inequality is checked with Python integers and fractions. The matrix
 entries are trusted to a relative 1e-12 (the floors subtract that margin), which covers the rounding of a
@@ -47,6 +47,7 @@ class Certificate:
     instance: str = ""  # provenance: the instance file and cost model it was computed for
     model: str = ""
     ng: tuple[tuple[int, ...], ...] = ()  # ng-route neighbourhoods (task positions); () = q-routes
+    lengths: str = "resource"  # ng-routes limited on the discretised resource, or "exact" floored lengths
 
     @property
     def value(self) -> float:
@@ -128,16 +129,25 @@ class IntegerData:
         off = ~np.eye(len(self.cost), dtype=bool)
         return bool((self.res[off] >= 1).all())
 
-    def lagrangian(self, pi: np.ndarray, n_uavs: int, n_routes: int = 0, ng: np.ndarray | None = None):
+    def lagrangian(
+        self,
+        pi: np.ndarray,
+        n_uavs: int,
+        n_routes: int = 0,
+        ng: np.ndarray | None = None,
+        exact: bool = False,
+    ):
         """(L(pi) = sum pi + N_v min reduced cost, in cost integers, or None when the ng labelling ran out
-        of room; the cheapest routes). Over ng-routes with neighbourhoods `ng`, else q-routes."""
+        of room; the cheapest routes). Over ng-routes with neighbourhoods `ng` (limited by their exact
+        floored length if `exact`, else by the discretised resource), else q-routes."""
         args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
         width = math.floor(self.delta * self.unit)  # every task-to-task edge's floored cost is >= width
-        if ng is None or width < 1:
+        if ng is None or (exact and width < 1):
             best, routes = min_reduced_cost(*args, n_routes)
         else:
             per_unit = 1 / float(self.delta * self.unit) * (1 + 1e-9)
-            best, routes = ng_min_reduced_cost(*args, ng, (self.length_limit, width, per_unit), n_routes)
+            lengths = (self.length_limit, width, per_unit) if exact else None
+            best, routes = ng_min_reduced_cost(*args, ng, lengths, n_routes)
             if best is None:
                 return None, []
         return int(pi.sum()) + n_uavs * best, routes
@@ -162,5 +172,7 @@ def check(problem: Problem, cert: Certificate) -> bool:
             return False
         if (ng[:, 0] != np.arange(m)).any() or any(len(set(row)) != len(row) for row in cert.ng):
             return False  # N_j starts with j and names each task once
-    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng)
+    if cert.lengths not in ("resource", "exact"):
+        return False
+    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng, exact=cert.lengths == "exact")
     return value is not None and Fraction(value) > cert.n_uavs * bound * cert.unit

@@ -172,9 +172,10 @@ def column_generation(
     ng: np.ndarray | None,
     center: np.ndarray | None = None,
     stop_below: bool = True,
+    exact: bool = False,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: duals to smooth
-    towards first (a neighbouring T's or the parent node's)."""
+    towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths."""
     data, unit = master.data, master.unit
     target = n_uavs * bound * unit
     best, rounds, ng_retry = None, 0, 0
@@ -188,7 +189,7 @@ def column_generation(
             pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
             pi_int = np.floor(pi * unit).astype(np.int64)
             hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)

@@ -151,23 +151,45 @@ def _completion(comp, comp_next, r, j, p):
 
 @njit(cache=True)
 def _units(length, width, per_unit):
-    """Resource units that every path of floored length <= `length` fits in: an edge of floored cost c
-    takes at most (c + 1) `per_unit` units (`per_unit` >= 1 / (unit delta)), and the path has at most
-    length // width + 1 edges (every task-to-task edge is at least `width` long, the last may not be)."""
+    """Resource units that every path whose key is <= `length` fits in. Keys in resource units
+    (`per_unit` = 0): `length` itself. Keys in floored costs: an edge of floored cost c takes at most
+    (c + 1) `per_unit` units (`per_unit` >= 1 / (unit delta)), and the path has at most length // width + 1
+    edges (every task-to-task edge is at least `width` long, the last may not be)."""
+    if per_unit == 0:
+        return length
     return int((length + length // width + 2) * per_unit) + 1
 
 
 @njit(cache=True)
 def ng_label(
-    cost, res, cs, rs, ce, re, pi, limit, ng, n_routes, capacity, idle, length_limit, width, per_unit
+    cost,
+    res,
+    cs,
+    rs,
+    ce,
+    re,
+    pi,
+    limit,
+    ng,
+    n_routes,
+    capacity,
+    idle,
+    key,
+    kcs,
+    kce,
+    length_limit,
+    width,
+    per_unit,
 ):
     """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles whose
-    floored length (the sum of the integer costs) is at most `length_limit`, or `idle` if nothing is
-    cheaper: a route may revisit task k only if k has left its memory (the memory of a label at j: the
-    tasks of N_j it remembers, (memory at i) & N_j, plus j) and never right after leaving it. The length
-    is exact here (no resource discretisation), so no route longer than T' gets in. Labels are kept sparse
-    in buckets of `width` length units (every edge is at least that long, so a bucket is complete when it
-    is reached) and popped in order of length. A label is dropped when a label at the same task with no
+    length, measured by the edge keys `key` (task to task), `kcs` (from the start), `kce` (to the end), is
+    at most `length_limit`, or `idle` if nothing is cheaper. The keys are either the discretised resource
+    (`res`, `rs`, `re`; `width` 1, `per_unit` 0) or the floored costs themselves (exact lengths: no route
+    longer than T' gets in; `per_unit` > 0). A route is an ng-route when it revisits task k only after k
+    has left its memory (the memory of a label at j: the tasks of N_j it remembers, (memory at i) & N_j,
+    plus j), and never right after leaving it. Labels are kept sparse in buckets of `width` key units
+    (every edge is at least that long, so a bucket is complete when it is reached), sorted inside, and
+    popped in order of length. A label is dropped when a label at the same task with no
     more length, no greater value and a memory that is a subset of its own exists (`best[j, mask]`: the
     least value over submasks of mask), or when even its cheapest q-route completion
     (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
@@ -195,17 +217,17 @@ def ng_label(
     incumbent = idle
     count = 0
     for j in range(m):
-        r = _units(length_limit - cs[j], width, per_unit)
-        if cs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
+        r = _units(length_limit - kcs[j], width, per_unit)
+        if kcs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
             node[count], value[count], length[count], mask[count], parent[count] = (
                 j,
                 cs[j] - pi[j],
-                cs[j],
+                kcs[j],
                 1,
                 -1,
             )
-            nxt[count] = head[cs[j] // width]
-            head[cs[j] // width] = count
+            nxt[count] = head[kcs[j] // width]
+            head[kcs[j] // width] = count
             count += 1
     for bucket in range(n_buckets):
         n_in = 0
@@ -236,7 +258,7 @@ def ng_label(
                 if sub == 0:
                     break
                 sub = (sub - 1) & free
-            if ln + ce[j] <= length_limit:
+            if ln + kce[j] <= length_limit:
                 c = v + ce[j]
                 incumbent = min(incumbent, c)
                 if c < top_val[n_routes - 1]:  # keep the n_routes best closed labels, sorted
@@ -249,7 +271,7 @@ def ng_label(
                 pk = pos[j, k]
                 if k == p or (pk >= 0 and (mk >> pk) & 1):
                     continue  # no 2-cycle, and k is remembered: no revisit yet
-                ln2 = ln + cost[j, k]
+                ln2 = ln + key[j, k]
                 if ln2 > length_limit:
                     continue
                 v2 = v + cost[j, k] - pi[k]
@@ -273,14 +295,16 @@ def ng_label(
     return incumbent, 0, top_idx, top_val, node, parent
 
 
-def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, length, n_routes=0):
-    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` and floored length at most
-    `length` = (length limit, bucket width, resource units per length unit); (None, []) when the labels
-    exceed CAPACITY (measured: letting the store grow bought berlin52 m = 2 a better bound but cost the other
-    m = 2 and 3 cases more than it gave within 120 s)."""
+def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, exact=None, n_routes=0):
+    """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` whose discretised length is at most
+    `limit`, or, given `exact` = (length limit, bucket width, resource units per length unit), whose
+    floored length is at most that limit; (None, []) when the labels exceed CAPACITY (measured: letting
+    the store grow bought berlin52 m = 2 a better bound but cost the other m = 2 and 3 cases more than it
+    gave within 120 s)."""
     best, status, top_idx, top_val, node, parent = ng_label(
-        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost, *length
-    )
+        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost,
+        *((cost, cs, ce, *exact) if exact else (res, rs, re, limit, 1, 0.0)),
+    )  # fmt: skip
     if status < 0:
         return None, []
     routes = []
