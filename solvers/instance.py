@@ -55,6 +55,8 @@ class Instance:
     source: str = ""
     references: tuple[Reference, ...] = ()
     path: str = "<memory>"  # where it was read from, for error messages
+    origin: tuple[float, float, float] | None = None  # (lat, lon, alt) of the local plane's (0, 0): a
+    # geographic mission's start depot (`benchmark.geo.projection`); None for a metric-only mission
 
     @property
     def n(self) -> int:

@@ -212,3 +212,22 @@ def test_visibility_never_longer_than_grid_on_generated_maps(seed_value):
     grid, vis = Problem.from_instance(inst, "grid").matrix, Problem.from_instance(inst, "visibility").matrix
     assert np.all(vis <= grid + 1e-9)
     assert np.all(distance_matrix(inst.xy) <= vis + 1e-9)
+
+
+def test_visibility_paths_clear_walls_that_join_under_a_clearance(tmp_path):
+    """Regression: walls that join are thickened by WALL_EPS in the validator's obstacles; the visibility
+    graph grows its obstacles by that much more, so its paths along them stay valid."""
+    from solvers.validator import validate
+
+    f = tmp_path / "wall.toml"
+    f.write_text(
+        'name = "wall"\n[map]\nmodel = "visibility"\nbounds = [-100, -100, 300, 300]\nclearance = 20.0\n'
+        "[depots]\nstart = 1\nend = 1\n"
+        "[[waypoints]]\nid = 1\nx = 0.0\ny = 100.0\n[[waypoints]]\nid = 2\nx = 200.0\ny = 100.0\n"
+        "[[waypoints]]\nid = 3\nx = 100.0\ny = 250.0\n"
+        "[[obstacles]]\nfrom = [100.0, 0.0]\nto = [100.0, 100.0]\n"
+        "[[obstacles]]\nfrom = [100.0, 100.0]\nto = [101.0, 200.0]\n[fleet]\nsizes = [1]\n"
+    )
+    p = Problem.from_instance(read_instance(f), cache=False)
+    for route in ([0, 1, 2, 0], [0, 2, 1, 0]):
+        assert validate(p, [route], 1).valid

@@ -1,4 +1,5 @@
-"""Instance file readers: uavbench TOML, TSPLIB `.tsp`, and the min-max mTSP text format (`.txt`).
+"""Instance file readers: uavbench TOML, TSPLIB `.tsp`, the min-max mTSP text format (`.txt`), and
+geographic missions (`.geojson`, `.kml`: `benchmark.geo.missions`).
 
 Every reader returns a validated `solvers.instance.Instance` or raises `InputError` naming the file,
 the field and the reason. The TOML schema is documented in README.md ("Instance files").
@@ -133,10 +134,19 @@ def schema_error(src: str, e: ValidationError) -> InputError:
 
 def read_instance(path: str | Path) -> Instance:
     """Read any supported instance file, by its suffix."""
+    from ..geo.missions import read_geojson, read_kml
+
     path = Path(path)
-    readers = {".toml": read_toml, ".tsp": read_tsplib, ".txt": read_mtsp_txt}
+    readers = {
+        ".toml": read_toml,
+        ".tsp": read_tsplib,
+        ".txt": read_mtsp_txt,
+        ".geojson": read_geojson,
+        ".kml": read_kml,
+    }
     if path.suffix not in readers:
-        raise InputError(path, "", f"unsupported file type {path.suffix!r} (known: .toml, .tsp, .txt)")
+        known = ", ".join(readers)
+        raise InputError(path, "", f"unsupported file type {path.suffix!r} (known: {known})")
     if not path.is_file():
         raise InputError(path, "", "no such file")
     try:

@@ -20,7 +20,8 @@ import psutil
 from ..errors import InputError
 from ..instance import MODELS, Instance
 
-COST_VERSION = 2  # bump when a model's numbers change (2: no path runs along a wall)
+COST_VERSION = 3  # bump when a model's numbers change (2: no path runs along a wall; 3: visibility
+# clearance grown by WALL_EPS more)
 _MODULES = {
     "grid": "solvers.costs.grid:GridCosts",
     "visibility": "solvers.costs.visibility:VisibilityCosts",

@@ -19,7 +19,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from . import CostModel
-from .geometry import Obstacles
+from .geometry import WALL_EPS, Obstacles
 
 QUAD_SEGS = 8
 PAIRS_PER_BLOCK = 1 << 18  # node pairs tested at a time: bounds the shapely work arrays (~100 MiB)
@@ -27,11 +27,13 @@ BYTES_PER_PAIR = 40  # a visible pair kept as a graph edge: COO (i, j, w) and it
 
 
 def grown(instance) -> Obstacles:
-    """The obstacles as the visibility graph sees them (grown by the clearance if there is one)."""
+    """The obstacles as the visibility graph sees them (grown by the clearance if there is one). The
+    buffer polygon circumscribes the clearance circle, plus WALL_EPS: the validator's obstacles thicken
+    walls that join by that much (`Obstacles`), and a path along a grown wall must stay clear of them."""
     c = instance.clearance
     if c <= 0:
         return Obstacles(instance.obstacles)
-    radius = c / math.cos(math.pi / (4 * QUAD_SEGS))
+    radius = c / math.cos(math.pi / (4 * QUAD_SEGS)) + WALL_EPS
     return Obstacles([g.buffer(radius, quad_segs=QUAD_SEGS) for g in instance.obstacles])
 
 

@@ -1,0 +1,316 @@
+"""Geographic missions: GeoJSON (RFC 7946) and KML 2.2 files in WGS84 longitude/latitude.
+
+Both carry the same things (README, "Geographic missions"):
+- Point features / Placemarks: waypoints, with properties `id` (an integer, unique) and an optional `role`:
+  `start`, `end` or `depot` (both); one start is required, no end means closed tours.
+- Polygon features: no-fly zones (one outer ring, closed); LineString features: walls.
+- The mission block: `name`, `description`, `source`, `fleet` {sizes, speed, altitude, max_flight_time},
+  `map` {model (visibility by default), resolution, clearance}. In GeoJSON the FeatureCollection's
+  `properties` or the properties of one Feature without geometry; in KML the Document's ExtendedData,
+  with dotted names (`fleet.sizes` = `[2, 3]`, values read as JSON where they parse).
+
+Everything is projected to the local plane of `benchmark.geo.projection` centred on the start depot,
+then checked and built exactly like a TOML instance (`benchmark.library.readers`); the instance keeps
+its origin, so plans map back to the same coordinates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import shapely
+from pydantic import ValidationError
+
+from solvers.errors import InputError
+from solvers.instance import Instance
+
+from ..library.readers import _build, _Fleet, _InstanceFile, _Strict, schema_error
+from .projection import Projection
+
+ROLES = ("start", "end", "depot")
+WGS84 = {
+    "urn:ogc:def:crs:OGC:1.3:CRS84",
+    "urn:ogc:def:crs:OGC::CRS84",
+    "EPSG:4326",
+    "urn:ogc:def:crs:EPSG::4326",
+}
+GRID_NODES = 400  # a grid model without a resolution gets about this many nodes along the longer side
+
+
+class _GeoMap(_Strict):
+    model: Literal["grid", "visibility", "euclidean"] = "visibility"
+    resolution: float | None = None
+    clearance: float = 0.0
+
+
+class _Mission(_Strict):
+    name: str | None = None
+    description: str = ""
+    source: str = ""
+    fleet: _Fleet
+    map: _GeoMap = _GeoMap()
+
+
+@dataclasses.dataclass
+class _Feature:
+    where: str  # how an error names it: features[3], Placemark 'pylon 7'
+    geometry: dict  # GeoJSON-style {"type", "coordinates"}
+    properties: dict
+
+
+def read_geojson(path: Path) -> Instance:
+    src = str(path)
+    raw = _json(path)
+    if not isinstance(raw, dict) or raw.get("type") != "FeatureCollection":
+        raise InputError(src, "type", "a geographic mission is a GeoJSON FeatureCollection")
+    features, block, crs = [], dict(raw.get("properties") or {}), {_crs(src, "crs", raw)}
+    items = raw.get("features")
+    if not isinstance(items, list):
+        raise InputError(src, "features", "missing or not a list")
+    for i, f in enumerate(items):
+        where = f"features[{i}]"
+        if not isinstance(f, dict) or f.get("type") != "Feature":
+            raise InputError(src, f"{where}.type", "expected a Feature")
+        crs.add(_crs(src, f"{where}.crs", f))
+        props = f.get("properties") or {}
+        if not isinstance(props, dict):
+            raise InputError(src, f"{where}.properties", "must be an object")
+        if f.get("geometry") is None:  # the mission block as a feature, for tools that drop foreign members
+            block.update(props)
+            continue
+        features.append(_Feature(where, f["geometry"], props))
+    if len(crs - {None}) > 1:
+        raise InputError(src, "crs", f"mixed coordinate reference systems: {sorted(crs - {None})}")
+    return _mission(src, path.stem, features, block)
+
+
+def read_kml(path: Path) -> Instance:
+    from fastkml import kml
+
+    src = str(path)
+    try:
+        doc = kml.KML.from_string(path.read_bytes())
+    except Exception as e:  # lxml and fastkml raise many kinds on malformed XML
+        raise InputError(src, "", f"not a readable KML file: {str(e).splitlines()[0]}") from None
+    block, features = {}, []
+    for container in doc.features:
+        block.update(_extended(getattr(container, "extended_data", None)))
+    for k, placemark in enumerate(_placemarks(doc)):
+        label = placemark.name or str(k)
+        props = _extended(placemark.extended_data)
+        if "id" not in props and placemark.name and placemark.name.strip().lstrip("-").isdigit():
+            props["id"] = int(placemark.name)
+        if placemark.geometry is None:
+            raise InputError(src, f"Placemark {label!r}", "has no geometry")
+        geometry = placemark.geometry.__geo_interface__
+        features.append(_Feature(f"Placemark {label!r}", _plain(geometry), props))
+    return _mission(src, path.stem, features, _nested(block))
+
+
+def _placemarks(node):
+    for f in getattr(node, "features", None) or ():
+        if type(f).__name__ == "Placemark":
+            yield f
+        else:
+            yield from _placemarks(f)
+
+
+def _extended(data) -> dict:
+    out = {}
+    for d in getattr(data, "elements", None) or ():
+        if getattr(d, "name", None) is None:
+            continue
+        value = d.value
+        try:
+            value = json.loads(value)
+        except (TypeError, ValueError):
+            pass
+        out[d.name] = value
+    return out
+
+
+def _nested(flat: dict) -> dict:
+    """{"fleet.sizes": [2]} -> {"fleet": {"sizes": [2]}}."""
+    out = {}
+    for key, value in flat.items():
+        *parents, last = key.split(".")
+        node = out
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    return out
+
+
+def _plain(geometry: dict) -> dict:
+    """A __geo_interface__ with tuples as lists (the same shape as parsed GeoJSON)."""
+
+    def lists(c):
+        return [lists(x) for x in c] if isinstance(c, tuple | list) else c
+
+    return {"type": geometry["type"], "coordinates": lists(geometry["coordinates"])}
+
+
+def _json(path: Path):
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(path, "", "not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise InputError(path, "", f"malformed JSON: {e.msg} at line {e.lineno}") from None
+    except RecursionError:
+        raise InputError(path, "", "malformed JSON: nested too deeply") from None
+
+
+def _crs(src: str, field: str, obj: dict) -> str | None:
+    """The legacy `crs` member (GeoJSON 2008), which must name WGS84 longitude/latitude if present."""
+    crs = obj.get("crs")
+    if crs is None:
+        return None
+    name = crs.get("properties", {}).get("name") if isinstance(crs, dict) else None
+    if name not in WGS84:
+        raise InputError(src, field, f"{name or crs!r}: only WGS84 longitude/latitude (RFC 7946) is read")
+    return "WGS84"
+
+
+# ---------------------------------------------------------------- building the instance
+
+
+def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Instance:
+    try:
+        mission = _Mission.model_validate(block)
+    except ValidationError as e:
+        raise schema_error(src, e) from None
+    points, obstacles = [], []
+    for f in features:
+        kind, coords = _geometry(src, f)
+        if kind == "Point":
+            points.append((f, coords))
+        else:
+            obstacles.append((f, kind, coords))
+    if not points:
+        raise InputError(src, "features", "no Point features: a mission needs waypoints")
+    ids, roles = [], {}
+    for f, _ in points:
+        wid = f.properties.get("id")
+        if isinstance(wid, bool) or not isinstance(wid, int):
+            raise InputError(src, f"{f.where}.id", f"a waypoint needs an integer id, got {wid!r}")
+        role = f.properties.get("role")
+        if role is not None and role not in ROLES:
+            raise InputError(src, f"{f.where}.role", f"unknown role {role!r} (known: {', '.join(ROLES)})")
+        for r in ("start", "end"):
+            if role in (r, "depot"):
+                if r in roles:
+                    raise InputError(
+                        src, f"{f.where}.role", f"a second {r} depot (the first is id {roles[r]})"
+                    )
+                roles[r] = wid
+        ids.append(wid)
+    if "start" not in roles:
+        raise InputError(src, "features", "no start depot: give one waypoint the role start (or depot)")
+    start = points[ids.index(roles["start"])][1]
+    proj = Projection(lat=start[1], lon=start[0], alt=start[2] if len(start) > 2 else 0.0)
+    xy = proj.to_local(np.array([c[:2] for _, c in points]))
+    geoms = [proj.geometry_to_local(_shape(kind, coords)) for _, kind, coords in obstacles]
+    spec = {
+        "name": mission.name or stem,
+        "description": mission.description,
+        "source": mission.source,
+        "map": _map(mission.map, xy, geoms),
+        "depots": {"start": roles["start"], "end": roles.get("end", roles["start"])},
+        "waypoints": [{"id": i, "x": float(x), "y": float(y)} for i, (x, y) in zip(ids, xy)],
+        "obstacles": [o for g in geoms for o in _obstacle_specs(g)],
+        "fleet": mission.fleet.model_dump(),
+    }
+    try:
+        parsed = _InstanceFile.model_validate(spec)
+    except ValidationError as e:
+        raise schema_error(src, e) from None
+    return dataclasses.replace(_build(parsed, src), origin=proj.origin)
+
+
+def _geometry(src: str, f: _Feature):
+    """(kind, coordinates) of a Point, LineString or single-ring Polygon in valid lon/lat."""
+    g = f.geometry
+    kind = g.get("type") if isinstance(g, dict) else None
+    where = f"{f.where}.geometry"
+    if kind not in ("Point", "LineString", "Polygon"):
+        raise InputError(src, f"{where}.type", f"{kind!r} is not read (Point, LineString or Polygon)")
+    coords = g.get("coordinates")
+    if kind == "Point":
+        _position(src, f"{where}.coordinates", coords)
+        return kind, coords
+    if kind == "LineString":
+        if not isinstance(coords, list) or len(coords) < 2:
+            raise InputError(src, f"{where}.coordinates", "a LineString needs 2 or more positions")
+        for k, c in enumerate(coords):
+            _position(src, f"{where}.coordinates[{k}]", c)
+        return kind, coords
+    if not isinstance(coords, list) or not coords:
+        raise InputError(src, f"{where}.coordinates", "a Polygon needs one ring of positions")
+    if len(coords) > 1:
+        raise InputError(
+            src, f"{where}.coordinates", "holes are not read: give the no-fly zone one outer ring"
+        )
+    ring = coords[0]
+    if not isinstance(ring, list) or len(ring) < 4:
+        raise InputError(
+            src, f"{where}.coordinates[0]", "a ring needs 4 or more positions, the last = the first"
+        )
+    for k, c in enumerate(ring):
+        _position(src, f"{where}.coordinates[0][{k}]", c)
+    if ring[0][:2] != ring[-1][:2]:
+        raise InputError(
+            src, f"{where}.coordinates[0]", "the ring is not closed (its last position must repeat the first)"
+        )
+    poly = _shape(kind, coords)
+    if not poly.is_valid or poly.area <= 0:
+        reason = shapely.is_valid_reason(poly)
+        raise InputError(src, f"{where}.coordinates[0]", f"not a simple polygon: {reason}")
+    return kind, coords
+
+
+def _position(src: str, field: str, c) -> None:
+    if (
+        not isinstance(c, list)
+        or not 2 <= len(c) <= 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in c)
+    ):
+        raise InputError(src, field, f"a position is [longitude, latitude] or with an altitude, got {c!r}")
+    lon, lat = c[0], c[1]
+    if not -90 <= lat <= 90:
+        hint = " (longitude comes first)" if -90 <= lon <= 90 else ""
+        raise InputError(src, field, f"latitude {lat:g} outside ±90°{hint}")
+    if not -180 <= lon <= 180:
+        raise InputError(src, field, f"longitude {lon:g} outside ±180°")
+
+
+def _shape(kind: str, coords) -> shapely.Geometry:
+    if kind == "Polygon":
+        return shapely.Polygon([c[:2] for c in coords[0]])
+    return shapely.LineString([c[:2] for c in coords])
+
+
+def _obstacle_specs(g: shapely.Geometry) -> list[dict]:
+    """The projected geometry as TOML obstacle entries: a polygon, or a wall's segments."""
+    if isinstance(g, shapely.Polygon):
+        return [{"points": [list(p) for p in np.asarray(g.exterior.coords)[:-1]]}]
+    pts = np.asarray(g.coords)
+    return [{"from": list(a), "to": list(b)} for a, b in zip(pts[:-1], pts[1:])]
+
+
+def _map(m: _GeoMap, xy: np.ndarray, geoms: list) -> dict:
+    """The map block: bounds around everything with a margin, and a grid resolution if none is given."""
+    pts = np.vstack([xy, *[np.asarray(shapely.get_coordinates(g)) for g in geoms]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = max(50.0, 0.05 * float((hi - lo).max()), 2 * m.clearance)
+    lo, hi = lo - pad, hi + pad
+    resolution = m.resolution
+    if resolution is None:
+        resolution = float(max(1, math.ceil((hi - lo).max() / GRID_NODES))) if m.model == "grid" else 1.0
+    bounds = [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]
+    return {"model": m.model, "bounds": bounds, "resolution": resolution, "clearance": m.clearance}
