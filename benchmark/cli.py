@@ -9,6 +9,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -56,6 +57,41 @@ def _nonnegative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
     return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def _origin(text: str) -> tuple[float, float, float]:
+    """LAT,LON[,ALT]: degrees, degrees, metres above mean sea level."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON[,ALT] in numbers") from None
+    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON[,ALT]")
+    if not -90 <= values[0] <= 90 or not -180 <= values[1] <= 180:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: latitude within ±90°, longitude within ±180°, in that order"
+        )
+    return (values[0], values[1], values[2] if len(values) == 3 else 0.0)
+
+
+def _folder(text: str) -> str:
+    """A folder to write into: made if missing, but its parent must exist (checked before any work)."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    if not path.resolve().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such folder {str(path.parent)!r}")
+    return text
 
 
 def _output_file(*suffixes: str):
@@ -184,7 +220,21 @@ def cmd_solve(args) -> int:
             args.plot,
             f"{inst.name} · {args.solver} · N_v={args.uavs} · f1={report.f1:.2f} f2={report.f2:.2f}",
         )
+    if args.export:
+        _export(problem, result.routes if report.valid else [], args, quiet=args.json)
     return 0 if report.valid else 1
+
+
+def _export(problem: Problem, routes, args, quiet: bool) -> None:
+    """--export: the flight plans of valid routes, read back and checked."""
+    from .geo.plans import check_plans, export_plans
+
+    files = export_plans(problem, routes, args.export, args.origin, args.margin)
+    problems = check_plans(problem, [f for f in files if f.suffix == ".plan"], args.origin, args.margin)
+    if problems:
+        raise InputError(args.export, "export", "the exported plans do not check: " + "; ".join(problems))
+    if not quiet:
+        print(f"exported {len(files)} files to {args.export} (plans read back: every segment clear)")
 
 
 def cmd_bound(args) -> int:
@@ -386,6 +436,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="also certify a lower bound on f2 (uavbench bound) within SECONDS",
     )
     c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.add_argument(
+        "--export",
+        type=_folder,
+        metavar="DIR",
+        help="write flight plans into DIR: AutoLoad<k>.plan, uav<k>.waypoints, routes.geojson, routes.kml",
+    )
+    c.add_argument(
+        "--origin", type=_origin, metavar="LAT,LON[,ALT]", help="--export: origin of a metric mission"
+    )
+    c.add_argument(
+        "--margin",
+        type=_nonnegative_float,
+        default=0.0,
+        metavar="M",
+        help="--export: paths M m off obstacles",
+    )
     c.add_argument(
         "--plot",
         type=_output_file(".png", ".pdf", ".svg"),

@@ -1,0 +1,304 @@
+"""Flight plans out: what a ground station loads, for every UAV of a solution.
+
+Into one folder (README, "Flight plans"):
+- `AutoLoad<k>.plan`: a QGroundControl plan for UAV k (k = 1..N_v, its MAVLink system id: QGroundControl
+  loads AutoLoad<sysid>.plan by itself when that vehicle connects): takeoff (MAV_CMD 22) at the start
+  depot, a waypoint (16) at every point of the flown path, land (21) at the end depot, altitudes relative
+  to home (frame 3), the no-fly zones as exclusion fences (`geoFence` version 2);
+- `uav<k>.waypoints`: the same mission as `QGC WPL 110` text (ArduPilot, Mission Planner), home first;
+- `routes.geojson`, `routes.kml`: every route, waypoint and no-fly zone, for any GIS.
+
+The flown path, not the visit order: each leg is the cost model's obstacle-avoiding path (visibility:
+its graph vertices; grid: the A* path reduced to the nodes where it turns; Euclidean: the straight leg),
+so an autopilot flying straight from point to point stays clear. `margin` computes those paths with the
+obstacles grown by that many metres more. `check_plans` reads the `.plan` files back and checks them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from solvers.costs import load_costs
+from solvers.costs.geometry import Obstacles, polyline_segments
+from solvers.errors import InputError
+from solvers.problem import Problem, Route
+
+from .projection import Projection
+
+TAKEOFF, WAYPOINT, LAND = 22, 16, 21  # MAV_CMD
+RELATIVE_ALT = 3  # MAV_FRAME_GLOBAL_RELATIVE_ALT
+PX4, QUADROTOR = 12, 2  # MAV_AUTOPILOT, MAV_TYPE
+MATCH = 1e-3  # metres: a plan point this close to a waypoint visits it
+KML_NS = "http://www.opengis.net/kml/2.2"
+
+
+def flown_paths(problem: Problem, routes: list[Route], margin: float = 0.0) -> list[np.ndarray]:
+    """Per UAV, the (k, 2) polyline it flies in the local plane, waypoints and via-points in order."""
+    costs = problem.costs
+    if margin > 0:
+        inst = problem.instance
+        grown = dataclasses.replace(inst, clearance=inst.clearance + margin)
+        try:
+            costs = load_costs(grown, costs.name)
+        except InputError as e:
+            raise InputError("--margin", "margin", f"{margin:g} m: {e.field} {e.reason}") from None
+    out = []
+    for route in routes:
+        pts = [problem.instance.xy[route[0]]]
+        for a, b in zip(route[:-1], route[1:]):
+            pts.extend(costs.path(a, b)[1:])
+        out.append(np.asarray(pts, dtype=float))
+    return out
+
+
+def no_fly_zones(problem: Problem) -> list[shapely.Polygon]:
+    """Fence polygons in the plane: every polygon obstacle, and walls and points grown to their clearance
+    (at least 1 m), since a fence has no lines."""
+    radius = max(problem.instance.clearance, 1.0)
+    zones = []
+    for g in problem.instance.obstacles:
+        if shapely.area(g) <= 0:
+            g = g.buffer(radius, quad_segs=2)
+        zones.extend(shapely.get_parts(g))
+    return zones
+
+
+def export_plans(
+    problem: Problem,
+    routes: list[Route],
+    folder: str | Path,
+    origin: tuple[float, float, float] | None = None,
+    margin: float = 0.0,
+) -> list[Path]:
+    """Write every file of the module docstring into `folder` (made if missing); returns their paths."""
+    inst = problem.instance
+    origin = origin or inst.origin
+    if origin is None:
+        raise InputError(
+            "--origin", "origin", "a mission in local metres needs --origin LAT,LON[,ALT] to export"
+        )
+    if not routes:
+        raise InputError("--export", "export", "no routes to export (the solver found no solution)")
+    proj = Projection(*origin)
+    folder = Path(folder)
+    try:
+        folder.mkdir(exist_ok=True)
+    except OSError as e:
+        raise InputError(folder, "", f"cannot make the export folder: {e.strerror}") from None
+    paths = flown_paths(problem, routes, margin)
+    fences = [proj.to_geo(np.asarray(z.exterior.coords)[:-1]) for z in no_fly_zones(problem)]
+    written = []
+    for k, path in enumerate(paths, 1):
+        geo = proj.to_geo(path)
+        written.append(
+            _write(folder / f"AutoLoad{k}.plan", json.dumps(_plan(problem, geo, proj, fences), indent=2))
+        )
+        written.append(_write(folder / f"uav{k}.waypoints", _waypoints(problem, geo, proj)))
+    features = _features(problem, routes, paths, proj, fences)
+    written.append(_write(folder / "routes.geojson", json.dumps(features, indent=1)))
+    written.append(_write(folder / "routes.kml", _kml(problem, features)))
+    return written
+
+
+def _write(path: Path, text: str) -> Path:
+    try:
+        path.write_text(text + "\n", encoding="utf-8")
+    except OSError as e:
+        raise InputError(path, "", f"cannot write: {e.strerror}") from None
+    return path
+
+
+def _items(problem: Problem, geo: np.ndarray) -> list[tuple[int, float, float, float]]:
+    """(command, lat, lon, relative altitude): takeoff at the start, the path's points, land at the end."""
+    alt = problem.instance.fleet.altitude
+    items = [(TAKEOFF, geo[0, 1], geo[0, 0], alt)]
+    items += [(WAYPOINT, lat, lon, alt) for lon, lat in geo[1:-1]]
+    items.append((LAND, geo[-1, 1], geo[-1, 0], 0.0))
+    return items
+
+
+def _plan(problem: Problem, geo: np.ndarray, proj: Projection, fences: list[np.ndarray]) -> dict:
+    speed = problem.instance.fleet.speed
+    items = [
+        {
+            "type": "SimpleItem",
+            "autoContinue": True,
+            "command": command,
+            "doJumpId": k,
+            "frame": RELATIVE_ALT,
+            "params": [0, 0, 0, None, float(lat), float(lon), float(alt)],
+            "Altitude": float(alt),
+            "AltitudeMode": 1,
+            "AMSLAltAboveTerrain": None,
+        }
+        for k, (command, lat, lon, alt) in enumerate(_items(problem, geo), 1)
+    ]
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "uavbench",
+        "mission": {
+            "version": 2,
+            "firmwareType": PX4,
+            "vehicleType": QUADROTOR,
+            "cruiseSpeed": speed,
+            "hoverSpeed": speed,
+            "globalPlanAltitudeMode": 1,
+            "plannedHomePosition": [proj.lat, proj.lon, proj.alt],
+            "items": items,
+        },
+        "geoFence": {
+            "version": 2,
+            "circles": [],
+            "polygons": [
+                {"version": 1, "inclusion": False, "polygon": [[float(lat), float(lon)] for lon, lat in ring]}
+                for ring in fences
+            ],
+        },
+        "rallyPoints": {"version": 2, "points": []},
+    }
+
+
+def _waypoints(problem: Problem, geo: np.ndarray, proj: Projection) -> str:
+    """QGC WPL 110: index, current, frame, command, p1..p4, lat, lon, alt, autocontinue (tab-separated);
+    line 0 is home (absolute altitude)."""
+    rows = [(0, 1, 0, WAYPOINT, proj.lat, proj.lon, proj.alt)]
+    rows += [
+        (k, 0, RELATIVE_ALT, c, lat, lon, alt) for k, (c, lat, lon, alt) in enumerate(_items(problem, geo), 1)
+    ]
+    lines = ["QGC WPL 110"]
+    for k, current, frame, command, lat, lon, alt in rows:
+        fields = [
+            k,
+            current,
+            frame,
+            command,
+            0,
+            0,
+            0,
+            0,
+            repr(float(lat)),
+            repr(float(lon)),
+            repr(float(alt)),
+            1,
+        ]
+        lines.append("\t".join(map(str, fields)))
+    return "\n".join(lines)
+
+
+def _features(problem, routes, paths, proj: Projection, fences) -> dict:
+    inst, feats = problem.instance, []
+    for k, (route, path) in enumerate(zip(routes, paths), 1):
+        coords = [[float(lon), float(lat)] for lon, lat in proj.to_geo(path)]
+        props = {"uav": k, "waypoints": [inst.ids[w] for w in route], "length_m": problem.route_length(route)}
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": coords},
+                "properties": props,
+            }
+        )
+    for w, (lon, lat) in enumerate(proj.to_geo(inst.xy)):
+        role = (
+            "depot"
+            if w == inst.start == inst.end
+            else "start"
+            if w == inst.start
+            else "end"
+            if w == inst.end
+            else None
+        )
+        props = {"id": inst.ids[w], **({"role": role} if role else {})}
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [float(lon), float(lat)]},
+                "properties": props,
+            }
+        )
+    for ring in fences:
+        coords = [[float(lon), float(lat)] for lon, lat in np.vstack([ring, ring[:1]])]
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Polygon", "coordinates": [coords]},
+                "properties": {"kind": "no-fly"},
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "properties": {"name": inst.name, "origin": list(proj.origin)},
+        "features": feats,
+    }
+
+
+def _kml(problem: Problem, features: dict) -> str:
+    """The GeoJSON features as KML 2.2 Placemarks (routes at the flight altitude above ground)."""
+    ET.register_namespace("", KML_NS)
+    q = lambda tag: f"{{{KML_NS}}}{tag}"  # noqa: E731
+    root = ET.Element(q("kml"))
+    doc = ET.SubElement(root, q("Document"))
+    ET.SubElement(doc, q("name")).text = problem.instance.name
+    alt = problem.instance.fleet.altitude
+    for f in features["features"]:
+        g, props = f["geometry"], f["properties"]
+        mark = ET.SubElement(doc, q("Placemark"))
+        name = f"UAV {props['uav']}" if "uav" in props else str(props.get("id", "no-fly zone"))
+        ET.SubElement(mark, q("name")).text = name
+        data = ET.SubElement(mark, q("ExtendedData"))
+        for key, value in props.items():
+            item = ET.SubElement(data, q("Data"), name=key)
+            ET.SubElement(item, q("value")).text = json.dumps(value) if not isinstance(value, str) else value
+        if g["type"] == "LineString":
+            line = ET.SubElement(mark, q("LineString"))
+            ET.SubElement(line, q("altitudeMode")).text = "relativeToGround"
+            ET.SubElement(line, q("coordinates")).text = " ".join(
+                f"{lon!r},{lat!r},{alt!r}" for lon, lat in g["coordinates"]
+            )
+        elif g["type"] == "Point":
+            point = ET.SubElement(mark, q("Point"))
+            ET.SubElement(point, q("coordinates")).text = "{!r},{!r}".format(*g["coordinates"])
+        else:
+            ring = ET.SubElement(
+                ET.SubElement(ET.SubElement(mark, q("Polygon")), q("outerBoundaryIs")), q("LinearRing")
+            )
+            ET.SubElement(ring, q("coordinates")).text = " ".join(
+                f"{lon!r},{lat!r}" for lon, lat in g["coordinates"][0]
+            )
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode")
+
+
+def check_plans(problem: Problem, files: list[Path], origin=None, margin: float = 0.0) -> list[str]:
+    """Read `.plan` files back: every task on some plan (a path may also pass over another waypoint, a
+    node of the visibility graph, so a waypoint may appear twice), each plan from the start depot to the
+    end depot, every segment clear of the obstacles (with their clearance + margin). Returns the
+    violations (empty: the plans are sound)."""
+    inst = problem.instance
+    proj = Projection(*(origin or inst.origin))
+    obstacles = Obstacles(inst.obstacles, inst.clearance + margin) if inst.obstacles else None
+    visits, out = np.zeros(inst.n, dtype=int), []
+    for f in files:
+        items = json.loads(Path(f).read_text())["mission"]["items"]
+        xy = proj.to_local(np.array([[it["params"][5], it["params"][4]] for it in items]))
+        ends = (inst.start, inst.end)
+        for end, point in zip(ends, (xy[0], xy[-1])):
+            if np.hypot(*(point - inst.xy[end])) > MATCH:
+                out.append(f"{Path(f).name}: does not start and end at the depots")
+                break
+        near = np.hypot(*(xy[:, None, :] - inst.xy[None, :, :]).transpose(2, 0, 1)) <= MATCH
+        visits += near[1:-1].any(axis=0)
+        if (
+            obstacles is not None
+            and obstacles.segments_blocked(polyline_segments(xy), grazing=problem.costs.grazing).any()
+        ):
+            out.append(f"{Path(f).name}: a segment crosses an obstacle")
+    missed = [inst.ids[w] for w in problem.tasks if visits[w] == 0]
+    if missed:
+        out.append(f"waypoints on no plan: {missed}")
+    return out
