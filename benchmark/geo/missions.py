@@ -174,7 +174,7 @@ def _crs(src: str, field: str, obj: dict) -> str | None:
     name = crs.get("properties", {}).get("name") if isinstance(crs, dict) else None
     if name not in WGS84:
         raise InputError(src, field, f"{name or crs!r}: only WGS84 longitude/latitude (RFC 7946) is read")
-    return "WGS84"
+    return name
 
 
 # ---------------------------------------------------------------- building the instance
