@@ -77,16 +77,17 @@ def _kml(mission: dict) -> str:
             body = "<Point><coordinates>{},{}</coordinates></Point>".format(*g["coordinates"])
         elif g["type"] == "Polygon":
             ring = " ".join(f"{a},{b}" for a, b in g["coordinates"][0])
-            body = f"<Polygon><outerBoundaryIs><LinearRing><coordinates>{ring}</coordinates></LinearRing></outerBoundaryIs></Polygon>"
+            ring = f"<LinearRing><coordinates>{ring}</coordinates></LinearRing>"
+            body = f"<Polygon><outerBoundaryIs>{ring}</outerBoundaryIs></Polygon>"
         else:
             body = "<LineString><coordinates>{}</coordinates></LineString>".format(
                 " ".join(f"{a},{b}" for a, b in g["coordinates"])
             )
         marks.append(f"<Placemark><ExtendedData>{data}</ExtendedData>{body}</Placemark>")
-    fleet = mission["properties"]["fleet"]
-    block = "".join(f'<Data name="fleet.{k}"><value>{json.dumps(v)}</value></Data>' for k, v in fleet.items())
-    return (f'<?xml version="1.0" encoding="UTF-8"?><kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
-            f"<ExtendedData>{block}</ExtendedData><Folder>{''.join(marks)}</Folder></Document></kml>")  # fmt: skip
+    fleet = mission["properties"]["fleet"].items()
+    block = "".join(f'<Data name="fleet.{k}"><value>{json.dumps(v)}</value></Data>' for k, v in fleet)
+    head = '<?xml version="1.0" encoding="UTF-8"?><kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
+    return f"{head}<ExtendedData>{block}</ExtendedData><Folder>{''.join(marks)}</Folder></Document></kml>"
 
 
 def _square(az, distance, half):
@@ -203,8 +204,8 @@ def exported(tmp_path_factory):
 def test_exported_plans_read_back_clear_and_complete(exported):
     p, routes, folder, files = exported
     names = sorted(f.name for f in files)
-    assert names == sorted([*(f"AutoLoad{k}.plan" for k in (1, 2, 3)), *(f"uav{k}.waypoints" for k in (1, 2, 3)),
-                            "routes.geojson", "routes.kml"])  # fmt: skip
+    expected = [f"AutoLoad{k}.plan" for k in (1, 2, 3)] + [f"uav{k}.waypoints" for k in (1, 2, 3)]
+    assert names == sorted([*expected, "routes.geojson", "routes.kml"])
     plans = sorted(folder.glob("AutoLoad*.plan"))
     assert check_plans(p, plans, margin=5.0) == []
     plan = json.loads(plans[0].read_text())

@@ -3,8 +3,9 @@
 An azimuthal equidistant projection centred on the origin (the start depot): distances from the centre
 are exact, and between two points the planar distance differs from the geodesic (pyproj's Geod) by at
 most 0.09 ppm within 5 km of the centre, 0.35 ppm within 10 km, 9 ppm within 50 km (measured at 0, 47 and
-70 deg N; `tests/test_geo.py` checks the first two); lon/lat -> metres -> lon/lat returns within 1e-5 mm. UTM (-390 .. +190 ppm across a zone) and Web Mercator (+48 %
-at 47 deg N) are not used for distances. x is east, y north, in metres.
+70 deg N; `tests/test_geo.py` checks the first two); lon/lat -> metres -> lon/lat returns within 1e-5
+mm. UTM (-390 .. +190 ppm across a zone) and Web Mercator (+48 % at 47 deg N) are not used for distances.
+x is east, y north, in metres.
 """
 
 from __future__ import annotations
