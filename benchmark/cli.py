@@ -346,6 +346,34 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_export_plan(args) -> int:
+    """The flight plans of one stored result: by --key, else the best valid one matching the filters."""
+    from .runner.run import experiment_store
+
+    df = experiment_store(args.experiment, args.results).frame(args.experiment)
+    df = df[df["valid"].astype(bool) & df["routes"].map(bool)]
+    for column, value in (("key", args.key), ("instance_name", args.instance), ("solver", args.solver),
+                          ("n_uavs", args.uavs), ("objective", args.objective)):  # fmt: skip
+        if value is not None:
+            df = df[df[column] == value]
+    if df.empty:
+        raise InputError(args.experiment, "results", "no valid stored result matches the filters")
+    row = df.sort_values(["f1" if args.objective == "sum" else "f2", "wall_time"]).iloc[0]
+    inst = read_instance(row["instance"])
+    problem = Problem.from_instance(inst, row["model"])
+    index = {w: k for k, w in enumerate(inst.ids)}
+    try:
+        routes = [[index[w] for w in route] for route in row["routes"]]
+    except KeyError:
+        raise InputError(
+            row["instance"], "waypoints", "the file no longer has the stored routes' ids"
+        ) from None
+    print(f"{row['key']}: {row['instance_name']} · {row['solver']} · N_v = {row['n_uavs']} · "
+          f"f1 = {row['f1']:.4f} m · f2 = {row['f2']:.4f} m")  # fmt: skip
+    _export(problem, routes, args, quiet=False)
+    return 0
+
+
 def cmd_generate(args) -> int:
     from .library.generate import generate
 
@@ -545,6 +573,21 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", type=_output_file(".csv", ".parquet"), metavar="FILE")
     c.add_argument("--results", metavar="DIR")
     c.set_defaults(run=cmd_export)
+
+    c = sub.add_parser("export-plan", help="write the flight plans of a stored result (see solve --export)")
+    c.add_argument("export", metavar="DIR", type=_folder, help="folder for the plans (made if missing)")
+    c.add_argument("--experiment", default="default")
+    c.add_argument("--results", metavar="DIR")
+    c.add_argument("--key", help="the result's key (uavbench export lists them)")
+    c.add_argument("--instance", help="instance name")
+    c.add_argument("--solver")
+    c.add_argument("--uavs", type=_positive(int, MAX_UAVS))
+    c.add_argument("--objective", choices=OBJECTIVES, help="also the order: the least f2 (max) or f1 (sum)")
+    c.add_argument("--origin", type=_origin, metavar="LAT,LON[,ALT]", help="origin of a metric mission")
+    c.add_argument(
+        "--margin", type=_nonnegative_float, default=0.0, metavar="M", help="paths M m off obstacles"
+    )
+    c.set_defaults(run=cmd_export_plan)
 
     c = sub.add_parser("generate", help="write a seeded random mission (TOML) with every waypoint reachable")
     c.add_argument("--waypoints", type=_positive(int), required=True, metavar="N")

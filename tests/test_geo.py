@@ -345,3 +345,22 @@ def test_the_shipped_mission_checks(tmp_path):
     r = run_cli("check", MISSION)
     assert r.returncode == 0 and "27 waypoints" in r.stdout
     assert Path(MISSION).with_suffix(".geojson").exists()
+
+
+def test_every_leg_of_the_shipped_mission_keeps_its_clearance():
+    """Regression: GEOS splits an arc into round(A / q) chords, so a chord may span 1.5 q; the visibility
+    model's grown obstacles must circumscribe the clearance circle for those too (the densified polygons
+    of a geographic mission have many small corners)."""
+    from solvers.costs.geometry import Obstacles, polyline_segments
+
+    p = Problem.from_instance(read_instance(MISSION), cache=False)
+    inst = p.instance
+    obstacles = Obstacles(inst.obstacles, inst.clearance)
+    segments = [
+        s
+        for a in range(inst.n)
+        for b in range(inst.n)
+        if a != b
+        for s in polyline_segments(p.costs.path(a, b))
+    ]
+    assert not obstacles.segments_blocked(np.asarray(segments), grazing=True).any()

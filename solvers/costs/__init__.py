@@ -21,7 +21,7 @@ from ..errors import InputError
 from ..instance import MODELS, Instance
 
 COST_VERSION = 3  # bump when a model's numbers change (2: no path runs along a wall; 3: visibility
-# clearance grown by WALL_EPS more)
+# clearance grown to circumscribe GEOS's widest chords, and by WALL_EPS)
 _MODULES = {
     "grid": "solvers.costs.grid:GridCosts",
     "visibility": "solvers.costs.visibility:VisibilityCosts",

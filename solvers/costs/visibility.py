@@ -28,12 +28,14 @@ BYTES_PER_PAIR = 40  # a visible pair kept as a graph edge: COO (i, j, w) and it
 
 def grown(instance) -> Obstacles:
     """The obstacles as the visibility graph sees them (grown by the clearance if there is one). The
-    buffer polygon circumscribes the clearance circle, plus WALL_EPS: the validator's obstacles thicken
-    walls that join by that much (`Obstacles`), and a path along a grown wall must stay clear of them."""
+    buffer polygon circumscribes the clearance circle: GEOS splits a corner's arc of angle A into
+    round(A / q) chords (q = pi / (2 QUAD_SEGS)), so a chord spans up to 1.5 q, and its middle lies at
+    radius cos(0.75 q) from the corner; plus WALL_EPS, by which the validator's obstacles thicken walls
+    that join (`Obstacles`), so that a path along a grown wall stays clear of them too."""
     c = instance.clearance
     if c <= 0:
         return Obstacles(instance.obstacles)
-    radius = c / math.cos(math.pi / (4 * QUAD_SEGS)) + WALL_EPS
+    radius = c / math.cos(0.75 * math.pi / (2 * QUAD_SEGS)) + WALL_EPS
     return Obstacles([g.buffer(radius, quad_segs=QUAD_SEGS) for g in instance.obstacles])
 
 
