@@ -364,3 +364,29 @@ def test_every_leg_of_the_shipped_mission_keeps_its_clearance():
         for s in polyline_segments(p.costs.path(a, b))
     ]
     assert not obstacles.segments_blocked(np.asarray(segments), grazing=True).any()
+
+
+def test_export_plan_writes_the_best_stored_result(tmp_path):
+    exp = tmp_path / "geoexp.toml"
+    exp.write_text(
+        f'name = "geoexp"\n[[group]]\ninstances = ["{MISSION.relative_to(ROOT)}"]\nfleet = [2]\n'
+        'objectives = ["max"]\n'
+        'solvers = [{ name = "greedy", repetitions = 2 }, { name = "aco-ls", iterations = 50 }]\n'
+    )
+    results = tmp_path / "results"
+    assert run_cli("bench", exp, "--results", results, "--no-progress").returncode == 0
+    out = tmp_path / "plans"
+    r = run_cli("export-plan", out, "--experiment", "geoexp", "--results", results)
+    assert r.returncode == 0, r.stderr
+    line = r.stdout.splitlines()[0]
+    best = min(float(v) for v in _stored_f2(results / "geoexp.sqlite"))
+    assert f"f2 = {best:.4f} m" in line and (out / "AutoLoad2.plan").is_file()
+    r = run_cli("export-plan", out, "--experiment", "geoexp", "--results", results, "--solver", "dp")
+    assert r.returncode == 2 and "no valid stored result" in r.stderr
+
+
+def _stored_f2(db: Path):
+    import sqlite3
+
+    with sqlite3.connect(db) as c:
+        return [row[0] for row in c.execute("SELECT f2 FROM results WHERE valid = 1")]
