@@ -16,9 +16,10 @@ def test_every_shipped_instance_passes_check():
     files = sorted(
         str(p)
         for p in INSTANCES.rglob("*")
-        if p.suffix in (".toml", ".tsp") or (p.suffix == ".txt" and p.parent == INSTANCES / "mils")
+        if p.suffix in (".toml", ".tsp", ".geojson", ".kml")
+        or (p.suffix == ".txt" and p.parent == INSTANCES / "mils")
     )
-    assert len(files) >= 1 + 4 + 77 + 12
+    assert len(files) >= 1 + 4 + 77 + 12 + 1
     r = run_cli("check", *files)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count(": ok (") == len(files)
