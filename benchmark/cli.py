@@ -374,6 +374,30 @@ def cmd_export_plan(args) -> int:
     return 0
 
 
+def cmd_plan(args) -> int:
+    import threading
+    import webbrowser
+
+    import uvicorn
+
+    from .planner.app import Planner, create_app
+    from .planner.mission import from_instance
+
+    mission, origin = None, None
+    if args.file:
+        inst = read_instance(args.file)
+        Problem.from_instance(inst)  # the same checks as `uavbench check`, before the page opens
+        mission, origin = from_instance(inst), inst.origin
+    planner = Planner(mission, origin)
+    planner.warm()
+    url = f"http://127.0.0.1:{args.port}/"
+    print(f"uavbench planner on {url} (Ctrl-C stops it)", flush=True)
+    if not args.no_browser:
+        threading.Timer(1.0, webbrowser.open, args=(url,)).start()
+    uvicorn.run(create_app(planner), host="127.0.0.1", port=args.port, log_level="warning")
+    return 0
+
+
 def cmd_generate(args) -> int:
     from .library.generate import generate
 
@@ -588,6 +612,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--margin", type=_nonnegative_float, default=0.0, metavar="M", help="paths M m off obstacles"
     )
     c.set_defaults(run=cmd_export_plan)
+
+    c = sub.add_parser("plan", help="the mission planner in the browser (a local server on 127.0.0.1)")
+    c.add_argument("file", metavar="FILE", nargs="?", help="a mission to start from (any instance format)")
+    c.add_argument("--port", type=_positive(int, 65535), default=8765)
+    c.add_argument("--no-browser", action="store_true", help="do not open the page")
+    c.set_defaults(run=cmd_plan)
 
     c = sub.add_parser("generate", help="write a seeded random mission (TOML) with every waypoint reachable")
     c.add_argument("--waypoints", type=_positive(int), required=True, metavar="N")

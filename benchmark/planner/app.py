@@ -1,0 +1,372 @@
+"""`uavbench plan`: the mission planner, a FastAPI app served by uvicorn on 127.0.0.1.
+
+The server holds the mission being edited (every edit is kept, valid or not, so nothing is lost) and runs
+every solve in the runner's isolated worker process (`benchmark.runner.worker`: a hard time limit, a
+crash or a kill costs only that job). One job runs at a time; a new one, a cancel, or the page closing
+(`/api/jobs/{id}/cancel`, sent by the page on unload) kills the running one. Results come back with the
+real obstacle-avoiding path of every leg.
+
+API (JSON): GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
+/api/jobs/{id}/cancel, POST /api/front, POST /api/fleet, POST /api/save, POST /api/export, POST
+/api/experiment. Errors are {"error": {"field", "reason"}} with status 422, the CLI's one-line errors.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import tempfile
+import threading
+import time
+import uuid
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from solvers.errors import InputError
+from solvers.interface import OBJECTIVES
+from solvers.problem import Problem
+from solvers.registry import SOLVERS
+
+from .. import ROOT
+from ..library.readers import read_instance
+from ..runner.worker import WorkerProcess
+from . import mission as missions
+
+STATIC = Path(__file__).parent / "static"
+FRONT_TASKS = 16  # the exact dp front up to this many tasks (well under a second), else the aco-ls archive
+MAX_BUDGET = 600.0
+GRACE = 10.0  # seconds past a job's budget before its worker is killed
+
+
+class _Job:
+    def __init__(self, kind: str):
+        self.id, self.kind, self.state, self.started = uuid.uuid4().hex[:12], kind, "running", time.time()
+        self.result: dict | None = None
+        self.error: dict | None = None
+        self.progress: dict = {}
+
+
+class Planner:
+    """The state behind the app: the mission, its origin, the worker and the jobs."""
+
+    def __init__(self, mission: dict | None = None, origin=None, folder: Path | None = None):
+        self.mission = mission or missions.empty()
+        self.origin = origin
+        self.folder = Path(folder or Path.cwd())  # where save, export and experiments write by default
+        self.worker = WorkerProcess()
+        self.lock = threading.Lock()  # one job at a time in the worker
+        self.jobs: dict[str, _Job] = {}
+        self.current: _Job | None = None
+        self.tmp = tempfile.TemporaryDirectory(prefix="uavbench-plan-")
+
+    # ------------------------------------------------------------ jobs in the worker
+
+    def _instance_file(self) -> Path:
+        path = Path(self.tmp.name) / f"{uuid.uuid4().hex[:8]}.toml"
+        path.write_text(missions.to_toml(self.mission))
+        return path
+
+    def start(self, kind: str, jobs: list[dict]) -> _Job:
+        """Run `jobs` (runner job dicts without the instance) one after the other in the worker."""
+        missions.check(self.mission)  # a one-line error before anything starts
+        self.cancel()
+        job = _Job(kind)
+        self.jobs[job.id], self.current = job, job
+        path = self._instance_file()
+        threading.Thread(target=self._run, args=(job, path, jobs), daemon=True).start()
+        return job
+
+    def _run(self, job: _Job, path: Path, specs: list[dict]) -> None:
+        results = []
+        with self.lock:
+            for k, spec in enumerate(specs):
+                if job.state != "running":
+                    return
+                job.progress = {"step": k + 1, "steps": len(specs), "n_uavs": spec["n_uavs"]}
+                full = {
+                    "instance": str(path),
+                    "model": None,
+                    "params": {},
+                    "seed": 0,
+                    "iterations": None,
+                    "time_limit": None,
+                    "bound_time": None,
+                    **spec,
+                }
+                full["hard_limit"] = (full["time_limit"] or 60.0) + GRACE
+                out = self.worker.run(full)
+                if job.state != "running":
+                    return
+                results.append(out)
+        try:
+            job.result = self._with_paths(path, specs, results)
+            job.state = "done"
+        except InputError as e:
+            job.error, job.state = {"field": e.field, "reason": e.reason}, "error"
+
+    def _with_paths(self, path: Path, specs: list[dict], results: list[dict]) -> dict:
+        """Each result's routes as the polylines actually flown (the cost model's path of every leg)."""
+        problem = Problem.from_instance(read_instance(path))  # the mission as it was solved
+        index = {w: k for k, w in enumerate(problem.ids)}
+
+        def paths(routes):
+            out = []
+            for route in routes:
+                r = [index[w] for w in route]
+                pts = [problem.instance.xy[r[0]].tolist()]
+                for a, b in zip(r[:-1], r[1:]):
+                    pts += problem.costs.path(a, b)[1:].tolist()
+                out.append(pts)
+            return out
+
+        runs = []
+        for spec, res in zip(specs, results):
+            run = {
+                k: res.get(k)
+                for k in (
+                    "status",
+                    "f1",
+                    "f2",
+                    "t_max",
+                    "valid",
+                    "violations",
+                    "routes",
+                    "wall_time",
+                    "setup_time",
+                    "message",
+                    "history",
+                )
+            }
+            run["n_uavs"], run["paths"] = spec["n_uavs"], paths(res.get("routes") or [])
+            run["archive"] = [
+                {"f1": a["f1"], "f2": a["f2"], "routes": a["routes"], "paths": paths(a["routes"])}
+                for a in res.get("archive") or []
+            ]
+            runs.append(run)
+        return {"runs": runs}
+
+    def cancel(self, job_id: str | None = None) -> None:
+        job = self.current if job_id is None else self.jobs.get(job_id)
+        if job is not None and job.state == "running":
+            job.state = "cancelled"
+            self.worker.stop()  # kills the child at once; the job thread sees the state and returns
+
+    def warm(self) -> None:
+        """Start the worker and load the solvers' compiled code in it (a tiny mission, aco and dp), so the
+        first Solve is as fast as the next."""
+
+        def run():
+            tiny = missions.empty() | {
+                "waypoints": [{"id": k, "x": 10.0 * k, "y": 5.0 * (k % 2)} for k in range(1, 6)],
+                "map": {"model": "euclidean", "bounds": [0.0, 0.0, 100.0, 100.0]},
+            }
+            path = Path(self.tmp.name) / "warm.toml"
+            path.write_text(missions.to_toml(tiny))
+            with self.lock:
+                for solver, objective in (("aco", "max"), ("dp", "pareto"), ("aco-ls", "max")):
+                    self.worker.run(
+                        {
+                            "instance": str(path),
+                            "model": None,
+                            "params": {},
+                            "seed": 0,
+                            "n_uavs": 2,
+                            "iterations": 5,
+                            "time_limit": 5.0,
+                            "bound_time": None,
+                            "solver": solver,
+                            "objective": objective,
+                            "hard_limit": 60.0,
+                        }
+                    )
+
+        threading.Thread(target=run, daemon=True).start()
+
+    def close(self) -> None:
+        self.cancel()
+        self.worker.stop()
+        self.tmp.cleanup()
+
+
+def _number(body: dict, key: str, default, kind=float, low=None, high=None):
+    value = body.get(key, default)
+    if value is None:
+        return None
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or (kind is int and not isinstance(value, int))
+    ):
+        raise InputError(
+            "request", key, f"expected {'an integer' if kind is int else 'a number'}, got {value!r}"
+        )
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise InputError("request", key, f"must lie in [{low}, {high}], got {value!r}")
+    return kind(value)
+
+
+def _solver_spec(body: dict, mission: dict) -> dict:
+    solver = body.get("solver", "aco")
+    if solver not in SOLVERS:
+        raise InputError(
+            "request", "solver", f"unknown solver {solver!r} (known: {', '.join(sorted(SOLVERS))})"
+        )
+    objective = body.get("objective", "max")
+    if objective not in OBJECTIVES:
+        raise InputError("request", "objective", f"unknown objective {objective!r} (known: sum, max)")
+    return {
+        "solver": solver,
+        "objective": objective,
+        "n_uavs": _number(
+            body, "n_uavs", mission["fleet"]["sizes"][0] if mission["fleet"].get("sizes") else 2, int, 1, 1000
+        ),
+        "time_limit": _number(body, "time_limit", None, float, 0.01, MAX_BUDGET),
+        "iterations": _number(body, "iterations", None, int, 1, 10**7),
+        "seed": _number(body, "seed", 0, int, 0, 2**31),
+    }
+
+
+def create_app(planner: Planner | None = None) -> FastAPI:
+    planner = planner or Planner()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        yield
+        planner.close()
+
+    app = FastAPI(title="uavbench planner", lifespan=lifespan)
+    app.state.planner = planner
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    @app.exception_handler(InputError)
+    async def input_error(request: Request, e: InputError):
+        return JSONResponse(
+            {"error": {"source": e.source, "field": e.field, "reason": e.reason, "message": str(e)}},
+            status_code=422,
+        )
+
+    @app.exception_handler(OSError)
+    async def os_error(request: Request, e: OSError):  # a file the user named cannot be written
+        error = InputError(e.filename or "request", "", e.strerror or str(e))
+        return JSONResponse(
+            {"error": {"source": error.source, "field": "", "reason": error.reason, "message": str(error)}},
+            status_code=422,
+        )
+
+    @app.get("/")
+    def index():
+        return FileResponse(STATIC / "index.html")
+
+    @app.get("/api/mission")
+    def get_mission():
+        return {"mission": planner.mission, "origin": planner.origin, "solvers": sorted(SOLVERS)}
+
+    @app.put("/api/mission")
+    async def put_mission(request: Request):
+        body = await _json(request)
+        if not isinstance(body, dict):
+            raise InputError("request", "mission", "expected a JSON object")
+        planner.mission = copy.deepcopy(body)  # kept even when invalid: nothing the user drew is lost
+        problem = missions.check(planner.mission)
+        return {
+            "ok": True,
+            "summary": f"{problem.n} waypoints, {len(problem.instance.obstacles)} obstacles, "
+            f"{problem.costs.name} model",
+        }
+
+    @app.post("/api/solve")
+    async def solve(request: Request):
+        spec = _solver_spec(await _json(request), planner.mission)
+        return {"job": planner.start("solve", [spec]).id}
+
+    @app.post("/api/front")
+    async def front(request: Request):
+        body = await _json(request)
+        problem = missions.check(planner.mission)
+        n_uavs = _solver_spec(body, planner.mission)["n_uavs"]
+        if len(problem.tasks) <= FRONT_TASKS:
+            spec = {"solver": "dp", "objective": "pareto", "n_uavs": n_uavs, "time_limit": 30.0}
+        else:
+            spec = {"solver": "aco-ls", "objective": "max", "n_uavs": n_uavs, "time_limit": 5.0}
+        return {"job": planner.start("front", [spec]).id, "exact": spec["solver"] == "dp"}
+
+    @app.post("/api/fleet")
+    async def fleet(request: Request):
+        body = await _json(request)
+        spec = _solver_spec(body, planner.mission)
+        top = _number(body, "max_uavs", 6, int, 1, 50)
+        return {"job": planner.start("fleet", [{**spec, "n_uavs": k} for k in range(1, top + 1)]).id}
+
+    @app.get("/api/jobs/{job_id}")
+    def job(job_id: str):
+        j = planner.jobs.get(job_id)
+        if j is None:
+            raise InputError("request", "job", f"no job {job_id!r}")
+        return {
+            "job": j.id,
+            "kind": j.kind,
+            "state": j.state,
+            "elapsed": time.time() - j.started,
+            "progress": j.progress,
+            "result": j.result,
+            "error": j.error,
+        }
+
+    @app.post("/api/jobs/{job_id}/cancel")
+    def cancel(job_id: str):
+        planner.cancel(job_id)
+        return {"job": job_id, "state": planner.jobs[job_id].state if job_id in planner.jobs else "unknown"}
+
+    @app.post("/api/save")
+    async def save(request: Request):
+        body = await _json(request)
+        path = Path(body.get("path") or f"{planner.mission.get('name', 'mission')}.toml")
+        path = path if path.is_absolute() else planner.folder / path
+        return {"path": str(missions.save(planner.mission, path)), "toml": missions.to_toml(planner.mission)}
+
+    @app.post("/api/export")
+    async def export(request: Request):
+        from ..geo.plans import check_plans, export_plans
+
+        body = await _json(request)
+        problem = missions.check(planner.mission)
+        index = {w: k for k, w in enumerate(problem.ids)}
+        routes = [[index[w] for w in r] for r in body.get("routes") or []]
+        folder = Path(body.get("folder") or "plans")
+        folder = folder if folder.is_absolute() else planner.folder / folder
+        origin = tuple(body["origin"]) if body.get("origin") else planner.origin
+        files = export_plans(problem, routes, folder, origin)
+        bad = check_plans(problem, [f for f in files if f.suffix == ".plan"], origin)
+        if bad:
+            raise InputError(folder, "export", "; ".join(bad))
+        return {"files": [str(f) for f in files]}
+
+    @app.post("/api/experiment")
+    async def experiment(request: Request):
+        body = await _json(request)
+        name = body.get("name") or planner.mission.get("name") or "mission"
+        if not name.replace("-", "").replace("_", "").isalnum():
+            raise InputError("request", "name", f"{name!r}: letters, digits, - and _ only")
+        root = Path(body.get("root") or ROOT)
+        folder = root / "instances" / "planner"
+        folder.mkdir(parents=True, exist_ok=True)
+        inst = missions.save(planner.mission, folder / f"{name}.toml")
+        exp = root / "benchmark" / "experiments" / f"{name}.toml"
+        exp.parent.mkdir(parents=True, exist_ok=True)
+        exp.write_text(
+            f'name = "{name}"\n[[group]]\ninstances = ["instances/planner/{name}.toml"]\n'
+            'solvers = [{ name = "aco" }, { name = "aco-ls" }, { name = "ortools", time_limit = 5.0 }]\n'
+        )
+        return {"instance": str(inst), "experiment": str(exp), "run": f"uavbench bench {name}"}
+
+    return app
+
+
+async def _json(request: Request):
+    try:
+        return await request.json()
+    except ValueError:
+        raise InputError("request", "body", "not JSON") from None

@@ -1,0 +1,105 @@
+"""The planner's mission: a plain dict in the TOML instance schema, to and from `Instance` and TOML text.
+
+Every edit the page sends is this dict; it is checked by the same schema and builder as the files
+(`benchmark.library.readers`), so the page and `uavbench check` agree on what is valid.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import shapely
+import tomli_w
+from pydantic import ValidationError
+
+from solvers.errors import InputError
+from solvers.instance import Instance
+from solvers.problem import Problem
+
+from ..library.readers import _build, _InstanceFile, schema_error
+
+SOURCE = "mission"  # how errors name the edited mission
+
+
+def empty() -> dict:
+    return {
+        "name": "new-mission",
+        "map": {
+            "model": "visibility",
+            "bounds": [0.0, 0.0, 100.0, 100.0],
+            "resolution": 1.0,
+            "clearance": 0.0,
+        },
+        "depots": {"start": 1, "end": 1},
+        "waypoints": [],
+        "obstacles": [],
+        "fleet": {"sizes": [2], "speed": 20.0},
+    }
+
+
+def to_instance(mission: dict) -> Instance:
+    """The mission as a validated instance, or the `InputError` that `uavbench check` would give."""
+    try:
+        spec = _InstanceFile.model_validate(mission)
+    except ValidationError as e:
+        raise schema_error(SOURCE, e) from None
+    return _build(spec, SOURCE)
+
+
+def check(mission: dict) -> Problem:
+    """Schema, then the cost model (every waypoint reachable): what `uavbench check` runs."""
+    return Problem.from_instance(to_instance(mission))
+
+
+def from_instance(inst: Instance) -> dict:
+    """An instance read from any file as a mission dict (geographic ones in their local metres)."""
+    obstacles = []
+    for g in inst.obstacles:
+        if isinstance(g, shapely.Polygon):
+            obstacles.append({"points": np.asarray(g.exterior.coords)[:-1].tolist()})
+        elif isinstance(g, shapely.Point):
+            obstacles.append({"from": [g.x, g.y], "to": [g.x, g.y]})
+        else:
+            pts = np.asarray(g.coords).tolist()
+            obstacles += [{"from": a, "to": b} for a, b in zip(pts[:-1], pts[1:])]
+    bounds = inst.bounds or (*inst.xy.min(axis=0), *inst.xy.max(axis=0))
+    fleet = {"sizes": list(inst.fleet.sizes), "speed": inst.fleet.speed, "altitude": inst.fleet.altitude}
+    if inst.fleet.max_flight_time is not None:
+        fleet["max_flight_time"] = inst.fleet.max_flight_time
+    return {
+        "name": inst.name,
+        "description": inst.description,
+        "source": inst.source,
+        "map": {
+            "model": inst.model,
+            "bounds": [float(b) for b in bounds],
+            "resolution": inst.resolution,
+            "clearance": inst.clearance,
+            "metric": inst.metric,
+        },  # fmt: skip
+        "depots": {"start": inst.ids[inst.start], "end": inst.ids[inst.end]},
+        "waypoints": [{"id": int(i), "x": float(x), "y": float(y)} for i, (x, y) in zip(inst.ids, inst.xy)],
+        "obstacles": obstacles,
+        "fleet": fleet,
+    }
+
+
+def to_toml(mission: dict) -> str:
+    """TOML text that `uavbench check` accepts and reads back as the same instance."""
+    to_instance(mission)  # only valid missions are written
+    return tomli_w.dumps({k: v for k, v in mission.items() if v not in (None, [], "")} | _required(mission))
+
+
+def _required(mission: dict) -> dict:
+    return {k: mission[k] for k in ("waypoints", "fleet", "map", "depots") if k in mission}
+
+
+def save(mission: dict, path: str | Path) -> Path:
+    path = Path(path)
+    if path.suffix != ".toml":
+        raise InputError(path, "path", "the mission is saved as TOML: the name must end in .toml")
+    if not path.resolve().parent.is_dir():
+        raise InputError(path, "path", f"no such folder {str(path.parent)!r}")
+    path.write_text(to_toml(mission))
+    return path

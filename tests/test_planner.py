@@ -1,0 +1,272 @@
+"""The browser planner: its API against the real app (FastAPI's test client, the runner's real worker
+process), and the page in real headless Chromium (Playwright) against a real uvicorn server."""
+
+import json
+import os
+import shutil
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, SEED, run_cli
+from fastapi.testclient import TestClient
+
+from benchmark.library.readers import read_instance
+from benchmark.planner.app import Planner, create_app
+from benchmark.planner.mission import from_instance
+from solvers import registry
+from solvers.interface import Budget
+from solvers.problem import Problem
+from solvers.registry import get_solver
+
+pytestmark = pytest.mark.xdist_group("planner")  # one worker process per app; keep them on one runner
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARTIFACTS = ROOT / "reports" / "test-artifacts"
+
+
+def _wait(client, job, timeout=60.0):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        j = client.get(f"/api/jobs/{job}").json()
+        if j["state"] != "running":
+            return j
+        time.sleep(0.01)
+    raise AssertionError("job did not end")
+
+
+@pytest.fixture
+def seed_client(tmp_path):
+    planner = Planner(from_instance(read_instance(SEED)), folder=tmp_path)
+    with TestClient(create_app(planner)) as client:
+        yield client, planner
+
+
+def test_edits_are_checked_like_files_and_never_lost(seed_client):
+    client, planner = seed_client
+    mission = client.get("/api/mission").json()["mission"]
+    r = client.put("/api/mission", json=mission)
+    assert r.status_code == 200 and "16 waypoints" in r.json()["summary"]
+    bad = json.loads(json.dumps(mission))
+    bad["waypoints"].append({"id": 3, "x": 2.0, "y": 2.0})  # a repeated id
+    r = client.put("/api/mission", json=bad)
+    assert (
+        r.status_code == 422
+        and r.json()["error"]["message"] == "mission: waypoints[id=3]: duplicate waypoint id"
+    )
+    assert client.get("/api/mission").json()["mission"] == bad  # the edit is kept to be fixed
+    bad["waypoints"][-1] = {"id": 17, "x": 5.0, "y": 6.0}  # on the point obstacle at (5, 6)
+    r = client.put("/api/mission", json=bad)
+    assert r.status_code == 422 and "waypoints[id=17]" in r.json()["error"]["field"]
+    for body in ("not json", json.dumps([1, 2])):
+        r = client.put("/api/mission", content=body, headers={"Content-Type": "application/json"})
+        assert r.status_code == 422 and r.json()["error"]["reason"]
+    r = client.post("/api/solve", json={"solver": "aco", "n_uavs": 2})
+    assert r.status_code == 422  # an invalid mission is not solved
+
+
+def test_a_huge_mission_is_refused_with_the_cli_error(seed_client):
+    client, _ = seed_client
+    mission = client.get("/api/mission").json()["mission"]
+    n = 60_000
+    mission.update(
+        map={"model": "euclidean"},
+        obstacles=[],
+        depots={"start": 1, "end": 1},
+        waypoints=[{"id": k + 1, "x": float(k % 1000), "y": float(k // 1000)} for k in range(n)],
+    )
+    r = client.put("/api/mission", json=mission)
+    assert r.status_code == 422 and "GiB" in r.json()["error"]["reason"]
+
+
+def test_solve_returns_the_real_paths_and_matches_the_cli(seed_client, tmp_path):
+    client, _ = seed_client
+    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    job = client.post(
+        "/api/solve", json={"solver": "aco", "n_uavs": 4, "objective": "max", "seed": 3}
+    ).json()["job"]
+    run = _wait(client, job)["result"]["runs"][0]
+    assert run["valid"] and len(run["routes"]) == len(run["paths"]) == 4
+    problem = Problem.from_instance(read_instance(SEED))
+    for route, path in zip(run["routes"], run["paths"]):
+        assert path[0] == [1.0, 1.0] and path[-1] == [13.0, 9.0]  # start 1 to end 16
+        assert len(path) >= len(route)  # via-points of the grid paths around the bars
+    saved = client.post("/api/save", json={"path": "seed.toml"}).json()["path"]
+    cli = run_cli(
+        "solve", saved, "--solver", "aco", "--uavs", "4", "--objective", "max", "--seed", "3", "--json"
+    )
+    assert cli.returncode == 0, cli.stderr
+    again = json.loads(cli.stdout)
+    assert (again["f1"], again["f2"]) == pytest.approx((run["f1"], run["f2"]))
+    assert read_instance(saved).content_hash() == problem.instance.content_hash()
+
+
+def test_front_and_fleet_advice(seed_client):
+    client, _ = seed_client
+    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    r = client.post("/api/front", json={"n_uavs": 2}).json()
+    assert r["exact"]
+    run = _wait(client, r["job"])["result"]["runs"][0]
+    points, complete = get_solver("dp").pareto(Problem.from_instance(read_instance(SEED)), 2)
+    assert complete and len(run["archive"]) == len(points) >= 1
+    assert sorted(a["f2"] for a in run["archive"]) == pytest.approx(sorted(p[1] for p in points))
+    job = client.post("/api/fleet", json={"solver": "dp", "objective": "max", "max_uavs": 4}).json()["job"]
+    runs = _wait(client, job)["result"]["runs"]
+    assert [r["n_uavs"] for r in runs] == [1, 2, 3, 4]
+    f2 = [r["f2"] for r in runs]
+    assert all(a >= b - 1e-9 for a, b in zip(f2, f2[1:]))  # one more UAV never lengthens the optimum
+
+
+def test_cancel_and_a_crashing_solver(seed_client, monkeypatch):
+    client, planner = seed_client
+    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    monkeypatch.setenv(
+        "UAVBENCH_EXTRA_SOLVERS", "test-crash=faulty_solvers:Crash,test-hang=faulty_solvers:Hang"
+    )
+    monkeypatch.setenv("PYTHONPATH", str(ROOT / "tests"))
+    monkeypatch.setitem(registry.SOLVERS, "test-crash", "faulty_solvers:Crash")
+    monkeypatch.setitem(registry.SOLVERS, "test-hang", "faulty_solvers:Hang")
+    planner.worker.stop()  # the next job starts a worker that sees the test solvers
+    job = client.post("/api/solve", json={"solver": "test-hang", "n_uavs": 2, "time_limit": 30}).json()["job"]
+    time.sleep(0.5)
+    assert client.post(f"/api/jobs/{job}/cancel").json()["state"] == "cancelled"
+    assert client.get(f"/api/jobs/{job}").json()["state"] == "cancelled"
+    job = client.post("/api/solve", json={"solver": "test-crash", "n_uavs": 2}).json()["job"]
+    run = _wait(client, job)["result"]["runs"][0]
+    assert run["status"] == "error" and "SIGABRT" in run["message"]
+    job = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).json()["job"]
+    assert _wait(client, job)["result"]["runs"][0]["valid"]  # a fresh worker took over
+    for bad in ({"solver": "nope"}, {"n_uavs": 0}, {"objective": "min"}, {"time_limit": "5"}):
+        assert client.post("/api/solve", json=bad).status_code == 422
+
+
+def test_export_and_add_to_an_experiment(seed_client, tmp_path):
+    client, _ = seed_client
+    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    job = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).json()["job"]
+    routes = _wait(client, job)["result"]["runs"][0]["routes"]
+    r = client.post("/api/export", json={"routes": routes})
+    assert r.status_code == 422 and "--origin" in r.json()["error"]["message"]
+    r = client.post(
+        "/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": str(tmp_path / "p")}
+    )
+    assert r.status_code == 200 and (tmp_path / "p" / "AutoLoad2.plan").is_file()
+    r = client.post("/api/experiment", json={"name": "drawn", "root": str(tmp_path)}).json()
+    assert run_cli("check", r["instance"]).returncode == 0
+    assert "instances/planner/drawn.toml" in Path(r["experiment"]).read_text()
+
+
+# ---------------------------------------------------------------- the page in a real browser
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def server(tmp_path):
+    import uvicorn
+
+    planner = Planner(folder=tmp_path)
+    planner.warm()
+    port = _free_port()
+    srv = uvicorn.Server(
+        uvicorn.Config(create_app(planner), host="127.0.0.1", port=port, log_level="warning")
+    )
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    while not srv.started:
+        time.sleep(0.05)
+    yield f"http://127.0.0.1:{port}/", tmp_path
+    srv.should_exit = True
+    thread.join(10)
+
+
+@pytest.mark.skipif(
+    not Path(CHROMIUM).exists() and not os.environ.get("CI"),
+    reason="headless Chromium not installed (.ci/run installs it)",
+)
+def test_build_the_seed_map_by_clicks_solve_and_save(server):
+    from playwright.sync_api import sync_playwright
+
+    url, folder = server
+    seed = read_instance(SEED)
+    flags = [
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+    ]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=flags)
+        page = browser.new_page(viewport={"width": 1300, "height": 900})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_function("document.querySelectorAll('#solver option').length > 0")
+        for field, value in (
+            ("#bounds", "0,0,14,10"),
+            ("#model", "grid"),
+            ("#sizes", "2,4,5,6,8"),
+            ("#name", "drawn"),
+        ):
+            (page.select_option if field == "#model" else page.fill)(field, value)
+            page.dispatch_event(field, "change")
+        box = page.locator("#map").bounding_box()
+
+        def click(x, y):
+            px, py = page.evaluate(
+                f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); return [q.x, q.y] }})()"
+            )
+            page.mouse.click(box["x"] + px, box["y"] + py)
+
+        def tool(name):
+            page.check(f"input[name=tool][value={name}]")
+
+        tool("waypoint")
+        for x, y in seed.xy:
+            click(x, y)
+            page.wait_for_timeout(30)
+        tool("wall")
+        for g in seed.obstacles:
+            coords = list(g.coords)
+            for x, y in (coords[0], coords[-1]):
+                click(x, y)
+                page.wait_for_timeout(30)
+        tool("end")
+        click(*seed.xy[seed.end])
+        page.wait_for_function(
+            "document.getElementById('mission-ok').textContent.includes('16 waypoints, 8 obstacles')"
+        )
+        page.fill("#uavs", "4")
+        t0 = time.perf_counter()
+        page.click("#solve")
+        page.wait_for_function("document.getElementById('job').textContent.includes('shown after')")
+        shown = time.perf_counter() - t0
+        assert page.locator("path.route").count() == 4
+        page.click("#front")
+        page.wait_for_function("document.getElementById('chart-caption').textContent.includes('points')")
+        points, _ = get_solver("dp").pareto(Problem.from_instance(seed), 4)
+        assert page.locator("circle.front-point").count() == len(points)
+        page.locator("circle.front-point").first.click()
+        assert page.locator("path.route").count() >= 1
+        page.fill("#save-path", "drawn.toml")
+        page.click("#save")
+        page.wait_for_function("document.getElementById('keep').textContent.startsWith('saved')")
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "planner.png"))
+        browser.close()
+    assert errors == []
+    saved = folder / "drawn.toml"
+    assert run_cli("check", saved).returncode == 0
+    assert read_instance(saved).content_hash() == seed.content_hash()  # the same mission, by clicks
+    a = get_solver("dp").solve(Problem.from_instance(read_instance(saved)), 4, "max", Budget())
+    b = get_solver("dp").solve(Problem.from_instance(seed), 4, "max", Budget())
+    assert (a.f1, a.f2) == pytest.approx((b.f1, b.f2))
+    print(f"planner: routes shown {shown:.2f} s after clicking Solve (aco, seed map, N_v = 4)")
