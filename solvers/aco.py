@@ -53,6 +53,13 @@ from .problem import Problem
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
 PAPER_ITERATIONS = 1000
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
+PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
+progress = None  # a callable(iterations, best f1, best f2) the colony calls while it runs (the planner's)
+
+
+def _emit(iterations, f1, f2) -> None:
+    if progress is not None:
+        progress(int(iterations), float(f1), float(f2))
 
 
 @njit(cache=True)
@@ -60,6 +67,12 @@ def _clock():
     with objmode(t="float64"):
         t = time.perf_counter()
     return t
+
+
+@njit(cache=True)
+def _report(iterations, f1, f2):
+    with objmode():
+        _emit(iterations, f1, f2)
 
 
 # xoshiro256+ (Blackman and Vigna): four uint64 words of state, a double in [0, 1) per call; cheaper than
@@ -480,7 +493,7 @@ def _colony(
     ok = np.zeros(n_groups, dtype=np.bool_)
     hist = np.empty((min(iterations, 4096), 3))  # grows: a time budget leaves the count open
     t0 = _clock()
-    done = 0
+    done, reported = 0, 0.0
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
@@ -543,6 +556,9 @@ def _colony(
         hist[it, 1] = arch_f[:size, 0].min() if size else np.inf
         hist[it, 2] = arch_f[:size, 1].min() if size else np.inf
         done = it + 1
+        if elapsed - reported >= PROGRESS_EVERY:
+            _report(done, hist[it, 1], hist[it, 2])
+            reported = elapsed
         if time_limit > 0 and elapsed >= time_limit:
             break
     return arch_f[:size].copy(), arch_rt[:size].copy(), arch_cnt[:size].copy(), hist[:done].copy()

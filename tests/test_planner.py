@@ -270,3 +270,19 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
     b = get_solver("dp").solve(Problem.from_instance(seed), 4, "max", Budget())
     assert (a.f1, a.f2) == pytest.approx((b.f1, b.f2))
     print(f"planner: routes shown {shown:.2f} s after clicking Solve (aco, seed map, N_v = 4)")
+
+
+def test_a_running_colony_streams_its_progress(seed_client):
+    client, _ = seed_client
+    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    job = client.post(
+        "/api/solve", json={"solver": "aco", "n_uavs": 4, "time_limit": 1.5, "iterations": 10**6}
+    )
+    job = job.json()["job"]
+    seen = []
+    while (j := client.get(f"/api/jobs/{job}").json())["state"] == "running":
+        if j["progress"].get("iterations"):
+            seen.append(j["progress"])
+        time.sleep(0.05)
+    assert j["state"] == "done" and len({s["iterations"] for s in seen}) >= 3  # it moved while we watched
+    assert all(s["f2"] >= j["result"]["runs"][0]["f2"] - 1e-9 for s in seen)  # best so far, never better

@@ -97,7 +97,8 @@ class Planner:
                     **spec,
                 }
                 full["hard_limit"] = (full["time_limit"] or 60.0) + GRACE
-                out = self.worker.run(full)
+                full["progress"] = True
+                out = self.worker.run(full, job.progress.update)
                 if job.state != "running":
                     return
                 results.append(out)

@@ -1,6 +1,8 @@
 """Job isolation: each job runs in a long-lived child process (`python -m benchmark worker`).
 
-The parent sends one job as a JSON line and waits for one JSON line back. A job that overruns its hard
+The parent sends one job as a JSON line and waits for one JSON line back (a job with `"progress": true`
+may first send lines `{"progress": {...}}`: the colony's iterations and best f1, f2 so far, for the
+planner). A job that overruns its hard
 limit gets its worker killed (status `timeout`); a worker that dies (segfault, abort, out of memory)
 leaves status `error` with its exit code; either way a fresh worker takes the next job, and the rest of
 the benchmark carries on. Inside the worker, fd 1 is moved to a private descriptor for the protocol and
@@ -18,6 +20,8 @@ import sys
 import threading
 import time
 import traceback
+
+from solvers import aco
 
 from .. import ROOT
 from .jobs import execute
@@ -52,14 +56,20 @@ class WorkerProcess:
             lines.put(line)
         lines.put(None)  # EOF: the worker died
 
-    def run(self, job: dict) -> dict:
+    def run(self, job: dict, on_progress=None) -> dict:
+        """The job's result; `stop` from another thread (the planner's cancel) ends it as a dead worker."""
         if self.proc is None or self.proc.poll() is not None:
             self._start()
-        t0 = time.perf_counter()
+        proc, lines, t0 = self.proc, self.lines, time.perf_counter()
         try:
-            self.proc.stdin.write(json.dumps(job) + "\n")
-            self.proc.stdin.flush()
-            line = self.lines.get(timeout=job["hard_limit"])
+            proc.stdin.write(json.dumps(job) + "\n")
+            proc.stdin.flush()
+            while True:
+                line = lines.get(timeout=max(0.0, job["hard_limit"] - (time.perf_counter() - t0)))
+                if line is None or not line.startswith('{"progress"'):
+                    break
+                if on_progress is not None:
+                    on_progress(json.loads(line)["progress"])
         except queue.Empty:
             self.stop()
             return {
@@ -67,11 +77,12 @@ class WorkerProcess:
                 "message": f"killed after the hard limit of {job['hard_limit']:g} s",
                 "wall_time": time.perf_counter() - t0,
             }
-        except BrokenPipeError:
+        except (BrokenPipeError, ValueError):  # ValueError: the pipe was closed by `stop`
             line = None
         if line is None:
-            code = self.proc.wait()
-            self.proc = None
+            code = proc.wait()
+            if self.proc is proc:
+                self.proc = None
             name = signal.Signals(-code).name if code < 0 else f"exit code {code}"
             return {
                 "status": "error",
@@ -87,12 +98,23 @@ class WorkerProcess:
         self.proc = None
 
 
+def _progress_writer(out):
+    def write(iterations: int, f1: float, f2: float) -> None:
+        best = {"iterations": iterations, "f1": f1 if f1 < float("inf") else None,
+                "f2": f2 if f2 < float("inf") else None}  # fmt: skip
+        out.write(json.dumps({"progress": best}) + "\n")
+        out.flush()
+
+    return write
+
+
 def worker_main() -> int:
     """The child's loop: a job per stdin line, a result per line on the protocol descriptor."""
     out = os.fdopen(os.dup(1), "w")
     os.dup2(2, 1)  # anything a library prints lands on stderr
     for line in sys.stdin:
         job = json.loads(line)
+        aco.progress = _progress_writer(out) if job.get("progress") else None
         try:
             result = execute(job)
         except MemoryError:

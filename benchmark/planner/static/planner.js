@@ -157,7 +157,9 @@ async function runJob(path, body, done) {
     const t0 = performance.now();
     for (;;) {
       const j = await api("GET", `/api/jobs/${job}`);
-      const p = j.progress && j.progress.steps > 1 ? ` (N_v ${j.progress.n_uavs}, ${j.progress.step}/${j.progress.steps})` : "";
+      const g = j.progress || {};
+      let p = g.steps > 1 ? ` (N_v ${g.n_uavs}, ${g.step}/${g.steps})` : "";
+      if (g.iterations) p += ` · iteration ${g.iterations}, best f1 ${g.f1 === null ? "–" : g.f1.toFixed(2)}, f2 ${g.f2 === null ? "–" : g.f2.toFixed(2)}`;
       $("job").textContent = `${j.kind}: ${j.state}${p}, ${j.elapsed.toFixed(1)} s`;
       if (j.state === "error") { $("solve-error").textContent = j.error.reason; break; }
       if (j.state !== "running") {
