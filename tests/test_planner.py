@@ -9,6 +9,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import ROOT, SEED, run_cli
 from fastapi.testclient import TestClient
@@ -166,45 +167,46 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def server(tmp_path):
+def _serve(planner):
+    """A real uvicorn server for the app, in a thread: (server, thread, url)."""
     import uvicorn
 
-    planner = Planner(folder=tmp_path)
-    planner.warm()
     port = _free_port()
-    srv = uvicorn.Server(
-        uvicorn.Config(create_app(planner), host="127.0.0.1", port=port, log_level="warning")
-    )
+    config = uvicorn.Config(create_app(planner), host="127.0.0.1", port=port, log_level="warning")
+    srv = uvicorn.Server(config)
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
     while not srv.started:
         time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}/", tmp_path
+    return srv, thread, f"http://127.0.0.1:{port}/"
+
+
+@pytest.fixture
+def server(tmp_path):
+    planner = Planner(folder=tmp_path)
+    planner.warm()
+    srv, thread, url = _serve(planner)
+    yield url, tmp_path
     srv.should_exit = True
     thread.join(10)
 
 
-@pytest.mark.skipif(
+needs_chromium = pytest.mark.skipif(
     not Path(CHROMIUM).exists() and not os.environ.get("CI"),
     reason="headless Chromium not installed (.ci/run installs it)",
 )
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
+
+
+@needs_chromium
 def test_build_the_seed_map_by_clicks_solve_and_save(server):
     from playwright.sync_api import sync_playwright
 
     url, folder = server
     seed = read_instance(SEED)
-    flags = [
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-    ]
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=flags)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         page = browser.new_page(viewport={"width": 1300, "height": 900})
         errors = []
         page.on("pageerror", lambda e: errors.append(str(e)))
@@ -286,3 +288,52 @@ def test_a_running_colony_streams_its_progress(seed_client):
         time.sleep(0.05)
     assert j["state"] == "done" and len({s["iterations"] for s in seen}) >= 3  # it moved while we watched
     assert all(s["f2"] >= j["result"]["runs"][0]["f2"] - 1e-9 for s in seen)  # best so far, never better
+
+
+def test_project_endpoint_round_trips(tmp_path):
+    inst = read_instance(ROOT / "instances" / "geo" / "powerline.geojson")
+    with TestClient(create_app(Planner(from_instance(inst), inst.origin, tmp_path))) as client:
+        geo = client.post("/api/project", json={"to": "geo", "points": inst.xy.tolist()}).json()["points"]
+        back = client.post("/api/project", json={"to": "local", "points": geo}).json()["points"]
+        assert np.allclose(back, inst.xy, atol=1e-6)
+        assert client.post("/api/project", json={"to": "geo", "points": [["a", 1]]}).status_code == 422
+    with TestClient(create_app(Planner(from_instance(read_instance(SEED)), folder=tmp_path))) as client:
+        assert client.post("/api/project", json={"to": "geo", "points": []}).status_code == 422
+
+
+@needs_chromium
+def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    path = ROOT / "instances" / "geo" / "powerline.geojson"
+    inst = read_instance(path)
+    lonlat = {
+        f["properties"]["id"]: f["geometry"]["coordinates"][:2]
+        for f in json.loads(path.read_text())["features"]
+        if f["geometry"]["type"] == "Point"
+    }
+    planner = Planner(from_instance(inst), inst.origin, tmp_path)
+    srv, thread, url = _serve(planner)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+            page = browser.new_page(viewport={"width": 1300, "height": 900})
+            errors = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(url)
+            page.wait_for_function("layers && layers.waypoints.getLayers().length === 27")
+            shown = page.evaluate(
+                "layers.waypoints.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])"
+            )
+            for (lon, lat), w in zip(shown, inst.ids):
+                assert (lon, lat) == pytest.approx(lonlat[w], abs=1e-9)  # lon/lat as the file gives them
+            page.fill("#uavs", "3")
+            page.select_option("#solver", "greedy")
+            page.click("#solve")
+            page.wait_for_function("document.getElementById('job').textContent.includes('shown after')")
+            assert page.locator("path.route").count() == 3
+            browser.close()
+        assert errors == []
+    finally:
+        srv.should_exit = True
+        thread.join(10)

@@ -321,6 +321,28 @@ def create_app(planner: Planner | None = None) -> FastAPI:
         planner.cancel(job_id)
         return {"job": job_id, "state": planner.jobs[job_id].state if job_id in planner.jobs else "unknown"}
 
+    @app.post("/api/project")
+    async def project(request: Request):
+        """lon/lat <-> the mission's metres, for a geographic mission's display (pyproj, exact)."""
+        from ..geo.projection import Projection
+
+        body = await _json(request)
+        if planner.origin is None:
+            raise InputError("request", "origin", "this mission is in local metres: nothing to project")
+        points = body.get("points")
+        if not isinstance(points, list) or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(v, int | float) for v in p) for p in points
+        ):
+            raise InputError("request", "points", "expected a list of [a, b] number pairs")
+        proj = Projection(*planner.origin)
+        if body.get("to") == "geo":
+            out = proj.to_geo(points) if points else []
+        elif body.get("to") == "local":
+            out = proj.to_local(points) if points else []
+        else:
+            raise InputError("request", "to", "geo or local")
+        return {"points": [[float(a), float(b)] for a, b in out]}
+
     @app.post("/api/save")
     async def save(request: Request):
         body = await _json(request)

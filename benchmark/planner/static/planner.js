@@ -4,13 +4,42 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const map = L.map("map", { crs: L.CRS.Simple, minZoom: -6, maxZoom: 6, zoomSnap: 0.25 });
-const layers = { waypoints: L.layerGroup().addTo(map), obstacles: L.layerGroup().addTo(map),
-                 routes: L.layerGroup().addTo(map), draft: L.layerGroup().addTo(map) };
+// A geographic mission (one with an origin) is shown in longitude/latitude on Leaflet's usual CRS, without
+// tiles; the server projects between lon/lat and the mission's metres (pyproj), cached here per point.
+let map = null, layers = null;
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 let mission = null, draft = [], currentJob = null, shown = null, origin = null;
+const geoOf = new Map();  // "x,y" -> L.latLng, for a geographic mission
 
-const ll = (x, y) => L.latLng(y, x);
+const ll = (x, y) => (origin ? geoOf.get(`${x},${y}`) : L.latLng(y, x));
+
+async function prepare(points) {
+  // fetch the lon/lat of every local point not seen yet (one request), so that ll() can stay synchronous
+  if (!origin) return;
+  const missing = points.filter(([x, y]) => !geoOf.has(`${x},${y}`));
+  if (!missing.length) return;
+  const r = await api("POST", "/api/project", { to: "geo", points: missing });
+  missing.forEach(([x, y], k) => geoOf.set(`${x},${y}`, L.latLng(r.points[k][1], r.points[k][0])));
+}
+
+async function fromView(latlng) {
+  // a clicked position in the mission's metres
+  if (!origin) return [latlng.lng, latlng.lat];
+  const r = await api("POST", "/api/project", { to: "local", points: [[latlng.lng, latlng.lat]] });
+  return r.points[0];
+}
+
+function missionPoints() {
+  const b = mission.map.bounds || [0, 0, 100, 100];
+  const pts = [[b[0], b[1]], [b[2], b[3]]];
+  for (const w of mission.waypoints) pts.push([w.x, w.y]);
+  for (const o of mission.obstacles) {
+    if (o.points) pts.push(...o.points);
+    else if (o.x_from !== undefined) pts.push([o.x_from, o.y], [o.x_to, o.y]);
+    else pts.push(o.from, o.to);
+  }
+  return pts;
+}
 const tool = () => document.querySelector("input[name=tool]:checked").value;
 
 async function api(method, path, body) {
@@ -43,12 +72,14 @@ function missionToForm() {
   $("uavs").value = mission.fleet.sizes[0] || 2;
 }
 
-function fit() {
+async function fit() {
+  await prepare(missionPoints());
   const b = mission.map.bounds || [0, 0, 100, 100];
   map.fitBounds([ll(b[0], b[1]), ll(b[2], b[3])]);
 }
 
-function drawMission(badId) {
+async function drawMission(badId) {
+  await prepare(missionPoints());
   layers.waypoints.clearLayers();
   layers.obstacles.clearLayers();
   const b = mission.map.bounds;
@@ -75,10 +106,10 @@ function drawMission(badId) {
 function startDrag(w, marker, e) {
   map.dragging.disable();
   const move = (ev) => marker.setLatLng(ev.latlng);
-  const up = (ev) => {
+  const up = async (ev) => {
     map.off("mousemove", move); map.off("mouseup", up); map.dragging.enable();
-    const p = ev.latlng;
-    const [x, y] = snap(p.lng, p.lat);
+    const [px, py] = await fromView(ev.latlng);
+    const [x, y] = snap(px, py);
     if (x !== w.x || y !== w.y) { w.x = x; w.y = y; edited(); }
   };
   map.on("mousemove", move); map.on("mouseup", up);
@@ -104,8 +135,9 @@ function snap(x, y) {
   return [round(x0 + Math.round((x - x0) / r) * r), round(y0 + Math.round((y - y0) / r) * r)];
 }
 
-map.on("click", (e) => {
-  const [x, y] = snap(e.latlng.lng, e.latlng.lat), t = tool();
+async function mapClick(e) {
+  const [px, py] = await fromView(e.latlng);
+  const [x, y] = snap(px, py), t = tool();
   if (t === "waypoint") {
     const id = mission.waypoints.reduce((a, w) => Math.max(a, w.id), 0) + 1;
     mission.waypoints.push({ id, x, y });
@@ -113,13 +145,14 @@ map.on("click", (e) => {
     edited();
   } else if (t === "wall" || t === "polygon") {
     draft.push([x, y]);
+    await prepare([[x, y]]);
     L.circleMarker(ll(x, y), { radius: 3, color: "#444" }).addTo(layers.draft);
     if (t === "wall" && draft.length === 2) {
       mission.obstacles.push({ from: draft[0], to: draft[1] });
       draft = []; layers.draft.clearLayers(); edited();
     }
   }
-});
+}
 
 $("close-polygon").onclick = () => {
   if (draft.length >= 3) mission.obstacles.push({ points: draft });
@@ -139,7 +172,7 @@ async function edited() {
     if (byId) bad = Number(byId[1]);
     else if (byIndex && mission.waypoints[Number(byIndex[1])]) bad = mission.waypoints[Number(byIndex[1])].id;
   }
-  drawMission(bad);
+  await drawMission(bad);
 }
 
 function solveBody() {
@@ -174,7 +207,8 @@ async function runJob(path, body, done) {
   currentJob = null;
 }
 
-function drawRoutes(run) {
+async function drawRoutes(run) {
+  await prepare(run.paths.flat());
   layers.routes.clearLayers();
   shown = run;
   run.paths.forEach((path, k) => {
@@ -250,9 +284,13 @@ window.addEventListener("beforeunload", () => { if (currentJob) navigator.sendBe
 (async () => {
   const r = await api("GET", "/api/mission");
   mission = r.mission; origin = r.origin;
+  map = L.map("map", origin ? { minZoom: 1, maxZoom: 22 } : { crs: L.CRS.Simple, minZoom: -6, maxZoom: 6, zoomSnap: 0.25 });
+  layers = { waypoints: L.layerGroup().addTo(map), obstacles: L.layerGroup().addTo(map),
+             routes: L.layerGroup().addTo(map), draft: L.layerGroup().addTo(map) };
+  map.on("click", mapClick);
   for (const s of r.solvers) { const o = document.createElement("option"); o.textContent = s; $("solver").appendChild(o); }
   $("solver").value = "aco";
   if (origin) $("origin").value = origin.join(",");
-  missionToForm(); fit(); drawMission(null);
+  missionToForm(); await fit(); await drawMission(null);
   if (mission.waypoints.length) edited();
 })();
