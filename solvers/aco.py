@@ -643,7 +643,7 @@ class AcoSolver(Solver):
         if not len(arch_f):
             return SolveResult(
                 [],
-                "infeasible",
+                "no_solution",
                 history=history,
                 info={"iterations": len(hist), "reason": "no ant found routes within max_flight_time"},
             )

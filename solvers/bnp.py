@@ -24,6 +24,7 @@ DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
 
 
 class BnpSolver(Solver):
+    proves_infeasibility = True
     name = "bnp"
 
     def __init__(

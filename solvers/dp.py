@@ -151,6 +151,7 @@ def _route(path, c, start, end, tasks, s):
 
 
 class DpSolver(Solver):
+    proves_infeasibility = True
     """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
 
     name = "dp"

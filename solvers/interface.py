@@ -19,7 +19,9 @@ from .instance import MAX_UAVS
 from .problem import Problem, Route
 
 OBJECTIVES = ("sum", "max")  # f1 (eq. 2) or f2 (eq. 3)
-STATUSES = ("optimal", "feasible", "timeout", "infeasible", "error")
+STATUSES = ("optimal", "feasible", "timeout", "infeasible", "no_solution", "error")
+# infeasible: proved that no solution exists (an exact solver, or a waypoint whose round trip alone breaks
+# the flight-time limit); no_solution: a heuristic found none within its budget, which proves nothing
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,7 @@ class SolveResult:
 
 class Solver(ABC):
     name: str = ""
+    proves_infeasibility = False  # exact solvers: their `infeasible` is a proof; a heuristic's is not
 
     def solve(
         self, problem: Problem, n_uavs: int, objective: str = "sum", budget: Budget = Budget(), seed: int = 0
@@ -63,7 +66,10 @@ class Solver(ABC):
         setup_time = self.setup()
         rng = np.random.default_rng(seed)
         t0 = time.perf_counter()
-        if problem.tasks:
+        unreachable = _beyond_the_limit(problem)
+        if unreachable is not None:  # checkable directly: no solver needs to search
+            result = SolveResult([], "infeasible", info={"reason": unreachable})
+        elif problem.tasks:
             result = self._solve(problem, n_uavs, objective, budget, rng)
         else:  # nothing to visit: every UAV flies start -> end, the only solution there is
             routes = idle_routes(problem, n_uavs)
@@ -72,6 +78,9 @@ class Solver(ABC):
         result.wall_time = time.perf_counter() - t0
         result.setup_time = setup_time
         _honest_status(problem, n_uavs, result)
+        if not self.proves_infeasibility and unreachable is None and not result.routes:
+            if result.status in ("infeasible", "timeout"):  # a search that found nothing proves nothing
+                result.status = "no_solution"
         return result
 
     def setup(self) -> float:
@@ -95,8 +104,23 @@ def idle_routes(problem: Problem, n_uavs: int) -> list[Route]:
     return [[problem.start, problem.end] for _ in range(n_uavs)]
 
 
+def _beyond_the_limit(problem: Problem) -> str | None:
+    """Why no solution can exist, when one waypoint's round trip start -> k -> end alone breaks the
+    flight-time limit; None otherwise."""
+    limit, c = problem.max_route_length, problem.matrix
+    if limit is None:
+        return None
+    for k in problem.tasks:
+        trip = c[problem.start, k] + c[k, problem.end]
+        if trip > limit * (1 + 1e-6):
+            return (f"waypoint {problem.ids[k]}: its round trip alone ({trip:.6g} m) exceeds the flight-time "
+                    f"limit ({limit:.6g} m)")  # fmt: skip
+    return None
+
+
 def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
-    """No solver may call routes feasible that break the flight-time limit or eq. 9."""
+    """No solver may call routes feasible that break the flight-time limit or eq. 9: such routes are no
+    solution (and prove nothing)."""
     if result.status not in ("optimal", "feasible") or not result.routes:
         return
     lengths = [problem.route_length(r) for r in result.routes]
@@ -107,7 +131,7 @@ def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
         reason = "the routes break eq. 9 (f1 >= N_v / 2 * f2)"
     else:
         return
-    result.status = "infeasible"
+    result.status = "no_solution"
     result.info["reason"] = "; ".join(filter(None, [result.info.get("reason"), reason]))
 
 

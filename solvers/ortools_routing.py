@@ -89,19 +89,6 @@ class OrToolsSolver(Solver):
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult:
         t0 = time.perf_counter()
-        limit = problem.max_route_length
-        if limit is not None:
-            c, s, t = problem.matrix, problem.start, problem.end
-            too_far = [k for k in problem.tasks if c[s, k] + c[k, t] > limit * (1 + 1e-9)]
-            if too_far:
-                return SolveResult(
-                    [],
-                    "infeasible",
-                    info={
-                        "reason": f"waypoint {problem.ids[too_far[0]]}: "
-                        "start -> it -> end exceeds max_flight_time"
-                    },
-                )
         total = budget.time_limit or self.default_time_limit
         strategies = self.strategies or list(
             STRATEGIES if objective == "sum" and self.weight is None else MINMAX_STRATEGIES
@@ -124,12 +111,9 @@ class OrToolsSolver(Solver):
                 if best is None or key(f) < key(problem.objectives(best)):
                     best = routes
         info = {"scale": scale, "strategies": strategies, "statuses": statuses}
-        if best is None:
-            infeasible = "ROUTING_INFEASIBLE" in statuses
-            info["reason"] = (
-                "no solution within max_flight_time" if infeasible else "no solution in the time limit"
-            )
-            return SolveResult([], "infeasible" if infeasible else "timeout", history=history, info=info)
+        if best is None:  # OR-Tools' own "infeasible" is a search that ended without one, not a proof
+            info["reason"] = "OR-Tools found no solution within max_flight_time and the time limit"
+            return SolveResult([], "no_solution", history=history, info=info)
         f1, f2 = problem.objectives(best)
         status = "optimal" if statuses and all(s == "ROUTING_OPTIMAL" for s in statuses) else "feasible"
         return SolveResult(best, status, f1=f1, f2=f2, history=history, info=info)

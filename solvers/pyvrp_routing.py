@@ -104,7 +104,9 @@ class PyVrpSolver(Solver):
         share = seconds if objective == "sum" else seconds / (self.probes + 1)
         best = self._run(problem, n_uavs, limit, share, seed)
         if best is None:
-            return SolveResult([], "infeasible", info={"reason": "PyVRP found no complete feasible solution"})
+            return SolveResult(
+                [], "no_solution", info={"reason": "PyVRP found no complete feasible solution"}
+            )
         history = [(time.perf_counter() - t0, *problem.objectives(best))]
         if objective == "max":
             lo = problem.round_trip

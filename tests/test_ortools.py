@@ -68,7 +68,7 @@ def test_flight_time_limit(tmp_path):
     assert validate(ok, r.routes, 3).valid and max(ok.route_length(x) for x in r.routes) <= f2 * 1.05 + 1e-9
     tight = Problem(replace(inst, fleet=replace(inst.fleet, speed=1.0, max_flight_time=1.0)), base.costs)
     r = get_solver("ortools").solve(tight, 3, "sum", Budget(time_limit=0.5))
-    assert r.status == "infeasible" and "exceeds max_flight_time" in r.info["reason"] and not r.routes
+    assert r.status == "infeasible" and "round trip alone" in r.info["reason"] and not r.routes
 
 
 def test_bad_parameters():

@@ -137,6 +137,22 @@ def test_no_solver_calls_routes_feasible_that_break_the_limit(problem, name):
     exact = get_solver("ilp-highs").solve(problem, 2, "max", Budget(time_limit=60))
     limited = _limited(problem, exact.f2 * 0.99 / problem.speed)  # below the min-max optimum: infeasible
     r = get_solver(name).solve(limited, 2, "max", Budget(time_limit=1, iterations=20), seed=1)
-    assert r.status == "infeasible" or not r.routes
+    assert r.status == "no_solution"  # a heuristic proves nothing: not "infeasible"
     if r.routes:
         assert not validate(limited, r.routes, 2).valid
+
+
+@pytest.mark.parametrize("name", ["greedy", "aco", "aco-ls", "ortools", "pyvrp", "dp", "ilp-highs"])
+def test_statuses_under_a_limit_no_solver_can_meet(problem, name):
+    """Below the min-max optimum: exact solvers prove `infeasible`, heuristics say `no_solution`; below one
+    waypoint's own round trip every solver says `infeasible` (checkable directly), with the reason."""
+    exact = get_solver("dp").solve(problem, 2, "max")
+    below = _limited(problem, exact.f2 * 0.99 / problem.speed)
+    r = get_solver(name).solve(below, 2, "max", Budget(time_limit=2, iterations=20), seed=1)
+    exact_solver = get_solver(name).proves_infeasibility
+    assert r.status == ("infeasible" if exact_solver else "no_solution"), (r.status, r.info)
+    c = problem.matrix
+    trip = max(c[problem.start, k] + c[k, problem.end] for k in problem.tasks)
+    unreachable = _limited(problem, 0.9 * trip / problem.speed)
+    r = get_solver(name).solve(unreachable, 2, "max", Budget(time_limit=2, iterations=20), seed=1)
+    assert r.status == "infeasible" and "round trip alone" in r.info["reason"] and not r.routes

@@ -105,6 +105,10 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             "worst certified gap %": g.certified_gap_pct.max(),
             "at reference %": g.apply(lambda x: 100 * (x.gap_pct < 1e-6).mean(), include_groups=False),
             "success %": g.success.mean() * 100,
+            # a heuristic that found nothing (a failure of the solver, not of the instance)
+            "no solution %": g.apply(
+                lambda x: 100 * (x.status == "no_solution").mean(), include_groups=False
+            ),
             "median time s": g.wall_time.median(),
             "median setup s": g.setup_time.median(),  # one-off per process, not in the time
         }

@@ -32,6 +32,7 @@ STARTS = ("aco-ls", "greedy", "none")
 
 
 class IlpSolver(Solver):
+    proves_infeasibility = True
     backend = "highs"
 
     def __init__(

@@ -196,7 +196,7 @@ async function runJob(path, body, done) {
       $("job").textContent = `${j.kind}: ${j.state}${p}, ${j.elapsed.toFixed(1)} s`;
       if (j.state === "error") { $("solve-error").textContent = j.error.reason; break; }
       if (j.state !== "running") {
-        if (j.state === "done") { done(j.result); $("job").textContent += ` · shown after ${((performance.now() - t0) / 1000).toFixed(2)} s`; }
+        if (j.state === "done") { await done(j.result); $("job").textContent += ` · shown after ${((performance.now() - t0) / 1000).toFixed(2)} s`; }
         break;
       }
       await new Promise((r) => setTimeout(r, 25));
@@ -249,7 +249,7 @@ function scatter(points, xKey, yKey, onClick, caption) {
 
 $("solve").onclick = () => runJob("/api/solve", solveBody(), (res) => drawRoutes(res.runs[0]));
 $("cancel").onclick = () => { if (currentJob) api("POST", `/api/jobs/${currentJob}/cancel`); };
-$("front").onclick = () => runJob("/api/front", solveBody(), (res) => {
+$("front").onclick = () => runJob("/api/front", solveBody(), async (res) => {
   const run = res.runs[0];
   const pts = run.archive.length ? run.archive : [run];
   scatter(pts, "f1", "f2", (p) => drawRoutes({ ...run, ...p, status: run.status, valid: run.valid }),
