@@ -558,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--suite",
         action="append",
-        choices=("mtsplib", "mils200", "seed", "fronts", "exact", "bounds"),
+        choices=("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits"),
         required=True,
     )
     c.add_argument(

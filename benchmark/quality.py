@@ -31,7 +31,9 @@ from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
-SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds")
+SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits")
+LIMIT_MAPS = (12, 15, 18, 21)  # waypoints of the generated open maps (10, 13, 16, 19 tasks), N_v = 3
+LIMIT_FACTORS = (1.00, 1.03, 1.10)  # flight-time limit / the exact min-max optimum
 
 
 def suite_jobs(suite: str) -> list[tuple[str, int]]:
@@ -146,6 +148,42 @@ def exact_suite(solver: str, params: dict, seconds: float) -> None:
         )
 
 
+def limits_suite(solver: str, params: dict, seconds: float, seeds: int = 10) -> None:
+    """Constrained search: generated obstacle maps (10-19 tasks, N_v = 3, open routes), a flight-time
+    limit of LIMIT_FACTORS x the exact min-max optimum, `seeds` runs each for f1 (sum): the share of runs
+    that find a solution within the limit and their f1 gap to the exact constrained optimum (`dp`)."""
+    from dataclasses import replace
+
+    print(f"limits: {solver} {params or ''}, {seconds:g} s a run, {seeds} seeds, N_v = 3 · {machine()}")
+    print(f"{'map':<26} {'limit':>6} {'feasible':>9} {'median f1 gap %':>16} {'worst %':>8} {'median s':>9}")
+    dp, found, gaps = get_solver("dp"), [], []
+    for n in LIMIT_MAPS:
+        base = generated_problem(n, n, False)
+        free = dp.solve(base, 3, "max").f2
+        for factor in LIMIT_FACTORS:
+            fleet = replace(base.instance.fleet, max_flight_time=factor * free * (1 + 1e-9) / base.speed)
+            problem = Problem(replace(base.instance, fleet=fleet), base.costs)
+            optimum = dp.solve(problem, 3, "sum").f1
+            row, times = [], []
+            for seed in range(seeds):
+                res = get_solver(solver, **params).solve(problem, 3, "sum", Budget(time_limit=seconds), seed)
+                ok = bool(res.routes) and validate(problem, res.routes, 3).valid
+                found.append(ok)
+                times.append(res.wall_time)
+                if ok:
+                    row.append((problem.objectives(res.routes)[0] - optimum) / optimum * 100)
+            gaps += row
+            median = statistics.median(row) if row else float("nan")
+            worst = max(row) if row else float("nan")
+            label = f"generated {n - 2} tasks (seed {n})"
+            print(f"{label:<26} {factor:>6.2f} {len(row):>5} / {seeds} {median:>16.3f} {worst:>8.3f} "
+                  f"{statistics.median(times):>9.2f}", flush=True)  # fmt: skip
+    median, worst = (statistics.median(gaps), max(gaps)) if gaps else (float("nan"), float("nan"))
+    share = 100 * sum(found) / len(found)
+    print(f"feasible in {share:.1f} % of {len(found)} runs; median f1 gap {median:.3f} % (worst {worst:.3f} %) "
+          "to the exact constrained optimum")  # fmt: skip
+
+
 def bound_job(file: str, m: int, upper: float, seconds: float) -> dict:
     from solvers.bounds import check, lower_bound
 
@@ -189,6 +227,8 @@ def main(args) -> int:
         fronts_suite(args.solver, params)
     if "exact" in args.suite:
         exact_suite(args.solver, params, args.time_limit)
+    if "limits" in args.suite:
+        limits_suite(args.solver, params, args.time_limit)
     jobs = [job for suite in args.suite if suite in ("mtsplib", "mils200") for job in suite_jobs(suite)]
     if not jobs:
         return 0
