@@ -180,8 +180,8 @@ def limits_suite(solver: str, params: dict, seconds: float, seeds: int = 10) -> 
                   f"{statistics.median(times):>9.2f}", flush=True)  # fmt: skip
     median, worst = (statistics.median(gaps), max(gaps)) if gaps else (float("nan"), float("nan"))
     share = 100 * sum(found) / len(found)
-    print(f"feasible in {share:.1f} % of {len(found)} runs; median f1 gap {median:.3f} % (worst {worst:.3f} %) "
-          "to the exact constrained optimum")  # fmt: skip
+    print(f"feasible in {share:.1f} % of {len(found)} runs; median f1 gap {median:.3f} % "
+          f"(worst {worst:.3f} %) to the exact constrained optimum")  # fmt: skip
 
 
 def bound_job(file: str, m: int, upper: float, seconds: float) -> dict:
