@@ -24,8 +24,13 @@ Readings of what the paper leaves open (parameters where a reader may want the o
 - Links out of the start depot and into the end depot are reinforced (`reinforce_depot_links`), as in
   Necula et al.; an idle UAV's start -> end link counts as one.
 - Pheromone is directed (tau[j, k] for flying j -> k): routes run from start to end.
-- The flight-time limit is respected by construction: an ant may only take a task it can still fly to
-  and return from to the end depot within the limit, and only such ants are chosen in eq. 10.
+- The flight-time limit (which the paper does not have) is respected by construction where it can be: an
+  ant may only take a task it can still fly to and return from to the end depot within the limit, and
+  only such ants are chosen in eq. 10. When no ant can take any task, the construction is not thrown
+  away: the remaining tasks go, nearest first, to the UAV whose route then ends shortest, and that
+  solution is repaired by the min-max local search (relocate, swap and 2-opt moves that shorten the
+  longest route, in `aco` too); it joins the archive only if the repair brings every route within the
+  limit. Only feasible solutions enter the archive and deposit pheromone.
 
 `aco-ls` is the same colony plus local search on each iteration's best constructed solution (on all 24
 constructions, 1000 iterations at 200 waypoints took 84 s instead of 5.7 s): 2-opt inside routes and
@@ -144,7 +149,8 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
                     if length[a] + c[pos[a], j] + c[j, t] <= limit:
                         can[a] = True
                         break
-            if not can.any():
+            if not can.any():  # stuck: keep the partial solution, finish it with a measured violation
+                _finish(c, t, m, free, n_free, rt, cnt, length, pos)
                 return False
         r = _random(rs)  # eq. 10
         if r < q0:  # the ant of least partial cost (eq. 11)
@@ -203,6 +209,30 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
         tau2[i, t] = (1 - rho) * tau2[i, t] + rho * tau0_2
         w[i, t] = _weight(eta_b, tau1, tau2, i, t, a1, a2)
     return True
+
+
+@njit(cache=True)
+def _finish(c, t, m, free, n_free, rt, cnt, length, pos):
+    """Complete a construction the flight-time limit made stuck: each remaining task, nearest first,
+    goes to the UAV whose route then ends shortest (the violation grows least); lengths end at the depot."""
+    while n_free > 0:
+        best, ba, bf = np.inf, 0, 0
+        for f in range(n_free):
+            k = free[f]
+            for a in range(m):
+                v = length[a] + c[pos[a], k] + c[k, t]
+                if v < best:
+                    best, ba, bf = v, a, f
+        k = free[bf]
+        rt[ba, cnt[ba]] = k
+        cnt[ba] += 1
+        length[ba] += c[pos[ba], k]
+        pos[ba] = k
+        n_free -= 1
+        for f in range(bf, n_free):
+            free[f] = free[f + 1]
+    for a in range(m):
+        length[a] += c[pos[a], t]
 
 
 @njit(cache=True)
@@ -497,6 +527,9 @@ def _colony(
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
+            if not ok[g]:  # repair: min-max descent (moves out of the longest route) on the completed one
+                _local_search(c, s, t, m, g_rt[g], g_cnt[g], g_len[g], True, np.inf, np.inf, *tmp)
+                ok[g] = g_len[g].max() <= limit + 1e-9
         if ls_mode > 0:  # the iteration's best construction, towards the active objective
             best, best_v = -1, np.inf
             for g in range(n_groups):

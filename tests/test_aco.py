@@ -289,3 +289,46 @@ def test_setup_is_paid_once_per_process_and_reported_apart():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     first, second, other = eval(out)
     assert first > 0 and second == 0.0 and other > 0  # per solver class, once per process
+
+
+def test_a_stuck_construction_is_finished_then_repaired_never_worse(seed_problem):
+    """Under a limit the construction may get stuck: `_finish` places every remaining task (each once,
+    lengths measured to the end depot), and the repair (min-max descent) never lengthens the longest
+    route, so it never worsens the violation."""
+    p, rng = seed_problem, np.random.default_rng(3)
+    c, m = p.matrix, 3
+    for _ in range(10):
+        tasks = np.asarray(rng.permutation(p.tasks), dtype=np.int64)
+        k = int(rng.integers(0, len(tasks)))  # the first k tasks placed by a stuck construction
+        rt, cnt = np.zeros((m, len(tasks)), dtype=np.int64), np.zeros(m, dtype=np.int64)
+        length, pos = np.zeros(m), np.full(m, p.start, dtype=np.int64)
+        for j in tasks[:k]:
+            a = int(rng.integers(0, m))
+            rt[a, cnt[a]], length[a], pos[a] = j, length[a] + c[pos[a], j], j
+            cnt[a] += 1
+        free = np.r_[tasks[k:], np.zeros(k, dtype=np.int64)]
+        aco._finish(c, p.end, m, free, len(tasks) - k, rt, cnt, length, pos)
+        routes = _routes(p, rt, cnt)
+        assert validate(p, routes, m).valid and np.allclose(length, [p.route_length(r) for r in routes])
+        worst = length.max()
+        aco._local_search(c, p.start, p.end, m, rt, cnt, length, True, np.inf, np.inf, *_scratch(rt))
+        assert validate(p, _routes(p, rt, cnt), m).valid and length.max() <= worst + 1e-9
+
+
+def test_the_colony_finds_solutions_at_a_limit_equal_to_the_min_max_optimum():
+    """The class of the reported failure: a limit at the exact min-max optimum, where constructions get
+    stuck; measured before the repair: aco-ls feasible in 2 of 10 runs on this map, now 10 of 10."""
+    from dataclasses import replace
+
+    from benchmark.library.generate import generated_problem
+
+    base = generated_problem(15, 15, False)  # 13 tasks, open routes, grid model
+    optimum = get_solver("dp").solve(base, 3, "max").f2
+    fleet = replace(base.instance.fleet, max_flight_time=optimum * (1 + 1e-9) / base.speed)
+    p = Problem(replace(base.instance, fleet=fleet), base.costs)
+    for name in ("aco-ls", "aco"):
+        found = 0
+        for seed in range(5):
+            r = get_solver(name).solve(p, 3, "sum", Budget(time_limit=0.5), seed)
+            found += r.status == "feasible" and validate(p, r.routes, 3).valid
+        assert found >= 4, name
