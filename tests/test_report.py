@@ -216,3 +216,25 @@ def test_certified_gaps_use_shipped_lower_bounds_and_proven_values():
     for m, f2 in ((2, 230.0), (7, 113.0)):  # proven optima are their own lower bounds
         assert refs[("eil51", m)].proven
         assert gaps[m] == pytest.approx((f2 - refs[("eil51", m)].value) / refs[("eil51", m)].value * 100)
+
+
+def test_summary_counts_no_solution_apart_as_a_failure_of_the_solver():
+    import pandas as pd
+
+    from benchmark.report.analysis import summary
+
+    runs = pd.DataFrame(
+        {
+            "instance": ["instances/seed/aguiar16.toml"] * 4,
+            "solver": ["aco"] * 4,
+            "objective": ["sum"] * 4,
+            "status": ["feasible", "no_solution", "feasible", "no_solution"],
+            "success": [True, False, True, False],
+            "gap_pct": [0.0, None, 1.0, None],
+            "certified_gap_pct": [None] * 4,
+            "wall_time": [0.1] * 4,
+            "setup_time": [0.0] * 4,
+        }
+    )
+    row = summary(runs).iloc[0]
+    assert row["no solution %"] == 50 and row["success %"] == 50
