@@ -199,6 +199,16 @@ FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
 
 
+def _open(p, url):
+    """Headless Chromium on the planner's page: (browser, page, the page's uncaught errors)."""
+    browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+    page = browser.new_page(viewport={"width": 1300, "height": 900})
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    return browser, page, errors
+
+
 @needs_chromium
 def test_build_the_seed_map_by_clicks_solve_and_save(server):
     from playwright.sync_api import sync_playwright
@@ -206,11 +216,7 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
     url, folder = server
     seed = read_instance(SEED)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        page = browser.new_page(viewport={"width": 1300, "height": 900})
-        errors = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(url)
+        browser, page, errors = _open(p, url)
         page.wait_for_function("document.querySelectorAll('#solver option').length > 0")
         for field, value in (
             ("#bounds", "0,0,14,10"),
@@ -316,11 +322,7 @@ def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
     srv, thread, url = _serve(planner)
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-            page = browser.new_page(viewport={"width": 1300, "height": 900})
-            errors = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(url)
+            browser, page, errors = _open(p, url)
             page.wait_for_function("layers && layers.waypoints.getLayers().length === 27")
             shown = page.evaluate(
                 "layers.waypoints.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])"
