@@ -226,13 +226,10 @@ def cmd_solve(args) -> int:
 
 
 def _export(problem: Problem, routes, args, quiet: bool) -> None:
-    """--export: the flight plans of valid routes, read back and checked."""
-    from .geo.plans import check_plans, export_plans
+    """--export: the flight plans of valid routes (read back and checked by `export_plans`)."""
+    from .geo.plans import export_plans
 
     files = export_plans(problem, routes, args.export, args.origin, args.margin)
-    problems = check_plans(problem, [f for f in files if f.suffix == ".plan"], args.origin, args.margin)
-    if problems:
-        raise InputError(args.export, "export", "the exported plans do not check: " + "; ".join(problems))
     if not quiet:
         print(f"exported {len(files)} files to {args.export} (plans read back: every segment clear)")
 
@@ -361,9 +358,8 @@ def cmd_export_plan(args) -> int:
     row = df.sort_values(["f1" if args.objective == "sum" else "f2", "wall_time"]).iloc[0]
     inst = read_instance(row["instance"])
     problem = Problem.from_instance(inst, row["model"])
-    index = {w: k for k, w in enumerate(inst.ids)}
     try:
-        routes = [[index[w] for w in route] for route in row["routes"]]
+        routes = problem.from_ids(row["routes"])
     except KeyError:
         raise InputError(
             row["instance"], "waypoints", "the file no longer has the stored routes' ids"

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .aco import AcoLsSolver
 from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
 from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult
 from .problem import Problem
+from .starts import start_routes
 
 STARTS = ("aco-ls", "greedy")
 DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
@@ -42,19 +42,6 @@ class BnpSolver(Solver):
             raise InputError(self.name, "ng_size", f"must be an integer in [1, 16], got {ng_size!r}")
         self.warm, self.gap, self.resolution, self.ng_size = warm_start, gap, resolution, ng_size
 
-    def _start(self, problem: Problem, n_uavs: int, limit: float, rng: np.random.Generator):
-        if self.warm == "greedy":
-            routes = greedy_routes(problem, n_uavs, rng)
-        elif self.warm == "aco-ls":
-            seed = int(rng.integers(2**31))
-            routes = AcoLsSolver().solve(problem, n_uavs, "max", Budget(0.1 * limit, 300), seed).routes
-        else:
-            routes = self.warm
-        cap = problem.max_route_length
-        if not routes or (cap is not None and max(map(problem.route_length, routes)) > cap):
-            return None
-        return routes
-
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult:
@@ -63,7 +50,7 @@ class BnpSolver(Solver):
         if problem.balance:
             raise InputError(self.name, "balance", "bnp does not take eq. 9 (--balance): use ilp-highs")
         limit = budget.time_limit if budget.time_limit is not None else DEFAULT_LIMIT
-        start = self._start(problem, n_uavs, limit, rng)
+        start = start_routes(problem, n_uavs, "max", self.warm, limit, rng)
         if start is None and problem.max_route_length is None:
             start = greedy_routes(problem, n_uavs, rng)  # any solution is feasible without a limit
         proof = prove(problem, n_uavs, start, max(0.01, 0.9 * limit), self.gap, self.resolution, self.ng_size)

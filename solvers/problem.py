@@ -80,3 +80,8 @@ class Problem:
 
     def to_ids(self, routes: list[Route]) -> list[list[int]]:
         return [[self.ids[k] for k in r] for r in routes]
+
+    def from_ids(self, routes: list[list[int]]) -> list[Route]:
+        """Routes of waypoint ids as index routes; KeyError names an id the instance does not have."""
+        index = {w: k for k, w in enumerate(self.ids)}
+        return [[index[w] for w in r] for r in routes]

@@ -29,7 +29,7 @@ from pydantic import ValidationError
 from solvers.errors import InputError
 from solvers.instance import Instance
 
-from ..library.readers import _build, _Fleet, _InstanceFile, _Strict, schema_error
+from ..library.readers import _Fleet, _Strict, instance_from_dict, schema_error
 from .projection import Projection
 
 ROLES = ("start", "end", "depot")
@@ -226,11 +226,7 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
         "obstacles": [o for g in geoms for o in _obstacle_specs(g)],
         "fleet": mission.fleet.model_dump(),
     }
-    try:
-        parsed = _InstanceFile.model_validate(spec)
-    except ValidationError as e:
-        raise schema_error(src, e) from None
-    return dataclasses.replace(_build(parsed, src), origin=proj.origin)
+    return dataclasses.replace(instance_from_dict(spec, src), origin=proj.origin)
 
 
 def _geometry(src: str, f: _Feature):

@@ -76,7 +76,8 @@ def export_plans(
     origin: tuple[float, float, float] | None = None,
     margin: float = 0.0,
 ) -> list[Path]:
-    """Write every file of the module docstring into `folder` (made if missing); returns their paths."""
+    """Write every file of the module docstring into `folder` (made if missing), read the plans back with
+    `check_plans` (a failure is an InputError) and return the files' paths."""
     inst = problem.instance
     origin = origin or inst.origin
     if origin is None:
@@ -103,6 +104,9 @@ def export_plans(
     features = _features(problem, routes, paths, proj, fences)
     written.append(_write(folder / "routes.geojson", json.dumps(features, indent=1)))
     written.append(_write(folder / "routes.kml", _kml(problem, features)))
+    bad = check_plans(problem, [f for f in written if f.suffix == ".plan"], origin, margin)
+    if bad:
+        raise InputError(folder, "export", "the exported plans do not check: " + "; ".join(bad))
     return written
 
 

@@ -179,6 +179,16 @@ def read_toml(path: Path) -> Instance:
     return _build(load_toml(path, _InstanceFile), str(path))
 
 
+def instance_from_dict(raw: dict, src: str) -> Instance:
+    """An instance from the TOML schema's data (a geographic mission projected, the planner's edit), with
+    the same checks and one-line errors as a TOML file."""
+    try:
+        spec = _InstanceFile.model_validate(raw)
+    except ValidationError as e:
+        raise schema_error(src, e) from None
+    return _build(spec, src)
+
+
 def _fail(src: str, field: str, reason: str):
     raise InputError(src, field, reason)
 

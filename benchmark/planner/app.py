@@ -31,6 +31,7 @@ from solvers.problem import Problem
 from solvers.registry import SOLVERS
 
 from .. import ROOT
+from ..geo.plans import export_plans, flown_paths
 from ..library.readers import read_instance
 from ..runner.worker import WorkerProcess
 from . import mission as missions
@@ -111,17 +112,9 @@ class Planner:
     def _with_paths(self, path: Path, specs: list[dict], results: list[dict]) -> dict:
         """Each result's routes as the polylines actually flown (the cost model's path of every leg)."""
         problem = Problem.from_instance(read_instance(path))  # the mission as it was solved
-        index = {w: k for k, w in enumerate(problem.ids)}
 
         def paths(routes):
-            out = []
-            for route in routes:
-                r = [index[w] for w in route]
-                pts = [problem.instance.xy[r[0]].tolist()]
-                for a, b in zip(r[:-1], r[1:]):
-                    pts += problem.costs.path(a, b)[1:].tolist()
-                out.append(pts)
-            return out
+            return [p.tolist() for p in flown_paths(problem, problem.from_ids(routes))]
 
         runs = []
         for spec, res in zip(specs, results):
@@ -352,19 +345,16 @@ def create_app(planner: Planner | None = None) -> FastAPI:
 
     @app.post("/api/export")
     async def export(request: Request):
-        from ..geo.plans import check_plans, export_plans
-
         body = await _json(request)
         problem = missions.check(planner.mission)
-        index = {w: k for k, w in enumerate(problem.ids)}
-        routes = [[index[w] for w in r] for r in body.get("routes") or []]
+        try:
+            routes = problem.from_ids(body.get("routes") or [])
+        except (KeyError, TypeError):
+            raise InputError("request", "routes", "routes of the mission's waypoint ids expected") from None
         folder = Path(body.get("folder") or "plans")
         folder = folder if folder.is_absolute() else planner.folder / folder
         origin = tuple(body["origin"]) if body.get("origin") else planner.origin
         files = export_plans(problem, routes, folder, origin)
-        bad = check_plans(problem, [f for f in files if f.suffix == ".plan"], origin)
-        if bad:
-            raise InputError(folder, "export", "; ".join(bad))
         return {"files": [str(f) for f in files]}
 
     @app.post("/api/experiment")

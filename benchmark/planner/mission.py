@@ -11,13 +11,12 @@ from pathlib import Path
 import numpy as np
 import shapely
 import tomli_w
-from pydantic import ValidationError
 
 from solvers.errors import InputError
 from solvers.instance import Instance
 from solvers.problem import Problem
 
-from ..library.readers import _build, _InstanceFile, schema_error
+from ..library.readers import instance_from_dict
 
 SOURCE = "mission"  # how errors name the edited mission
 
@@ -40,11 +39,7 @@ def empty() -> dict:
 
 def to_instance(mission: dict) -> Instance:
     """The mission as a validated instance, or the `InputError` that `uavbench check` would give."""
-    try:
-        spec = _InstanceFile.model_validate(mission)
-    except ValidationError as e:
-        raise schema_error(SOURCE, e) from None
-    return _build(spec, SOURCE)
+    return instance_from_dict(mission, SOURCE)
 
 
 def check(mission: dict) -> Problem:
@@ -88,11 +83,8 @@ def from_instance(inst: Instance) -> dict:
 def to_toml(mission: dict) -> str:
     """TOML text that `uavbench check` accepts and reads back as the same instance."""
     to_instance(mission)  # only valid missions are written
-    return tomli_w.dumps({k: v for k, v in mission.items() if v not in (None, [], "")} | _required(mission))
-
-
-def _required(mission: dict) -> dict:
-    return {k: mission[k] for k in ("waypoints", "fleet", "map", "depots") if k in mission}
+    required = ("name", "map", "depots", "waypoints", "fleet")  # empty optional fields are left out
+    return tomli_w.dumps({k: v for k, v in mission.items() if k in required or v not in (None, [], "")})
 
 
 def save(mission: dict, path: str | Path) -> Path:

@@ -224,11 +224,9 @@ def _instance_blocks(
                 ):
                     best = s.loc[s.f2.idxmin()]
                     fpath, src = w.figure(f"{tag}-{solver}-routes")
-                    idx = {wid: k for k, wid in enumerate(inst.ids)}
-                    routes = [[idx[x] for x in route] for route in best.routes]
                     plot_routes(
                         problem,
-                        routes,
+                        problem.from_ids(best.routes),
                         fpath,
                         f"{inst.name} · {model} · N_v={m} · {solver} · f1={best.f1:.2f} f2={best.f2:.2f}",
                     )

@@ -124,7 +124,7 @@ def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_
             continue  # pruned: L(pi) > N_v T, exactly
         if out.outcome == "timeout":
             return _Search(None, False, nodes)
-        slack, idle, values = master.values()
+        slack, values = master.values()
         if nodes == 1:  # the root: the best min-max partition from the pooled routes
             better = _pool_mip(problem, n_uavs, pool, deadline)
             if better is not None:
@@ -191,7 +191,9 @@ def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float) -> list[Rout
         route = [problem.start, *(tasks[k] for k in r), problem.end]
         length = problem.route_length(route)
         if len(set(r)) == len(r) and (cap is None or length <= cap):
-            routes.append(r), full.append(route), lengths.append(length)
+            routes.append(r)
+            full.append(route)
+            lengths.append(length)
     n, m = len(routes), len(tasks)
     h = new_highs(threads=1)
     h.setOptionValue("time_limit", max(0.01, POOL_MIP_SHARE * (deadline - time.perf_counter())))

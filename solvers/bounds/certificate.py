@@ -9,13 +9,11 @@ per task. For those N_v routes, f1 >= sum_r (c_r - pi a_r) + sum_i pi_i a_i(all)
 (c_r - pi a_r) > N_v T is a contradiction: no such solution exists.
 
 Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
-integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units); a certificate
-with `lengths` = "exact" limits its ng-routes by the floored costs instead (a route of length <= T' has
-floored length <= floor(T' unit)). Either way every true route of length <= T'
-stays in a superset that the pricing minimises over exactly (`solvers.bounds.pricing`). All of it is
-integer arithmetic, and the last inequality is checked with Python integers and fractions. The matrix
-entries are trusted to a relative 1e-12 (the floors subtract that margin), which covers the rounding of a
-computed Euclidean or shortest-path length.
+integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units), so every true
+route of length <= T' stays in a superset that the pricing minimises over exactly
+(`solvers.bounds.pricing`). All of it is integer arithmetic, and the last inequality is checked with
+Python integers and fractions. The matrix entries are trusted to a relative 1e-12 (the floors subtract
+that margin), which covers the rounding of a computed Euclidean or shortest-path length.
 """
 
 from __future__ import annotations
@@ -47,7 +45,6 @@ class Certificate:
     instance: str = ""  # provenance: the instance file and cost model it was computed for
     model: str = ""
     ng: tuple[tuple[int, ...], ...] = ()  # ng-route neighbourhoods (task positions); () = q-routes
-    lengths: str = "resource"  # ng-routes limited on the discretised resource, or "exact" floored lengths
 
     @property
     def value(self) -> float:
@@ -172,7 +169,5 @@ def check(problem: Problem, cert: Certificate) -> bool:
             return False
         if (ng[:, 0] != np.arange(m)).any() or any(len(set(row)) != len(row) for row in cert.ng):
             return False  # N_j starts with j and names each task once
-    if cert.lengths not in ("resource", "exact"):
-        return False
-    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng, exact=cert.lengths == "exact")
+    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng)
     return value is not None and Fraction(value) > cert.n_uavs * bound * cert.unit

@@ -140,10 +140,10 @@ class _Master:
         pi = y[: self.m] if self.partition else np.maximum(y[: self.m], 0.0)
         return pi, float(y[self.m]), float(self.h.getInfo().objective_function_value)
 
-    def values(self) -> tuple[np.ndarray, float, list[float]]:
-        """The last solve's (slack values, idle route value, route values in `order`)."""
+    def values(self) -> tuple[np.ndarray, list[float]]:
+        """The last solve's (slack values, route values in `order`; the idle route's is implied)."""
         x = np.asarray(self.h.getSolution().col_value)
-        return x[: self.m], float(x[self.m]), list(x[self.m + 1 :])
+        return x[: self.m], list(x[self.m + 1 :])
 
     def reduced_cost(self, route, pi, mu) -> float:
         r = np.asarray(route)

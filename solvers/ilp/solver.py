@@ -19,11 +19,10 @@ import time
 
 import numpy as np
 
-from ..aco import AcoLsSolver
 from ..errors import InputError
-from ..greedy import greedy_routes
 from ..interface import Budget, Solver, SolveResult, idle_routes
 from ..problem import Problem
+from ..starts import start_routes
 from . import backends
 from .formulations import build, decode, encode
 
@@ -61,37 +60,11 @@ class IlpSolver(Solver):
             lexicographic,
         )
 
-    def _start(
-        self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
-    ) -> list[list[int]] | None:
-        if self.warm == "none":
-            return None
-        if self.warm == "greedy":
-            routes = greedy_routes(problem, n_uavs, rng)
-        elif self.warm == "aco-ls":
-            share = None if budget.time_limit is None else 0.1 * budget.time_limit
-            routes = (
-                AcoLsSolver()
-                .solve(problem, n_uavs, objective, Budget(share, 300), int(rng.integers(2**31)))
-                .routes
-            )
-            if not routes:
-                return None
-        else:
-            routes = self.warm
-        limit = problem.max_route_length
-        ok = limit is None or all(problem.route_length(r) <= limit for r in routes)
-        ok = ok and (
-            not problem.balance
-            or sum(map(problem.route_length, routes)) >= n_uavs / 2 * max(map(problem.route_length, routes))
-        )
-        return routes if ok else None
-
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult:
         t0 = time.perf_counter()
-        start = self._start(problem, n_uavs, objective, budget, rng)
+        start = start_routes(problem, n_uavs, objective, self.warm, budget.time_limit, rng)
         route_ub = None
         if start is not None:  # some optimum has every route no longer than the start's objective
             f1, f2 = problem.objectives(start)
