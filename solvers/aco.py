@@ -38,6 +38,12 @@ relocate / swap between routes, first improvement, aimed at the active objective
 `max`, a move must lower the longer of the two routes it touches). It assumes a symmetric cost matrix
 (all of uavbench's cost models are symmetric).
 
+Dynamic missions (moving or blinking obstacles, `solvers.costs.sipp`): the ants construct on the
+free-world matrix (eta = 1 / c, c the shortest distance with the static obstacles only: a lower bound of
+every leg's flight time x speed), and every solution is flown in time before it counts: the archive,
+eq. 10's and eqs. 14-15's f1, f2 are the flown sum of arrival times and makespan (x speed inside the
+colony, one unit with its distances), and a flown route that breaks a limit keeps the solution out.
+
 The whole iteration loop runs in compiled code with its own xoshiro256+ generator, seeded from the run's
 numpy Generator, so one seed gives the same archive bit for bit. The clock is read once per iteration
 (through `numba.objmode`) for the wall-time budget.
@@ -60,6 +66,21 @@ PAPER_ITERATIONS = 1000
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
 PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
 progress = None  # a callable(iterations, best f1, best f2) the colony calls while it runs (the planner's)
+
+
+scorer = None  # dynamic missions: a callable(rt, cnt, length) that overwrites length with flown values
+
+
+def _flown(rt, cnt, length) -> None:
+    scorer(rt, cnt, length)
+
+
+@njit(cache=True)
+def _score(timed, rt, cnt, length):
+    """On a dynamic mission, replace the free-world route lengths by the routes flown in time."""
+    if timed:
+        with objmode():
+            _flown(rt, cnt, length)
 
 
 def _emit(iterations, f1, f2) -> None:
@@ -478,6 +499,7 @@ def _colony(
     init_rt,
     init_cnt,
     archive_size,
+    timed,
 ):
     rs = _seed_state(seed)
     n, nt = c.shape[0], len(tasks)
@@ -485,12 +507,15 @@ def _colony(
     for i in range(n):
         for j in range(n):
             eta_b[i, j] = (1.0 / max(c[i, j], 1e-9)) ** beta
-    f1_0 = 0.0
-    f2_0 = 0.0
+    keep = np.inf if timed else limit  # flown routes that break a limit are scored inf
+    init_len = np.empty(m)
     for a in range(m):
-        x = _route_len(c, s, t, init_rt, a, init_cnt[a])
-        f1_0 += x
-        f2_0 = max(f2_0, x)
+        init_len[a] = _route_len(c, s, t, init_rt, a, init_cnt[a])
+    f2_static = init_len.max()
+    _score(timed, init_rt, init_cnt, init_len)
+    f1_0, f2_0 = init_len.sum(), init_len.max()
+    if f2_0 == np.inf:  # tau0 needs a finite scale
+        f1_0, f2_0 = m * f2_static, f2_static
     tau0_1, tau0_2 = 1.0 / f1_0, 1.0 / (m * f2_0)
     tau1, tau2 = np.full((n, n), tau0_1), np.full((n, n), tau0_2)
     w = np.empty((n, n))
@@ -510,7 +535,7 @@ def _colony(
     arch_rt = np.zeros((archive_size, m, max(nt, 1)), dtype=np.int64)
     arch_cnt = np.zeros((archive_size, m), dtype=np.int64)
     size = 0
-    if f2_0 <= limit:  # P(0) joins the archive only if it keeps the flight-time limit
+    if init_len.max() <= keep and f2_static <= limit:  # P(0) joins the archive only if it keeps the limits
         size = _archive_insert(f1_0, f2_0, init_rt, init_cnt, arch_f, arch_rt, arch_cnt, 0)
     period = 1 + nt // 4
     x_rt = np.zeros((m, max(nt, 1)), dtype=np.int64)  # local search scratch
@@ -541,6 +566,9 @@ def _colony(
                     c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit, np.inf, *tmp
                 )
         for g in range(n_groups):
+            if ok[g] and timed:
+                _score(timed, g_rt[g], g_cnt[g], g_len[g])
+                ok[g] = g_len[g].max() <= keep
             if ok[g]:
                 size = _archive_insert(
                     g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
@@ -557,6 +585,8 @@ def _colony(
                     left = q
                 if arch_f[q, 0] > arch_f[k, 0] and (right < 0 or arch_f[q, 0] < arch_f[right, 0]):
                     right = q
+            if timed:  # the archive holds flown values, the descent free-world lengths: no caps from it
+                left, right = -1, -1
             if left >= 0:
                 cap = min(limit, arch_f[left, 1] - 1e-9 * (1.0 + arch_f[left, 1]))
             if right >= 0:
@@ -572,7 +602,11 @@ def _colony(
                 _local_search(
                     c, s, t, m, x_rt, x_cnt, x_len, max_mode, limit if max_mode else cap, f1cap, *tmp
                 )
-                if x_len.max() <= limit + 1e-9:
+                fits = x_len.max() <= limit + 1e-9
+                if fits and timed:
+                    _score(timed, x_rt, x_cnt, x_len)
+                    fits = x_len.max() <= keep
+                if fits:
                     size = _archive_insert(
                         x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
                     )
@@ -597,10 +631,24 @@ def _colony(
     return arch_f[:size].copy(), arch_rt[:size].copy(), arch_cnt[:size].copy(), hist[:done].copy()
 
 
+def _flown_scorer(problem: Problem):
+    """`scorer` for a dynamic mission: each route's arrival time x speed, inf when it breaks a limit."""
+    s, e, v = problem.start, problem.end, problem.speed
+
+    def score(rt, cnt, length):
+        for a in range(len(cnt)):
+            route = [s, *rt[a, : cnt[a]].tolist(), e]
+            flight = problem.fly(route)
+            length[a] = np.inf if problem.violation(route, flight) else flight.arrival * v
+
+    return score
+
+
 class AcoSolver(Solver):
     """Registry names `aco` (the paper's algorithm) and `aco-ls` (with local search)."""
 
     name = "aco"
+    time_dependent = True
     local_search = False
 
     def __init__(
@@ -641,6 +689,8 @@ class AcoSolver(Solver):
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
+        global scorer
+        scorer = _flown_scorer(problem) if problem.dynamic else None
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         init_rt = np.zeros((n_uavs, max(len(tasks), 1)), dtype=np.int64)
         init_cnt = np.array([len(r) - 2 for r in init], dtype=np.int64)
@@ -671,7 +721,13 @@ class AcoSolver(Solver):
             init_rt,
             init_cnt,
             p["archive_size"],
+            problem.dynamic,
         )
+        if problem.dynamic:  # the colony ran on flown times x speed (one unit with its distances)
+            arch_f, hist = (
+                arch_f / problem.speed,
+                hist * np.array([1.0, 1 / problem.speed, 1 / problem.speed]),
+            )
         history = [tuple(h) for h in hist.tolist()]
         if not len(arch_f):
             return SolveResult(

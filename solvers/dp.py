@@ -17,6 +17,17 @@
    strictly shorter than the last point's f2, until nothing is feasible. Every point is a lexicographic
    minimum, so the front has no dominated points and misses none.
 
+Dynamic missions (moving or blinking obstacles): step 1 runs on earliest-arrival labels instead,
+path[S, j] = the earliest time at j having visited S from t = 0, extended by the leg functions A_jk(t)
+(`solvers.costs.sipp`). Under FIFO legs the earliest label dominates every later one, so this is exact;
+best[S] (the earliest arrival at the end depot) is in seconds and steps 2 and 3 are unchanged: f1 = the
+sum of arrival times, f2 = the makespan. With a battery the energy of a label depends on the times at
+which its legs are flown, so no label dominates another at a different time: every label with a
+distinct arrival time is kept (the lower energy at equal times) and those over the battery dropped, which
+stays exact for flights that leave each waypoint on arrival along the leg's earliest-arrival path; beyond
+`MAX_LABELS` labels dp refuses. These tables are built in Python (one SIPP query per new label, memoised):
+dynamic missions are refused above `max_tasks_dynamic` (default 12).
+
 Costs: Held-Karp n^2 2^n steps and n 2^n floats (8 MiB at 16 tasks, 160 MiB at 20); each split level
 about 3^n / 2 steps. Measured (`make perf`): see the README. The memory needed is checked against what is
 available before anything starts, and instances above `max_tasks` (default 20) are refused. Eq. 9 (f1 >=
@@ -36,6 +47,8 @@ from .interface import Budget, Solver, SolveResult, idle_routes
 from .problem import Problem
 
 MAX_TASKS = 20
+MAX_TASKS_DYNAMIC = 12
+MAX_LABELS = 2_000_000
 REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexicographic order
 
 
@@ -150,16 +163,92 @@ def _route(path, c, start, end, tasks, s):
     return out
 
 
+def _timed_tables(problem: Problem, tasks: np.ndarray):
+    """Step 1 on a dynamic mission: best[S] (earliest arrival at the end depot over subset S, within
+    the battery) and a function giving that route (module docstring)."""
+    legs, fleet, v = problem.timed, problem.instance.fleet, problem.speed
+    power_v, power_0 = fleet.airframe.power(v), fleet.airframe.power(0.0)
+    battery = np.inf if fleet.battery is None else fleet.battery * 3600 * (1 + 1e-9)
+    keep_all = fleet.battery is not None
+    n, start, end = len(tasks), problem.start, problem.end
+    size = 1 << n
+    # labels[S][j]: {time: (energy, previous task index, previous time)}
+    labels: list[list[dict]] = [[{} for _ in range(n)] for _ in range(size)]
+    count = 0
+
+    def add(s, j, t, e, prev, prev_t):
+        nonlocal count
+        if e > battery:
+            return
+        bucket = labels[s][j]
+        if not keep_all:
+            if bucket and next(iter(bucket)) <= t:
+                return
+            bucket.clear()
+        elif t in bucket and bucket[t][0] <= e:
+            return
+        count += t not in bucket
+        bucket[t] = (e, prev, prev_t)
+        if count > MAX_LABELS:
+            raise InputError("dp", "tasks", f"more than {MAX_LABELS:,} time labels (battery on a dynamic "
+                             "mission): fewer tasks or no battery")  # fmt: skip
+
+    def energy(dist, hover):
+        return power_v * dist / v + power_0 * hover
+
+    for j in range(n):
+        arr, dist, hover = legs.leg(start, int(tasks[j]), 0.0)
+        if arr < np.inf:
+            add(1 << j, j, arr, energy(dist, hover), -1, 0.0)
+    for s in range(1, size):
+        for j in range(n):
+            if not (s >> j) & 1:
+                continue
+            for t, (e, _, _) in list(labels[s][j].items()):
+                for k in range(n):
+                    if (s >> k) & 1:
+                        continue
+                    arr, dist, hover = legs.leg(int(tasks[j]), int(tasks[k]), t)
+                    if arr < np.inf:
+                        add(s | 1 << k, k, arr, e + energy(dist, hover), j, t)
+    best = np.full(size, np.inf)
+    last = [None] * size  # (j, t) of the label that gives best[S]
+    arr, dist, hover = legs.leg(start, end, 0.0)
+    best[0] = arr if energy(dist, hover) <= battery else np.inf
+    for s in range(1, size):
+        for j in range(n):
+            for t, (e, _, _) in labels[s][j].items():
+                arr, dist, hover = legs.leg(int(tasks[j]), end, t)
+                if e + energy(dist, hover) <= battery and arr < best[s]:
+                    best[s], last[s] = arr, (j, t)
+
+    def route_of(s: int) -> list[int]:
+        if s == 0:
+            return [start, end]
+        order, (j, t) = [], last[s]
+        while j >= 0:
+            order.append(int(tasks[j]))
+            _, prev, prev_t = labels[s][j][t]
+            s, j, t = s ^ (1 << j), prev, prev_t
+        return [start, *order[::-1], end]
+
+    return best, route_of
+
+
 class DpSolver(Solver):
     proves_infeasibility = True
     """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
 
     name = "dp"
 
-    def __init__(self, max_tasks: int = MAX_TASKS):
+    time_dependent = True
+
+    def __init__(self, max_tasks: int = MAX_TASKS, max_tasks_dynamic: int = MAX_TASKS_DYNAMIC):
         if not 1 <= max_tasks <= 30:
             raise InputError(self.name, "max_tasks", f"must lie in [1, 30], got {max_tasks}")
-        self.max_tasks = max_tasks
+        if not 1 <= max_tasks_dynamic <= 20:
+            raise InputError(self.name, "max_tasks_dynamic", f"must lie in [1, 20], got {max_tasks_dynamic}")
+        self.max_tasks, self.max_tasks_dynamic = max_tasks, max_tasks_dynamic
 
     @staticmethod
     def memory(n_tasks: int, n_uavs: int) -> int:
@@ -174,34 +263,42 @@ class DpSolver(Solver):
         n = len(problem.tasks)
         if n > self.max_tasks:
             raise InputError(self.name, "tasks", f"{n} tasks; dp is limited to {self.max_tasks} (max_tasks)")
+        if problem.dynamic and n > self.max_tasks_dynamic:
+            raise InputError(self.name, "tasks", f"{n} tasks on a dynamic mission; dp is limited to "
+                             f"{self.max_tasks_dynamic} there (max_tasks_dynamic)")  # fmt: skip
         check_memory(self.memory(n, n_uavs), self.name, "tasks", f"{n} tasks")
         tasks = np.asarray(problem.tasks, dtype=np.int64)
+        if problem.dynamic:
+            return _timed_tables(problem, tasks)
         c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
         path, best = _held_karp(c, problem.start, problem.end, tasks)
-        return c, tasks, path, best
+        return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s).tolist()
 
     def _cap(self, problem: Problem) -> float:
-        limit = problem.max_route_length
+        if problem.dynamic:  # parts are arrival times; the battery is kept inside the tables
+            limit = problem.instance.fleet.max_flight_time
+        else:
+            limit = problem.max_route_length
         return np.inf if limit is None else limit * (1 + 1e-9)
 
-    def _routes(self, problem, c, tasks, path, choice, n_uavs) -> list[list[int]]:
-        routes, s = [], (1 << len(tasks)) - 1
+    def _routes(self, route_of, n_tasks, choice, n_uavs) -> list[list[int]]:
+        routes, s = [], (1 << n_tasks) - 1
         for k in range(n_uavs - 1, 0, -1):
             part = int(choice[k, s])
-            routes.append(_route(path, c, problem.start, problem.end, tasks, part).tolist())
+            routes.append(route_of(part))
             s ^= part
-        routes.append(_route(path, c, problem.start, problem.end, tasks, s).tolist())
+        routes.append(route_of(s))
         return routes[::-1]
 
     def _lexicographic(self, problem, tables, n_uavs, objective, cap):
-        c, tasks, path, best = tables
+        best, route_of = tables
         if objective == "max":
             _, f2, _ = _split(best, n_uavs, cap, True)
             if f2 == np.inf:
                 return None
             cap = min(cap, f2 * (1 + REL_TIE))
         f1, _, choice = _split(best, n_uavs, cap, False)
-        return None if f1 == np.inf else self._routes(problem, c, tasks, path, choice, n_uavs)
+        return None if f1 == np.inf else self._routes(route_of, len(problem.tasks), choice, n_uavs)
 
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator

@@ -1,6 +1,7 @@
 """The paper's initial assignment P(0) (Step 1): pick a UAV at random, give it the unassigned waypoint
 nearest to where it is, repeat until every waypoint is assigned; then every UAV flies to the end depot.
 The MOACS reuses it for tau0. It ignores the objective; it keeps to the flight-time limit while it can.
+On a dynamic mission "nearest" is the earliest arrival A_ij(t) from where the UAV is at its current time.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ def _nearest_task_routes(problem: Problem, n_uavs: int, pick_uav) -> list[list[i
     c, end = problem.matrix, problem.end
     limit = problem.max_route_length if problem.max_route_length is not None else np.inf
     routes = [[problem.start] for _ in range(n_uavs)]
-    length = np.zeros(n_uavs)
+    length = np.zeros(n_uavs)  # free-world distance flown so far
+    clock = np.zeros(n_uavs)  # dynamic mission: the time at the last waypoint
     left = np.zeros(problem.n, dtype=bool)
     left[problem.tasks] = True
     for _ in range(int(left.sum())):
@@ -28,9 +30,17 @@ def _nearest_task_routes(problem: Problem, n_uavs: int, pick_uav) -> list[list[i
         able = np.flatnonzero(reach.any(axis=1))
         if not len(able):
             reach, able = np.broadcast_to(left, reach.shape), np.arange(n_uavs)
-        u = int(able[pick_uav(length[able])])
-        nearest = int(np.argmin(np.where(reach[u], c[last[u]], np.inf)))  # first index on ties
+        u = int(able[pick_uav((clock if problem.dynamic else length)[able])])
+        if problem.dynamic:
+            near = [
+                problem.timed.arrive(last[u], k, clock[u]) if reach[u, k] else np.inf
+                for k in range(problem.n)
+            ]
+        else:
+            near = np.where(reach[u], c[last[u]], np.inf)
+        nearest = int(np.argmin(near))  # first index on ties
         length[u] += c[last[u], nearest]
+        clock[u] = near[nearest] if problem.dynamic else 0.0
         routes[u].append(nearest)
         left[nearest] = False
     for route in routes:
@@ -50,6 +60,7 @@ def balanced_routes(problem: Problem, n_uavs: int) -> list[list[int]]:
 
 class GreedySolver(Solver):
     name = "greedy"
+    time_dependent = True
 
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator

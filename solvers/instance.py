@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.affinity
+
+from .energy import Airframe
 
 MODELS = ("grid", "visibility", "euclidean")
 MAX_UAVS = 1000  # a larger fleet is a typo
@@ -32,7 +35,44 @@ class Fleet:
     sizes: tuple[int, ...]
     speed: float = 20.0  # m/s
     altitude: float = 0.0  # m
-    max_flight_time: float | None = None  # s, energy limit per UAV
+    max_flight_time: float | None = None  # s, per UAV
+    battery: float | None = None  # Wh per UAV, spent by `airframe`'s power model (`solvers.energy`)
+    airframe: Airframe = Airframe()
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A dynamic obstacle: `geometry` (as at offset 0) is present during its `active` windows (seconds
+    from mission start; none = always) and lies translated by the offset of its piecewise-linear `track`
+    [(t, dx, dy), ...] (constant before the first and after the last point; none = it stays)."""
+
+    geometry: shapely.Geometry
+    active: tuple[tuple[float, float], ...] = ()
+    track: tuple[tuple[float, float, float], ...] = ()
+
+    def offset(self, t: float) -> tuple[float, float]:
+        if not self.track:
+            return 0.0, 0.0
+        tt = [p[0] for p in self.track]
+        return float(np.interp(t, tt, [p[1] for p in self.track])), float(
+            np.interp(t, tt, [p[2] for p in self.track])
+        )
+
+    def present(self, t: float) -> bool:
+        return not self.active or any(a <= t <= b for a, b in self.active)
+
+    def at(self, t: float) -> shapely.Geometry:
+        """The obstacle's shape at time t (whether present or not)."""
+        dx, dy = self.offset(t)
+        return shapely.affinity.translate(self.geometry, dx, dy)
+
+    def events(self) -> list[float]:
+        """The times at which the obstacle appears, vanishes or turns on its track."""
+        return sorted({t for w in self.active for t in w} | {p[0] for p in self.track})
+
+    def to_dict(self) -> dict:
+        return {"wkt": shapely.to_wkt(self.geometry, rounding_precision=12), "active": self.active,
+                "track": self.track}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -50,7 +90,8 @@ class Instance:
     resolution: float = 1.0
     clearance: float = 0.0
     metric: str = "exact"
-    obstacles: tuple[shapely.Geometry, ...] = ()
+    obstacles: tuple[shapely.Geometry, ...] = ()  # static: present at all times
+    dynamic: tuple[Schedule, ...] = ()  # obstacles with time windows or tracks (grid model only)
     description: str = ""
     source: str = ""
     references: tuple[Reference, ...] = ()
@@ -61,6 +102,10 @@ class Instance:
     @property
     def n(self) -> int:
         return len(self.ids)
+
+    @property
+    def is_dynamic(self) -> bool:
+        return bool(self.dynamic)
 
     @property
     def closed(self) -> bool:
@@ -82,4 +127,6 @@ class Instance:
             "metric": self.metric,
             "obstacles": [shapely.to_wkt(g, rounding_precision=12) for g in self.obstacles],
         }
+        if self.dynamic:  # absent from static instances' payloads: their hashes (and caches) stay
+            payload["dynamic"] = [d.to_dict() for d in self.dynamic]
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

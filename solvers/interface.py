@@ -47,6 +47,7 @@ class SolveResult:
 class Solver(ABC):
     name: str = ""
     proves_infeasibility = False  # exact solvers: their `infeasible` is a proof; a heuristic's is not
+    time_dependent = False  # solves dynamic missions itself; else `solve` gives it static variants
 
     def solve(
         self, problem: Problem, n_uavs: int, objective: str = "sum", budget: Budget = Budget(), seed: int = 0
@@ -69,6 +70,8 @@ class Solver(ABC):
         unreachable = _beyond_the_limit(problem)
         if unreachable is not None:  # checkable directly: no solver needs to search
             result = SolveResult([], "infeasible", info={"reason": unreachable})
+        elif problem.tasks and problem.dynamic and not self.time_dependent:
+            result = self._solve_static(problem, n_uavs, objective, budget, rng)
         elif problem.tasks:
             result = self._solve(problem, n_uavs, objective, budget, rng)
         else:  # nothing to visit: every UAV flies start -> end, the only solution there is
@@ -82,6 +85,32 @@ class Solver(ABC):
             if result.status in ("infeasible", "timeout"):  # a search that found nothing proves nothing
                 result.status = "no_solution"
         return result
+
+    def _solve_static(self, problem, n_uavs, objective, budget, rng) -> SolveResult:
+        """A solver without time-dependent legs on a dynamic mission: it solves the static mission with
+        every dynamic obstacle present at all times (where it is at t = 0) and with every one absent, each
+        on half the budget; both answers are flown in the moving world (`Problem.fly`: re-timed by SIPP,
+        hovering where needed) and the better by the objective is kept. Its status can then be at most
+        `feasible`: optimal for a static variant proves nothing about the moving world."""
+        half = Budget(None if budget.time_limit is None else budget.time_limit / 2, budget.iterations)
+        results, flown = {}, {}
+        for name, variant in static_variants(problem).items():
+            r = self._solve(variant, n_uavs, objective, half, rng)
+            results[name] = r
+            if r.routes:
+                flown[name] = problem.objectives(r.routes)
+        info = {"static_variants": {k: list(v) for k, v in flown.items()}}
+        if not flown:
+            first = next(iter(results.values()))
+            return SolveResult([], first.status, info={**first.info, **info})
+        key = (lambda k: flown[k]) if objective == "sum" else (lambda k: flown[k][::-1])
+        best = min(flown, key=key)
+        r = results[best]
+        r.f1, r.f2 = flown[best]
+        r.status, r.bound, r.archive = "feasible", None, [a for a in r.archive if a]
+        r.history = []  # the solver's own history is in metres of a static variant
+        r.info.update(info, static_variant=best)
+        return r
 
     def setup(self) -> float:
         """Pay this process's one-off costs for the solver class by solving a tiny problem once; the
@@ -104,6 +133,23 @@ def idle_routes(problem: Problem, n_uavs: int) -> list[Route]:
     return [[problem.start, problem.end] for _ in range(n_uavs)]
 
 
+def static_variants(problem: Problem) -> dict[str, Problem]:
+    """The static missions a solver without time-dependent legs can plan on: `absent` (the free world:
+    static obstacles only) and `present` (every dynamic obstacle present at all times where it is at
+    t = 0; left out when it cuts a waypoint off)."""
+    from dataclasses import replace
+
+    inst = problem.instance
+    out = {"absent": Problem(replace(inst, dynamic=()), problem.costs, problem.balance)}
+    frozen = tuple(d.at(0.0) for d in inst.dynamic)
+    try:
+        out["present"] = Problem.from_instance(replace(inst, obstacles=inst.obstacles + frozen, dynamic=()),
+                                               balance=problem.balance)  # fmt: skip
+    except InputError:
+        pass
+    return out
+
+
 def _beyond_the_limit(problem: Problem) -> str | None:
     """Why no solution can exist, when one waypoint's round trip start -> k -> end alone breaks the
     flight-time limit; None otherwise."""
@@ -124,9 +170,9 @@ def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
     if result.status not in ("optimal", "feasible") or not result.routes:
         return
     lengths = [problem.route_length(r) for r in result.routes]
-    limit = problem.max_route_length
-    if limit is not None and max(lengths) > limit * (1 + 1e-6):  # the validator's tolerance
-        reason = f"a route of {max(lengths):.6g} m exceeds the flight-time limit ({limit:.6g} m)"
+    broken = next(filter(None, map(problem.violation, result.routes)), None)
+    if broken is not None:  # the validator's tolerance
+        reason = f"a route breaks a limit: {broken}"
     elif problem.balance and sum(lengths) < n_uavs / 2 * max(lengths) * (1 - 1e-6):
         reason = "the routes break eq. 9 (f1 >= N_v / 2 * f2)"
     else:

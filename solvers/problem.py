@@ -6,7 +6,8 @@ the end depot, and an idle UAV's route is [start, end]. `Problem.ids` maps indic
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -14,6 +15,18 @@ from .costs import CostModel, load_costs
 from .instance import Instance
 
 Route = list[int]
+
+
+@dataclass
+class Flight:
+    """One UAV's route flown: arrival at the end depot (s), distance (m), hover (s), energy (J), and the
+    (depart, arrive) times of every leg."""
+
+    arrival: float
+    distance: float
+    hover: float
+    energy: float
+    legs: list[tuple[float, float]] = field(default_factory=list)
 
 
 @dataclass
@@ -58,10 +71,60 @@ class Problem:
         return self.instance.fleet.speed
 
     @property
+    def dynamic(self) -> bool:
+        """Obstacles move or blink: legs are functions of time and f1, f2 are in seconds (README)."""
+        return self.instance.is_dynamic
+
+    @cached_property
+    def timed(self):
+        """The time-dependent legs A_ij(t) (`solvers.costs.sipp.TimedLegs`); None on a static mission."""
+        if not self.dynamic:
+            return None
+        from .costs.sipp import TimedLegs
+
+        return TimedLegs(self.instance, self.costs)
+
+    @property
     def max_route_length(self) -> float | None:
-        """The flight-time limit as a distance, or None."""
-        t = self.instance.fleet.max_flight_time
-        return None if t is None else t * self.speed
+        """The flight-time and battery limits as one distance, or None. Exact on a static mission (no
+        hovering: a battery of E Wh flies E 3600 V / P(V) metres); a necessary condition on the free-world
+        distances of a dynamic one (flying takes at least distance / V and P(V) distance / V joules)."""
+        f = self.instance.fleet
+        limits = [f.max_flight_time * self.speed] if f.max_flight_time is not None else []
+        if f.battery is not None:
+            limits.append(f.airframe.range(f.battery, self.speed))
+        return min(limits) if limits else None
+
+    def fly(self, route: Route) -> Flight:
+        """The route flown from t = 0, leaving each waypoint on arrival (optimal under FIFO legs)."""
+        v, power = self.speed, self.instance.fleet.airframe.power
+        if not self.dynamic:
+            dist = self.route_length(route)
+            t, legs = 0.0, []
+            for a, b in zip(route, route[1:]):
+                legs.append((t, t + self.matrix[a, b] / v))
+                t = legs[-1][1]
+            return Flight(dist / v, dist, 0.0, power(v) * dist / v, legs)
+        t, dist, hover, legs = 0.0, 0.0, 0.0, []
+        for a, b in zip(route, route[1:]):
+            arrival, d, h = self.timed.leg(a, b, t)
+            legs.append((t, arrival))
+            t, dist, hover = arrival, dist + d, hover + h
+        return Flight(t, dist, hover, power(v) * dist / v + power(0.0) * hover, legs)
+
+    def route_value(self, route: Route) -> float:
+        """A route's share of the objectives: its length (static) or its arrival time (dynamic)."""
+        return self.fly(route).arrival if self.dynamic else self.route_length(route)
+
+    def violation(self, route: Route, flight: Flight | None = None) -> str | None:
+        """Why the route breaks the flight-time limit or the battery, or None (relative tolerance 1e-6)."""
+        f = self.instance.fleet
+        flight = flight or self.fly(route)
+        if f.max_flight_time is not None and flight.arrival > f.max_flight_time * (1 + 1e-6):
+            return f"flight time {flight.arrival:.6g} s exceeds max_flight_time {f.max_flight_time:g} s"
+        if f.battery is not None and flight.energy > f.battery * 3600 * (1 + 1e-6):
+            return f"energy {flight.energy / 3600:.6g} Wh exceeds the battery ({f.battery:g} Wh)"
+        return None
 
     @property
     def round_trip(self) -> float:
@@ -74,8 +137,9 @@ class Problem:
         return float(self.matrix[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
 
     def objectives(self, routes: list[Route]) -> tuple[float, float]:
-        """(f1, f2): total distance (eq. 2) and longest route (eq. 3)."""
-        lengths = [self.route_length(r) for r in routes]
+        """(f1, f2): total distance (eq. 2) and longest route (eq. 3); on a dynamic mission the sum of the
+        arrival times and the makespan."""
+        lengths = [self.route_value(r) for r in routes]
         return float(sum(lengths)), float(max(lengths))
 
     def to_ids(self, routes: list[Route]) -> list[list[int]]:

@@ -5,6 +5,13 @@ every other waypoint visited exactly once (eqs. 4, 5, 8); every leg finite and i
 obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost; f1 (eq. 2),
 f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the flight-time limit; and the
 solver's claimed f1, f2 against the recomputed ones.
+
+On a dynamic mission it flies every UAV instead: each leg's timed path (`Problem.timed.path`, leaving on
+arrival) must join its waypoints, take distance / speed on every move (a hover: no distance), keep clear
+of the static obstacles and of every dynamic obstacle as it is during each move (its own test: the
+obstacle's shape swept with shapely over the move's time, not the SIPP's intervals); arrival times,
+distances, hovers and energies (`solvers.energy`) come from those paths, f1 = the sum of the arrival
+times, f2 = the makespan, and the flight-time limit and the battery are checked on them.
 """
 
 from __future__ import annotations
@@ -14,7 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import shapely
+
 from .costs.geometry import Obstacles, polyline_segments
+from .costs.moving import sweep
 from .problem import Problem
 
 REL_TOL = 1e-6
@@ -26,7 +36,10 @@ class Report:
     f1: float = float("nan")
     f2: float = float("nan")
     t_max: float = float("nan")
-    route_lengths: list[float] = field(default_factory=list)
+    route_lengths: list[float] = field(default_factory=list)  # dynamic: distances flown
+    arrivals: list[float] = field(default_factory=list)  # s, at the end depot
+    hovers: list[float] = field(default_factory=list)  # s
+    energies: list[float] = field(default_factory=list)  # J
 
     @property
     def valid(self) -> bool:
@@ -68,6 +81,10 @@ def validate(
     for k in (problem.start, problem.end):
         if visits[k]:
             rep.violations.append(f"depot {ids[k]} visited inside a route")
+    if problem.dynamic:
+        _fly(problem, routes, rep)
+        _claims(rep, claimed_f1, claimed_f2)
+        return rep
     c = problem.matrix
     rep.route_lengths = [float(sum(c[a, b] for a, b in zip(r, r[1:]))) for r in routes]
     rep.f1, rep.f2 = float(sum(rep.route_lengths)), float(max(rep.route_lengths))  # eqs. 2, 3
@@ -88,10 +105,88 @@ def validate(
                     f"UAV {u}: flight time {length / problem.speed:.6g} s exceeds "
                     f"max_flight_time {problem.instance.fleet.max_flight_time:g} s"
                 )
+    _claims(rep, claimed_f1, claimed_f2)
+    return rep
+
+
+def _claims(rep: Report, claimed_f1, claimed_f2) -> None:
     for label, claim, true in (("f1", claimed_f1, rep.f1), ("f2", claimed_f2, rep.f2)):
         if claim is not None and not _close(claim, true):
             rep.violations.append(f"misreported {label}: solver says {claim:.9g}, routes give {true:.9g}")
-    return rep
+
+
+def _fly(problem: Problem, routes, rep: Report) -> None:
+    """The dynamic-mission checks of the module docstring."""
+    inst, v = problem.instance, problem.speed
+    fleet = inst.fleet
+    static = Obstacles(inst.obstacles, inst.clearance) if inst.obstacles else None
+    for u, route in enumerate(routes, 1):
+        t, dist, hover = 0.0, 0.0, 0.0
+        for a, b in zip(route, route[1:]):
+            where = f"UAV {u}, leg {inst.ids[a]}->{inst.ids[b]}"
+            path = problem.timed.path(a, b, t)
+            if not len(path) or not np.isfinite(path[:, 2]).all():
+                rep.violations.append(f"{where}: unreachable")
+                return
+            if not (np.allclose(path[0, :2], inst.xy[a]) and np.allclose(path[-1, :2], inst.xy[b])
+                    and _close(path[0, 2], t)):  # fmt: skip
+                rep.violations.append(f"{where}: path does not join its waypoints in time")
+            step = np.hypot(*np.diff(path[:, :2], axis=0).T)
+            dt = np.diff(path[:, 2])
+            if (dt < -1e-9).any() or not np.allclose(
+                step / v, np.where(step > 0, dt, 0.0), rtol=1e-6, atol=1e-9
+            ):
+                rep.violations.append(f"{where}: a move does not take distance / speed")
+            seg = np.stack([path[:-1, :2], path[1:, :2]], axis=1)
+            if static is not None and static.segments_blocked(seg[step > 0]).any():
+                rep.violations.append(f"{where}: path collides with an obstacle")
+            k = _dynamic_hit(inst, path)
+            if k is not None:
+                rep.violations.append(
+                    f"{where}: collides with dynamic obstacle {k} at t = {path[0, 2]:.6g}.. s"
+                )
+            dist += float(step.sum())
+            hover += float(dt[step == 0].sum())
+            t = float(path[-1, 2])
+        rep.arrivals.append(t)
+        rep.route_lengths.append(dist)
+        rep.hovers.append(hover)
+        rep.energies.append(fleet.airframe.energy(dist, hover, v))
+        if fleet.max_flight_time is not None and t > fleet.max_flight_time * (1 + REL_TOL):
+            rep.violations.append(
+                f"UAV {u}: flight time {t:.6g} s exceeds max_flight_time {fleet.max_flight_time:g} s"
+            )
+        if fleet.battery is not None and rep.energies[-1] > fleet.battery * 3600 * (1 + REL_TOL):
+            rep.violations.append(f"UAV {u}: energy {rep.energies[-1] / 3600:.6g} Wh exceeds the battery "
+                                  f"({fleet.battery:g} Wh)")  # fmt: skip
+    rep.f1, rep.f2 = float(sum(rep.arrivals)), float(max(rep.arrivals))
+    rep.t_max = rep.f2
+
+
+def _dynamic_hit(inst, path: np.ndarray) -> int | None:
+    """The index of a dynamic obstacle some piece of the timed path meets, or None. Each piece is tested
+    against the obstacle swept over the piece's time (shrunk by 1e-7 s at both ends: contact at the
+    instant a window opens or closes is allowed, README) inside each of its windows."""
+    c = inst.clearance
+    for k, d in enumerate(inst.dynamic):
+        wins = d.active or ((-np.inf, np.inf),)
+        marks = [tt for tt, _, _ in d.track]
+        for (x0, y0, t0), (x1, y1, t1) in zip(path[:-1], path[1:]):
+            piece = (
+                shapely.LineString([(x0, y0), (x1, y1)]) if (x0, y0) != (x1, y1) else shapely.Point(x0, y0)
+            )
+            for on, off in wins:
+                lo, hi = max(t0, on) + 1e-7, min(t1, off) - 1e-7
+                if hi <= lo:
+                    continue
+                times = [lo, *[m for m in marks if lo < m < hi], hi]
+                region = shapely.union_all(
+                    [sweep(d.geometry, d.offset(a), d.offset(b)) for a, b in zip(times, times[1:])]
+                )
+                gap = shapely.distance(piece, region)
+                if (gap < c - 1e-6) if c > 0 else gap == 0.0:
+                    return k
+    return None
 
 
 def _check_paths(problem: Problem, legs, rep: Report) -> None:

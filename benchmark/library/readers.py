@@ -19,8 +19,10 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 from vrplib.parse import parse_vrplib
 
 from solvers.costs.geometry import Obstacles
+from solvers.costs.moving import swept
 from solvers.errors import InputError
-from solvers.instance import MAX_UAVS, Fleet, Instance, Reference
+from solvers.energy import Airframe
+from solvers.instance import MAX_UAVS, Fleet, Instance, Reference, Schedule
 
 MAX_COORDINATE = 1e7  # metres: 10,000 km, beyond any mission; keeps the geometry's arithmetic exact enough
 Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
@@ -54,16 +56,26 @@ class _Waypoint(_Strict):
     y: Coordinate
 
 
-class _Segment(_Strict):
+Seconds = Annotated[float, Field(ge=0, le=1e9)]
+
+
+class _Timed(_Strict):
+    """What makes an obstacle dynamic: time windows and a track (README, "Dynamic obstacles")."""
+
+    active: list[Annotated[list[Seconds], Field(min_length=2, max_length=2)]] | None = None
+    track: list[Annotated[list[float], Field(min_length=3, max_length=3)]] | None = None
+
+
+class _Segment(_Timed):
     start: Pair = Field(alias="from")
     to: Pair
 
 
-class _Polygon(_Strict):
+class _Polygon(_Timed):
     points: list[Pair]
 
 
-class _Bar(_Strict):  # the paper's horizontal bars
+class _Bar(_Timed):  # the paper's horizontal bars
     x_from: Coordinate
     x_to: Coordinate
     y: Coordinate
@@ -87,11 +99,25 @@ _Obstacle = Annotated[
 ]
 
 
+class _Airframe(_Strict):  # Zeng, Xu & Zhang 2019 (solvers.energy); their Table I by default
+    delta: float = Airframe.delta
+    rho: float = Airframe.rho
+    s: float = Airframe.s
+    A: float = Airframe.A
+    omega: float = Airframe.omega
+    R: float = Airframe.R
+    k: float = Airframe.k
+    W: float = Airframe.W
+    d0: float = Airframe.d0
+
+
 class _Fleet(_Strict):
     sizes: list[int]
     speed: float = 20.0
     altitude: float = 0.0
     max_flight_time: float | None = None
+    battery_wh: float | None = None
+    airframe: _Airframe = _Airframe()
 
 
 class _Reference(_Strict):
@@ -224,25 +250,48 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
         _fail(src, "fleet.sizes", f"fleet size must be at most {MAX_UAVS}, got {max(f.sizes)}")
     if f.max_flight_time is not None and f.max_flight_time <= 0:
         _fail(src, "fleet.max_flight_time", f"must be positive, got {f.max_flight_time:g}")
+    if f.battery_wh is not None and f.battery_wh <= 0:
+        _fail(src, "fleet.battery_wh", f"must be positive, got {f.battery_wh:g}")
+    for key, value in f.airframe.model_dump().items():
+        if not value > 0 and not (key == "d0" and value == 0):
+            _fail(src, f"fleet.airframe.{key}", f"must be positive, got {value:g}")
     for i, r in enumerate(spec.reference):
         if not 1 <= r.n_uavs <= MAX_UAVS:
             _fail(src, f"reference[{i}].n_uavs", f"fleet size must lie in [1, {MAX_UAVS}], got {r.n_uavs}")
     xy = np.array([[w.x, w.y] for w in spec.waypoints], dtype=float)
     geoms = [_geometry(o, i, src) for i, o in enumerate(spec.obstacles)]
-    _check_waypoints(src, ids, xy, m.bounds, geoms, m.clearance)
+    timed = {i: _schedule(o, g, i, src) for i, (o, g) in enumerate(zip(spec.obstacles, geoms))}
+    timed = {i: d for i, d in timed.items() if d is not None}
+    if timed and m.model != "grid":
+        _fail(src, f"obstacles[{min(timed)}].active", "dynamic obstacles need the grid model (map.model)")
+    geoms_static = [g for i, g in enumerate(geoms) if i not in timed]
+    _check_waypoints(src, ids, xy, m.bounds, geoms_static, m.clearance)
+    for i, d in timed.items():  # a waypoint must be clear at all times: a UAV can always hover there
+        hit = Obstacles([swept(d)], m.clearance).point_blocked(xy)
+        if hit.any():
+            k = int(np.argmax(hit))
+            _fail(src, f"waypoints[id={ids[k]}]", f"lies in the path of dynamic obstacles[{i}] at some time")
     return Instance(
         name=spec.name,
         ids=tuple(ids),
         xy=xy,
         start=ids.index(spec.depots.start),
         end=ids.index(spec.depots.end),
-        fleet=Fleet(tuple(f.sizes), f.speed, f.altitude, f.max_flight_time),
+        fleet=Fleet(
+            tuple(f.sizes),
+            f.speed,
+            f.altitude,
+            f.max_flight_time,
+            f.battery_wh,
+            Airframe(**f.airframe.model_dump()),
+        ),
         model=m.model,
         bounds=tuple(m.bounds) if m.bounds else None,
         resolution=m.resolution,
         clearance=m.clearance,
         metric=m.metric,
-        obstacles=tuple(geoms),
+        obstacles=tuple(geoms_static),
+        dynamic=tuple(timed.values()),
         description=spec.description,
         source=spec.source,
         references=tuple(
@@ -271,6 +320,29 @@ def _geometry(o, i: int, src: str) -> shapely.Geometry:
             )
         return poly
     return shapely.Point(a) if a == b else shapely.LineString([a, b])
+
+
+def _schedule(o, geometry, i: int, src: str) -> Schedule | None:
+    """The obstacle's time windows and track, checked; None for a static obstacle."""
+    if o.active is None and o.track is None:
+        return None
+    windows = sorted(tuple(w) for w in o.active or [])
+    if o.active is not None and not windows:
+        _fail(src, f"obstacles[{i}].active", "empty list (leave it out for an obstacle present at all times)")
+    for k, (a, b) in enumerate(windows):
+        if not a < b:
+            _fail(src, f"obstacles[{i}].active", f"window [{a:g}, {b:g}] needs t_on < t_off")
+        if k and a <= windows[k - 1][1]:
+            _fail(src, f"obstacles[{i}].active", "windows overlap or touch: merge them")
+    track = [tuple(p) for p in o.track or []]
+    if o.track is not None and not track:
+        _fail(src, f"obstacles[{i}].track", "empty list (leave it out for an obstacle that stays)")
+    for k, (t, dx, dy) in enumerate(track):
+        if not (0 <= t <= 1e9 and abs(dx) <= MAX_COORDINATE and abs(dy) <= MAX_COORDINATE):
+            _fail(src, f"obstacles[{i}].track[{k}]", "needs 0 <= t <= 1e9 and offsets within 1e7 m")
+        if k and t <= track[k - 1][0]:
+            _fail(src, f"obstacles[{i}].track[{k}]", "times must increase strictly")
+    return Schedule(geometry, tuple(windows), tuple(track))
 
 
 def _check_waypoints(src, ids, xy, bounds, geoms, clearance) -> None:

@@ -1,0 +1,268 @@
+"""Time-dependent legs on the grid: A_ij(t), the earliest arrival at waypoint j leaving waypoint i at t,
+by Safe Interval Path Planning (Phillips & Likhachev, ICRA 2011), compiled with numba.
+
+The graph is the grid model's (`solvers.costs.grid`: 8 moves, static obstacles as free flags); the UAV
+flies at the fleet speed and may hover at any node. The dynamic obstacles (`solvers.costs.moving`) give
+each node its safe intervals (the closed stretches of time between its conflict intervals) and each move
+its conflict intervals. A state is (node, safe interval); its label is the earliest arrival time. From
+(u, i) reached at g, a move u -> v of duration d into v's safe interval [s_v, e_v] departs at the
+earliest t >= max(g, s_v - d) that clears the move's conflicts, provided t <= e_u (u stays safe while
+the UAV waits) and t + d <= e_v. Searching by earliest arrival per (node, interval) rather than per
+node keeps the paths that must wait for an obstacle to pass or leave a node before it is covered. The
+octile distance / speed is a consistent heuristic, so the first label popped at the goal is optimal.
+
+Waypoints, their grid nodes and the connectors between them are clear at all times (checked when the
+legs are built), so a UAV can always hover at a waypoint: leaving later never arrives earlier (FIFO), and
+leaving at once is optimal on every leg of a route.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..errors import InputError
+from .grid import DI, DJ, SQRT2, _pop, _push
+from .moving import Moving
+
+INF = np.inf
+
+
+@njit(cache=True, inline="always")
+def _h(u, gi, gj, ny, r, speed):
+    dx = abs(u // ny - gi)
+    dy = abs(u % ny - gj)
+    return r * ((dx + dy) + (SQRT2 - 2.0) * min(dx, dy)) / speed
+
+
+@njit(cache=True)
+def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, stamp, shut, parent, pdep,
+         hf, hg, hn, gen):  # fmt: skip
+    """Earliest arrival at node `goal` from node `s` at time t0, and the goal's state (-1: none)."""
+    nx = free.shape[1]
+    n = nx * ny
+    gi, gj = goal // ny, goal % ny
+    start = -1
+    for k in range(node_ptr[s], node_ptr[s + 1]):
+        if node_iv[k, 0] <= t0 <= node_iv[k, 1]:
+            start = k
+    if start < 0:
+        return INF, -1
+    g[start], stamp[start], parent[start], pdep[start] = t0, gen, -1, t0
+    size = _push(hf, hg, hn, 0, t0 + _h(s, gi, gj, ny, r, speed), t0, start)
+    while size > 0:
+        gu, su = hg[0], hn[0]
+        size = _pop(hf, hg, hn, size)
+        if shut[su] == gen:
+            continue
+        shut[su] = gen
+        u = _node_of(node_ptr, su, n)
+        if u == goal:
+            return gu, su
+        eu = node_iv[su, 1]
+        ui, uj = u // ny, u % ny
+        for m in range(8):
+            vi, vj = ui + DI[m], uj + DJ[m]
+            if vi < 0 or vi >= nx or vj < 0 or vj >= ny:
+                continue
+            if (free[m, ui, uj] if m < 4 else free[m - 4, vi, vj]) == 0:
+                continue
+            v = vi * ny + vj
+            cm = m * n + u if m < 4 else (m - 4) * n + v
+            d = (r * SQRT2 if (m & 3) >= 2 else r) / speed
+            for sv in range(node_ptr[v], node_ptr[v + 1]):
+                lo, hi = node_iv[sv, 0], node_iv[sv, 1]
+                if lo > eu + d:
+                    break
+                if hi < gu + d or shut[sv] == gen:
+                    continue
+                t = max(gu, lo - d)
+                for k in range(mv_ptr[cm], mv_ptr[cm + 1]):  # conflicts sorted and disjoint
+                    if t + d <= mv_iv[k, 0]:
+                        break
+                    if t < mv_iv[k, 1]:
+                        t = mv_iv[k, 1]
+                if t > eu or t + d > hi:
+                    continue
+                arr = t + d
+                if stamp[sv] != gen or arr < g[sv]:
+                    g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
+                    size = _push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
+    return INF, -1
+
+
+@njit(cache=True, inline="always")
+def _node_of(node_ptr, state, n):
+    lo, hi = 0, n  # node_ptr[u] <= state < node_ptr[u + 1]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if node_ptr[mid] <= state:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _trace(node_ptr, n, goal_state, g, parent, pdep):
+    """(nodes, arrive, depart) along the path found, start first."""
+    k, st = 0, goal_state
+    while st >= 0:
+        k += 1
+        st = parent[st]
+    nodes = np.empty(k, np.int64)
+    arrive = np.empty(k)
+    depart = np.empty(k)
+    st, i = goal_state, k - 1
+    nxt_dep = g[goal_state]
+    while st >= 0:
+        nodes[i], arrive[i], depart[i] = _node_of(node_ptr, st, n), g[st], nxt_dep
+        nxt_dep = pdep[st]
+        st, i = parent[st], i - 1
+    return nodes, arrive, depart
+
+
+class TimedLegs:
+    """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
+
+    def __init__(self, instance, costs):
+        self.instance, self.grid, self.speed = instance, costs.grid, float(instance.fleet.speed)
+        grid = self.grid
+        self.moving = Moving(instance.dynamic, instance.clearance)
+        self.nodes = np.asarray(costs.state["nodes"], dtype=np.int64)
+        snapped = grid.node_xy(self.nodes)
+        self.connector = np.hypot(*(instance.xy - snapped).T)
+        for k in range(instance.n):
+            if len(self.moving.conflicts(np.array([instance.xy[k], snapped[k]]))):
+                raise InputError(instance.path, f"waypoints[id={instance.ids[k]}]",
+                                 "its grid node or the way to it lies in the path of a dynamic obstacle")  # fmt: skip
+        self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv = self._intervals()
+        states = len(self.node_iv)
+        self._scratch = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
+                         np.empty(states, np.int64), np.empty(states))  # fmt: skip
+        widest = int(np.diff(self.node_ptr).max())
+        cap = 8 * widest * states + 8
+        self._heap = (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
+        self._gen = 0
+        self._cache: dict = {}
+        self.queries = 0
+
+    def _intervals(self):
+        """Safe intervals of every node and conflict intervals of every canonical move, as CSR."""
+        grid, mv = self.grid, self.moving
+        n, r = grid.n_nodes, grid.r
+        near = np.zeros(n, dtype=bool)
+        for x0, y0, x1, y1 in mv.reach:
+            i0, i1 = (
+                max(0, math.floor((x0 - grid.x0) / r) - 2),
+                min(grid.nx - 1, math.ceil((x1 - grid.x0) / r) + 2),
+            )
+            j0, j1 = (
+                max(0, math.floor((y0 - grid.y0) / r) - 2),
+                min(grid.ny - 1, math.ceil((y1 - grid.y0) / r) + 2),
+            )
+            if i0 <= i1 and j0 <= j1:
+                ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+                near[(ii * grid.ny + jj).ravel()] = True
+        node_lists = [None] * n
+        for u in np.flatnonzero(near):
+            p = grid.node_xy(np.array([u]))[0]
+            node_lists[u] = mv.conflicts(np.array([p, p]))
+        counts = np.ones(n, dtype=np.int64)
+        for u in np.flatnonzero(near):
+            counts[u] = len(node_lists[u]) + 1
+        node_ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=node_ptr[1:])
+        node_iv = np.empty((node_ptr[-1], 2))
+        node_iv[:, 0], node_iv[:, 1] = -INF, INF
+        for u in np.flatnonzero(near):
+            c = node_lists[u]
+            if len(c):  # safe: before the first conflict, between conflicts, after the last
+                lo = np.r_[-INF, c[:, 1]]
+                hi = np.r_[c[:, 0], INF]
+                node_iv[node_ptr[u] : node_ptr[u + 1]] = np.column_stack([lo, hi])
+        mv_counts = np.zeros(4 * n, dtype=np.int64)
+        mv_lists = {}
+        for u in np.flatnonzero(near):
+            ui, uj = divmod(int(u), grid.ny)
+            a = grid.node_xy(np.array([u]))[0]
+            for d in range(4):
+                if 0 <= ui + DI[d] < grid.nx and 0 <= uj + DJ[d] < grid.ny and grid.free[d, ui, uj]:
+                    c = mv.conflicts(np.array([a, a + r * np.array([DI[d], DJ[d]])]))
+                    if len(c):
+                        mv_lists[d * n + u] = c
+                        mv_counts[d * n + u] = len(c)
+        mv_ptr = np.zeros(4 * n + 1, dtype=np.int64)
+        np.cumsum(mv_counts, out=mv_ptr[1:])
+        mv_iv = np.empty((max(mv_ptr[-1], 1), 2))
+        for k, c in mv_lists.items():
+            mv_iv[mv_ptr[k] : mv_ptr[k + 1]] = c
+        return node_ptr, node_iv, mv_ptr, mv_iv
+
+    def _search(self, s: int, t0: float, goal: int):
+        self._gen += 1
+        if self._gen >= 2**31 - 1:
+            self._gen = 1
+            self._scratch[1][:] = 0
+            self._scratch[2][:] = 0
+        g, stamp, shut, parent, pdep = self._scratch
+        self.queries += 1
+        return sipp(self.grid.free, self.grid.ny, self.grid.r, self.speed, self.node_ptr, self.node_iv,
+                    self.mv_ptr, self.mv_iv, s, t0, goal, g, stamp, shut, parent, pdep, *self._heap, self._gen)  # fmt: skip
+
+    def leg(self, a: int, b: int, t: float) -> tuple[float, float, float]:
+        """(arrival, distance flown, hover seconds) for the leg a -> b left at time t."""
+        key = (a, b, t)
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        if a == b:
+            out = (t, 0.0, 0.0)
+        else:
+            out = self._timed(a, b, t)[1]
+        self._cache[key] = out
+        return out
+
+    def arrive(self, a: int, b: int, t: float) -> float:
+        return self.leg(a, b, t)[0]
+
+    def _timed(self, a, b, t):
+        v, ca, cb = self.speed, self.connector[a], self.connector[b]
+        na, nb = int(self.nodes[a]), int(self.nodes[b])
+        t1 = t + ca / v
+        if na == nb:
+            nodes, arrive, depart = np.array([na]), np.array([t1]), np.array([t1])
+        else:
+            _, st = self._search(na, t1, nb)
+            if st < 0:
+                return None, (INF, INF, INF)
+            g, _, _, parent, pdep = self._scratch
+            nodes, arrive, depart = _trace(self.node_ptr, self.grid.n_nodes, st, g, parent, pdep)
+        steps = self.grid.node_xy(nodes)
+        moves = np.hypot(*np.diff(steps, axis=0).T).sum() if len(nodes) > 1 else 0.0
+        dist = float(ca + moves + cb)
+        arrival = float(arrive[-1] + cb / v)
+        return (nodes, arrive, depart), (arrival, dist, max(0.0, arrival - t - dist / v))
+
+    def path(self, a: int, b: int, t: float) -> np.ndarray:
+        """(m, 3) rows (x, y, time) of the leg a -> b left at t: every grid move is its own row pair, and
+        a hover is a repeated point with a later time."""
+        xy = self.instance.xy
+        if a == b:
+            return np.array([[*xy[a], t]])
+        timed, (arrival, _, _) = self._timed(a, b, t)
+        if timed is None:
+            return np.empty((0, 3))
+        nodes, arrive, depart = timed
+        pts = self.grid.node_xy(nodes)
+        rows = [(*xy[a], t)]
+        for p, ta, td in zip(pts, arrive, depart):
+            rows.append((*p, ta))
+            if td > ta:
+                rows.append((*p, td))
+        rows.append((*xy[b], arrival))
+        out = np.array(rows, dtype=float)
+        keep = np.r_[True, np.any(out[1:] != out[:-1], axis=1)]
+        return out[keep]
