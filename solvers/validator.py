@@ -20,7 +20,6 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-
 import shapely
 
 from .costs.geometry import Obstacles, polyline_segments

@@ -20,8 +20,8 @@ from vrplib.parse import parse_vrplib
 
 from solvers.costs.geometry import Obstacles
 from solvers.costs.moving import swept
-from solvers.errors import InputError
 from solvers.energy import Airframe
+from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, Fleet, Instance, Reference, Schedule
 
 MAX_COORDINATE = 1e7  # metres: 10,000 km, beyond any mission; keeps the geometry's arithmetic exact enough

@@ -136,8 +136,11 @@ class TimedLegs:
         self.connector = np.hypot(*(instance.xy - snapped).T)
         for k in range(instance.n):
             if len(self.moving.conflicts(np.array([instance.xy[k], snapped[k]]))):
-                raise InputError(instance.path, f"waypoints[id={instance.ids[k]}]",
-                                 "its grid node or the way to it lies in the path of a dynamic obstacle")  # fmt: skip
+                where, why = (
+                    f"waypoints[id={instance.ids[k]}]",
+                    "its grid node or the way to it lies in the path",
+                )
+                raise InputError(instance.path, where, why + " of a dynamic obstacle")
         self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv = self._intervals()
         states = len(self.node_iv)
         self._scratch = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
@@ -209,8 +212,10 @@ class TimedLegs:
             self._scratch[2][:] = 0
         g, stamp, shut, parent, pdep = self._scratch
         self.queries += 1
-        return sipp(self.grid.free, self.grid.ny, self.grid.r, self.speed, self.node_ptr, self.node_iv,
-                    self.mv_ptr, self.mv_iv, s, t0, goal, g, stamp, shut, parent, pdep, *self._heap, self._gen)  # fmt: skip
+        graph = (self.grid.free, self.grid.ny, self.grid.r, self.speed, self.node_ptr, self.node_iv)
+        return sipp(
+            *graph, self.mv_ptr, self.mv_iv, s, t0, goal, g, stamp, shut, parent, pdep, *self._heap, self._gen
+        )
 
     def leg(self, a: int, b: int, t: float) -> tuple[float, float, float]:
         """(arrival, distance flown, hover seconds) for the leg a -> b left at time t."""
