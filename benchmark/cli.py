@@ -399,14 +399,16 @@ def cmd_generate(args) -> int:
 
     w, h = args.map
     text = generate(
-        args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet)
+        args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet), args.dynamic
     )
     if args.out:
         with open(args.out, "w") as f:
             f.write(text)
         inst = read_instance(args.out)  # check what was written, reachability included
-        Problem.from_instance(inst)
-        print(f"{args.out}: {inst.n} waypoints, {len(inst.obstacles)} obstacles")
+        problem = Problem.from_instance(inst)
+        if problem.dynamic:
+            problem.timed  # noqa: B018 -- builds the legs: every waypoint's node clear at all times
+        print(f"{args.out}: {inst.n} waypoints, {len(inst.obstacles)} obstacles, {len(inst.dynamic)} dynamic")
     else:
         sys.stdout.write(text)
     return 0
@@ -625,6 +627,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--map", type=_map_size, default=(100.0, 100.0), metavar="WxH", help="map size in metres")
     c.add_argument("--closed", action="store_true", help="end depot = start depot")
     c.add_argument("--fleet", type=_positive(int, MAX_UAVS), nargs="+", default=[2, 4], metavar="N_V")
+    c.add_argument(
+        "--dynamic", type=_nonnegative_int, default=0, metavar="K", help="dynamic obstacles: blinking, moving"
+    )
     c.add_argument(
         "--out",
         type=_output_file(".toml"),

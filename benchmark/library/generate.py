@@ -1,5 +1,10 @@
 """`uavbench generate`: seeded random missions with walls and polygons, every waypoint reachable.
 
+With `dynamic` = K, K more obstacles are dynamic: squares that appear for a time window or move along
+a track while their window lasts (README, "Dynamic obstacles"). Each is kept only if it never comes near
+a waypoint, and every window closes, so the world ends as the static map: every waypoint is reachable
+at some time and a UAV can always hover at a waypoint (FIFO legs).
+
 Waypoints sit on free nodes of a 1 m grid inside the largest connected free region, so every one is
 reachable from the start depot under the grid model (and so under visibility too). The same arguments
 give the same file, byte for byte.
@@ -16,7 +21,9 @@ import shapely
 
 from solvers.costs.geometry import Obstacles
 from solvers.costs.grid import Grid
+from solvers.costs.moving import swept
 from solvers.errors import InputError
+from solvers.instance import Schedule
 from solvers.problem import Problem
 
 from .readers import read_instance
@@ -50,6 +57,37 @@ def _obstacles(rng: np.random.Generator, k: int, w: float, h: float) -> list[tup
     return out
 
 
+def _dynamic(rng: np.random.Generator, k: int, w: float, h: float, waypoints: np.ndarray, speed: float):
+    """K dynamic squares (module docstring) as TOML inline tables; at most 50 draws each."""
+    out, size = [], min(w, h)
+    crossing = math.hypot(w, h) / speed  # the time a UAV takes to cross the map
+    for i in range(k):
+        for _ in range(50):
+            cx, cy = rng.uniform(0.15 * w, 0.85 * w), rng.uniform(0.15 * h, 0.85 * h)
+            r = rng.uniform(0.04, 0.08) * size
+            pts = [[round(cx - r, 2), round(cy - r, 2)], [round(cx + r, 2), round(cy - r, 2)],
+                   [round(cx + r, 2), round(cy + r, 2)], [round(cx - r, 2), round(cy + r, 2)]]  # fmt: skip
+            on = round(float(rng.uniform(0, crossing)), 2)
+            off = round(on + float(rng.uniform(0.5, 1.5)) * crossing, 2)
+            track = []
+            if i % 2 == 1:  # a mover: two legs, out and partly back, during its window
+                a, dist = rng.uniform(0, 2 * math.pi), rng.uniform(0.15, 0.3) * size
+                mid = round((on + off) / 2, 2)
+                dx, dy = round(dist * math.cos(a), 2), round(dist * math.sin(a), 2)
+                track = [[on, 0.0, 0.0], [mid, dx, dy], [off, round(dx / 2, 2), round(dy / 2, 2)]]
+            d = Schedule(shapely.Polygon(pts), ((on, off),), tuple(map(tuple, track)))
+            if Obstacles([swept(d)], 0.0).point_blocked(waypoints).any() or shapely.distance(
+                swept(d), shapely.MultiPoint(waypoints)
+            ) < 2.0:  # keep 2 m (two grid steps) from every waypoint and its connector
+                continue
+            entry = f"points = {pts}, active = [[{on:g}, {off:g}]]"
+            if track:
+                entry += ", track = [" + ", ".join(f"[{t:g}, {x:g}, {y:g}]" for t, x, y in track) + "]"
+            out.append(f"  {{ {entry} }},")
+            break
+    return out
+
+
 def generate(
     n_waypoints: int,
     n_obstacles: int,
@@ -59,11 +97,14 @@ def generate(
     height: float = 100.0,
     closed: bool = False,
     fleet: tuple[int, ...] = (2, 4),
+    dynamic: int = 0,
 ) -> str:
     if n_waypoints < 2:
         raise InputError("--waypoints", "waypoints", f"need at least 2, got {n_waypoints}")
     if n_obstacles < 0:
         raise InputError("--obstacles", "obstacles", f"must not be negative, got {n_obstacles}")
+    if dynamic < 0:
+        raise InputError("--dynamic", "dynamic", f"must not be negative, got {dynamic}")
     if layout not in LAYOUTS:
         raise InputError("--layout", "layout", f"unknown layout {layout!r} (known: {', '.join(LAYOUTS)})")
     rng = np.random.default_rng(seed)
@@ -92,13 +133,17 @@ def generate(
         weight = np.exp(-((d / (0.06 * min(width, height))) ** 2)) + 1e-12
         chosen = rng.choice(candidates, n_waypoints, replace=False, p=weight / weight.sum())
     wp = xy[chosen]
+    speed = 5.0 if dynamic else 20.0  # dynamic: slow enough that the obstacles' windows matter
+    moving = _dynamic(rng, dynamic, width, height, wp, speed) if dynamic else []
+    tag = f"-d{dynamic}" if dynamic else ""
     lines = [
-        f'name = "gen-n{n_waypoints}-k{n_obstacles}-{layout}-s{seed}"',
-        f'description = "generated: {n_waypoints} waypoints, {n_obstacles} obstacles, {layout} layout, '
-        f'{width:g} x {height:g} m"',
+        f'name = "gen-n{n_waypoints}-k{n_obstacles}{tag}-{layout}-s{seed}"',
+        f'description = "generated: {n_waypoints} waypoints, {n_obstacles} obstacles'
+        + (f" and {len(moving)} dynamic ones" if dynamic else "")
+        + f', {layout} layout, {width:g} x {height:g} m"',
         f'source = "uavbench generate --waypoints {n_waypoints} --obstacles {n_obstacles} --seed {seed} '
         f"--layout {layout} --map {width:g}x{height:g}{' --closed' if closed else ''} "
-        f'--fleet {" ".join(map(str, fleet))}"',
+        f'--fleet {" ".join(map(str, fleet))}{f" --dynamic {dynamic}" if dynamic else ""}"',
         "",
         "waypoints = [",
         *(f"  {{ id = {i + 1}, x = {x:g}, y = {y:g} }}," for i, (x, y) in enumerate(wp)),
@@ -109,6 +154,7 @@ def generate(
             f"  {{ from = {p[0]}, to = {p[1]} }}," if kind == "wall" else f"  {{ points = {p} }},"
             for kind, p in obstacles
         ),
+        *moving,
         "]",
         "",
         "[map]",
@@ -122,17 +168,17 @@ def generate(
         "",
         "[fleet]",
         f"sizes = {list(fleet)}",
-        "speed = 20.0",
+        f"speed = {speed:g}",
         "altitude = 15.0",
         "",
     ]
     return "\n".join(lines)
 
 
-def generated_problem(n_waypoints: int, seed: int, closed: bool) -> Problem:
+def generated_problem(n_waypoints: int, seed: int, closed: bool, dynamic: int = 0) -> Problem:
     """A small generated obstacle map (60 x 40 m, 6 obstacles, fleet 2 and 3) as a Problem under its
     grid model: the maps of the `fronts` and `exact` quality suites and of the exact-oracle tests."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "map.toml"
-        path.write_text(generate(n_waypoints, 6, seed, "uniform", 60.0, 40.0, closed, (2, 3)))
+        path.write_text(generate(n_waypoints, 6, seed, "uniform", 60.0, 40.0, closed, (2, 3), dynamic))
         return Problem.from_instance(read_instance(path))

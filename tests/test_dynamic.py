@@ -1,0 +1,283 @@
+"""Dynamic obstacles and energy (#23): SIPP against a brute-force search in (node, time), dp against
+enumeration with exact leg functions, FIFO, the validator's own flight, the energy model's numbers."""
+
+import heapq
+import itertools
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import shapely
+from tiny import enumerated
+
+from benchmark.library.generate import generated_problem
+from benchmark.library.readers import read_instance
+from solvers.energy import Airframe
+from solvers.instance import Fleet, Instance, Schedule
+from solvers.interface import Budget
+from solvers.problem import Problem
+from solvers.registry import get_solver
+from solvers.validator import _dynamic_hit, validate
+
+
+def test_energy_model_numbers_of_zeng_xu_zhang():
+    a = Airframe()
+    assert a.blade_power == pytest.approx(79.86, abs=0.005)
+    assert a.induced_power == pytest.approx(88.63, abs=0.005)
+    assert a.induced_velocity == pytest.approx(4.03, abs=0.005)
+    assert a.power(0.0) == pytest.approx(168.48, abs=0.005)
+    assert a.power(20.0) == pytest.approx(178.3, abs=0.05)
+    assert a.energy(100.0, 10.0, 20.0) == pytest.approx(a.power(20) * 5 + a.power(0) * 10)
+    speeds = np.linspace(0, 30, 61)  # the U shape of their Fig. 2: a minimum between hover and 30 m/s
+    p = [a.power(v) for v in speeds]
+    assert 5 < speeds[int(np.argmin(p))] < 15 and p[-1] > p[0] > min(p)
+
+
+def _grid_instance(rng, schedules, n=5, speed=1.0, battery=None, tasks=3, closed=False):
+    """An n x n node grid (1 m), waypoints on nodes clear of every obstacle at all times."""
+    from solvers.costs.moving import swept
+
+    region = shapely.union_all([swept(d).buffer(1e-6) for d in schedules]) if schedules else None
+    free = [
+        (x, y)
+        for x in range(n)
+        for y in range(n)
+        if region is None or not region.contains(shapely.Point(x, y))
+    ]
+    free = [p for p in free if region is None or shapely.distance(shapely.Point(p), region) > 1e-3]
+    if len(free) < tasks + 2:
+        return None
+    pick = rng.choice(len(free), tasks + (1 if closed else 2), replace=False)
+    xy = np.array([free[k] for k in pick], dtype=float)
+    return Instance(
+        name="dyn", ids=tuple(range(1, len(xy) + 1)), xy=xy, start=0, end=0 if closed else len(xy) - 1,
+        fleet=Fleet((2,), speed=speed, battery=battery), model="grid", bounds=(0, 0, n - 1, n - 1),
+        dynamic=tuple(schedules),
+    )  # fmt: skip
+
+
+def _random_schedules(rng, n, k):
+    out = []
+    for _ in range(k):
+        x, y, r = rng.uniform(0.5, n - 1.5), rng.uniform(0.5, n - 1.5), rng.uniform(0.2, 0.8)
+        g = shapely.box(x - r, y - r, x + r, y + r)
+        on = int(rng.integers(0, 4))
+        active = ((on, on + int(rng.integers(1, 6))),) if rng.random() < 0.8 else ()
+        track = ()
+        if rng.random() < 0.5:
+            t = np.sort(rng.choice(8, 3, replace=False)).astype(float)
+            track = tuple((float(ti), float(rng.integers(-2, 3)), float(rng.integers(-2, 3))) for ti in t)
+        out.append(Schedule(g, active, track))
+    return out
+
+
+def _brute_force(problem, a, b, t0):
+    """Earliest arrival by Dijkstra over (node, time): from a state, fly any free move now or hover until
+    the next moment anything changes (a conflict of some node or move ends, or one ends d before a move
+    of duration d would land). Collisions are tested with the validator's swept shapes, not SIPP's
+    intervals."""
+    legs, inst = problem.timed, problem.instance
+    grid, v = legs.grid, problem.speed
+    ends = set(legs.node_iv[:, 0][np.isfinite(legs.node_iv[:, 0])]) | set(legs.mv_iv[: legs.mv_ptr[-1], 1])
+    moments = sorted({e - d for e in ends for d in (0.0, 1 / v, math.sqrt(2) / v)} | {t0})
+    s, goal = int(legs.nodes[a]), int(legs.nodes[b])
+    xy = lambda u: grid.node_xy(np.array([u]))[0]  # noqa: E731
+    clear = lambda p, q, ta, tb: _dynamic_hit(inst, np.array([[*p, ta], [*q, tb]])) is None  # noqa: E731
+    heap, seen = [(t0, s)], set()
+    while heap:
+        t, u = heapq.heappop(heap)
+        if (u, round(t, 9)) in seen:
+            continue
+        seen.add((u, round(t, 9)))
+        if u == goal:
+            return t
+        ui, uj = divmod(u, grid.ny)
+        for di, dj in itertools.product((-1, 0, 1), repeat=2):
+            vi, vj = ui + di, uj + dj
+            if (di, dj) == (0, 0) or not (0 <= vi < grid.nx and 0 <= vj < grid.ny):
+                continue
+            w = vi * grid.ny + vj
+            d = math.hypot(di, dj) / v
+            if clear(xy(u), xy(w), t, t + d):
+                heapq.heappush(heap, (t + d, w))
+        later = [m for m in moments if m > t + 1e-12]
+        if later and clear(xy(u), xy(u), t, later[0]):
+            heapq.heappush(heap, (later[0], u))
+    return math.inf
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_sipp_equals_brute_force_in_node_time(seed):
+    rng = np.random.default_rng(seed)
+    inst = _grid_instance(rng, _random_schedules(rng, 5, int(rng.integers(1, 4))))
+    if inst is None:
+        pytest.skip("no room for waypoints")
+    problem = Problem.from_instance(inst, cache=False)
+    a, b = 0, inst.n - 1
+    t0 = float(rng.integers(0, 6))
+    got = problem.timed.arrive(a, b, t0)
+    assert got == pytest.approx(_brute_force(problem, a, b, t0), abs=1e-9)
+    path = problem.timed.path(a, b, t0)  # and the path found is flyable: the validator's own test
+    assert _dynamic_hit(inst, path) is None and path[-1, 2] == pytest.approx(got)
+
+
+def test_waiting_for_an_obstacle_to_pass_beats_earliest_arrival_per_node():
+    """A corridor node is covered for [1, 3]: arriving there at 1 is too late to stay; the UAV must wait
+    outside. SIPP finds the wait; an obstacle that blocks the only way makes the arrival its end + flight."""
+    wall = Schedule(shapely.box(1.6, -0.5, 2.4, 0.5), ((1.0, 3.0),))
+    xy = np.array([[0.0, 0.0], [4.0, 0.0]])
+    inst = Instance(name="corridor", ids=(1, 2), xy=xy, start=0, end=1, fleet=Fleet((1,), speed=1.0),
+                    model="grid", bounds=(0, 0, 4, 0), dynamic=(wall,))  # fmt: skip
+    p = Problem.from_instance(inst, cache=False)
+    assert p.timed.arrive(0, 1, 0.0) == pytest.approx(3.0 + 3.0)  # wait at x = 1 until t = 3
+    assert p.timed.arrive(0, 1, 3.5) == pytest.approx(7.5)
+    path = p.timed.path(0, 1, 0.0)
+    assert _dynamic_hit(inst, path) is None
+    assert p.timed.leg(0, 1, 0.0)[2] == pytest.approx(2.0)  # two seconds of hover
+
+
+def test_validator_catches_a_path_through_a_moving_obstacle():
+    box = Schedule(shapely.box(0, 0, 1, 1), ((0.0, 10.0),), ((0.0, 0.0, 0.0), (10.0, 10.0, 0.0)))
+    inst = Instance(name="m", ids=(1, 2), xy=np.array([[5.0, 5.0], [6.0, 6.0]]), start=0, end=1,
+                    fleet=Fleet((1,)), model="grid", bounds=(0, 0, 10, 10), dynamic=(box,))  # fmt: skip
+    through = np.array([[3.5, -1.0, 3.0], [3.5, 2.0, 3.1]])  # the box covers x in [3, 4] at t = 3
+    assert _dynamic_hit(inst, through) == 0
+    assert _dynamic_hit(inst, through + [0, 0, 2.0]) is None  # it has gone by t = 5
+    assert _dynamic_hit(inst, np.array([[3.5, 0.5, 0.0], [3.5, 0.5, 2.4]])) is None  # hover before it comes
+
+
+@pytest.mark.parametrize("seed, closed", [(1, False), (2, True), (3, False), (4, True), (5, False)])
+def test_dp_equals_enumeration_with_exact_leg_functions(seed, closed):
+    rng = np.random.default_rng(100 + seed)
+    inst = None
+    while inst is None:
+        inst = _grid_instance(rng, _random_schedules(rng, 6, 3), n=6, tasks=4, closed=closed)
+    p = Problem.from_instance(inst, cache=False)
+    best_sum, best_max, front = enumerated(p, 2)
+    dp = get_solver("dp")
+    for objective, want in (("sum", best_sum), ("max", best_max)):
+        r = dp.solve(p, 2, objective)
+        assert r.status == "optimal" and validate(p, r.routes, 2, r.f1, r.f2).valid
+        assert (r.f1 if objective == "sum" else r.f2) == pytest.approx(want, abs=1e-9)
+    points, complete = dp.pareto(p, 2)
+    assert complete and np.allclose([(a, b) for a, b, _ in points], front, atol=1e-9)
+
+
+def test_dp_with_a_battery_on_a_dynamic_mission_equals_enumeration():
+    rng = np.random.default_rng(7)
+    inst = None
+    while inst is None:
+        inst = _grid_instance(rng, _random_schedules(rng, 6, 3), n=6, tasks=4)
+    p0 = Problem.from_instance(inst, cache=False)
+    flights = [p0.fly(r) for r in _all_routes(p0)]
+    battery = float(np.median([f.energy for f in flights])) / 3600  # binding: half the routes break it
+    p = Problem.from_instance(replace(inst, fleet=replace(inst.fleet, battery=battery)), cache=False)
+    fits = [sol for sol in _solutions(p, 2) if all(p.violation(r) is None for r in sol)]
+    want = min(p.objectives(sol)[0] for sol in fits)
+    r = get_solver("dp").solve(p, 2, "sum")
+    assert r.status == "optimal" and r.f1 == pytest.approx(want, abs=1e-9)
+    assert validate(p, r.routes, 2, r.f1, r.f2).valid
+
+
+def _all_routes(p):
+    for k in range(len(p.tasks) + 1):
+        for perm in itertools.permutations(p.tasks, k):
+            yield [p.start, *perm, p.end]
+
+
+def _solutions(p, n_uavs):
+    from tiny import all_solutions
+
+    return all_solutions(p, n_uavs)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_generated_dynamic_missions_are_fifo_and_every_solver_flies_them(seed):
+    p = generated_problem(8, seed, seed % 2 == 1, dynamic=3)
+    assert p.dynamic and len(p.instance.dynamic) >= 1
+    rng = np.random.default_rng(seed)
+    events = sorted({t for d in p.instance.dynamic for t in d.events()})
+    for a, b in rng.choice(p.n, (15, 2)):  # FIFO: leaving later never arrives earlier
+        if a == b:
+            continue
+        times = np.sort(np.r_[rng.uniform(0, events[-1] + 2, 8), events])
+        arrivals = [p.timed.arrive(int(a), int(b), float(t)) for t in times]
+        assert np.all(np.diff(arrivals) >= -1e-9)
+        assert all(x >= t + p.matrix[a, b] / p.speed - 1e-9 for x, t in zip(arrivals, times))
+    exact = get_solver("dp").solve(p, 2, "sum")
+    assert exact.status == "optimal"
+    for name in ("aco", "aco-ls", "greedy", "ortools", "ilp-highs"):
+        r = get_solver(name).solve(p, 2, "sum", Budget(time_limit=0.5, iterations=30), seed=seed)
+        rep = validate(p, r.routes, 2, r.f1, r.f2)
+        assert r.status == "feasible" and rep.valid, (name, rep.violations)
+        assert rep.f1 >= exact.f1 - 1e-9
+        if name in ("ortools", "ilp-highs"):
+            assert set(r.info["static_variants"]) <= {"absent", "present"} and r.info["static_variant"]
+
+
+def test_static_battery_is_a_distance_limit():
+    p = generated_problem(7, 3, False)
+    a = Airframe()
+    f1 = get_solver("dp").solve(p, 2, "max").f2
+    battery = a.power(p.speed) * (1.05 * f1 / p.speed) / 3600  # room for 5 % above the min-max optimum
+    with_battery = Problem(replace(p.instance, fleet=replace(p.instance.fleet, battery=battery)), p.costs)
+    assert with_battery.max_route_length == pytest.approx(1.05 * f1)
+    as_time = Problem(
+        replace(p.instance, fleet=replace(p.instance.fleet, max_flight_time=1.05 * f1 / p.speed)), p.costs
+    )
+    for objective in ("sum", "max"):
+        r1 = get_solver("dp").solve(with_battery, 2, objective)
+        r2 = get_solver("dp").solve(as_time, 2, objective)
+        assert (r1.f1, r1.f2) == pytest.approx((r2.f1, r2.f2))
+        assert validate(with_battery, r1.routes, 2).valid
+
+
+@pytest.mark.parametrize(
+    "text, field, reason",
+    [
+        ("active = [[5, 2]]", "obstacles[0].active", "t_on < t_off"),
+        ("active = [[0, 2], [1, 3]]", "obstacles[0].active", "overlap"),
+        ("track = [[0, 0, 0], [0, 1, 1]]", "obstacles[0].track[1]", "increase strictly"),
+        ("active = []", "obstacles[0].active", "empty"),
+        ("track = [[0, 0, 0], [5, -9, -4]]", "waypoints[id=1]", "dynamic obstacles[0]"),
+    ],
+)
+def test_bad_dynamic_obstacles_are_named(tmp_path, text, field, reason):
+    from solvers.errors import InputError
+
+    f = tmp_path / "bad.toml"
+    f.write_text(f"""name = "bad"
+waypoints = [{{ id = 1, x = 1, y = 1 }}, {{ id = 2, x = 9, y = 9 }}, {{ id = 3, x = 9, y = 1 }}]
+obstacles = [{{ points = [[9, 4], [11, 4], [11, 6], [9, 6]], {text} }}]
+[map]
+model = "grid"
+bounds = [0, 0, 12, 10]
+[depots]
+start = 1
+end = 2
+[fleet]
+sizes = [2]
+""")
+    with pytest.raises(InputError) as e:
+        read_instance(f)
+    assert e.value.field == field and reason in str(e.value)
+
+
+def test_dynamic_obstacles_need_the_grid_model(tmp_path):
+    from solvers.errors import InputError
+
+    f = tmp_path / "vis.toml"
+    f.write_text("""name = "v"
+waypoints = [{ id = 1, x = 1, y = 1 }, { id = 2, x = 9, y = 9 }]
+obstacles = [{ points = [[4, 4], [6, 4], [6, 6], [4, 6]], active = [[0, 1]] }]
+[map]
+model = "visibility"
+[depots]
+start = 1
+end = 2
+[fleet]
+sizes = [1]
+""")
+    with pytest.raises(InputError, match="grid model"):
+        read_instance(f)
