@@ -399,7 +399,15 @@ def cmd_generate(args) -> int:
 
     w, h = args.map
     text = generate(
-        args.waypoints, args.obstacles, args.seed, args.layout, w, h, args.closed, tuple(args.fleet), args.dynamic
+        args.waypoints,
+        args.obstacles,
+        args.seed,
+        args.layout,
+        w,
+        h,
+        args.closed,
+        tuple(args.fleet),
+        args.dynamic,
     )
     if args.out:
         with open(args.out, "w") as f:

@@ -281,3 +281,19 @@ sizes = [1]
 """)
     with pytest.raises(InputError, match="grid model"):
         read_instance(f)
+
+
+def test_report_figures_of_a_dynamic_mission(tmp_path):
+    import xml.dom.minidom
+
+    from benchmark.report.timeline import animate_svg, plot_timeline
+
+    p = Problem.from_instance(read_instance("instances/dynamic/dyn-n9-s1.toml"))
+    r = get_solver("dp").solve(p, 2, "max")
+    plot_timeline(p, r.routes, str(tmp_path / "t.png"), "dp")
+    animate_svg(p, r.routes, str(tmp_path / "a.svg"), "dp")
+    assert (tmp_path / "t.png").stat().st_size > 1000
+    svg = xml.dom.minidom.parse(str(tmp_path / "a.svg"))
+    moving = [d for d in p.instance.dynamic if d.track]
+    assert len(svg.getElementsByTagName("animateTransform")) == len(moving)
+    assert len(svg.getElementsByTagName("animate")) >= 2 * len(r.routes)

@@ -76,9 +76,10 @@ def _dynamic(rng: np.random.Generator, k: int, w: float, h: float, waypoints: np
                 dx, dy = round(dist * math.cos(a), 2), round(dist * math.sin(a), 2)
                 track = [[on, 0.0, 0.0], [mid, dx, dy], [off, round(dx / 2, 2), round(dy / 2, 2)]]
             d = Schedule(shapely.Polygon(pts), ((on, off),), tuple(map(tuple, track)))
-            if Obstacles([swept(d)], 0.0).point_blocked(waypoints).any() or shapely.distance(
-                swept(d), shapely.MultiPoint(waypoints)
-            ) < 2.0:  # keep 2 m (two grid steps) from every waypoint and its connector
+            if (
+                Obstacles([swept(d)], 0.0).point_blocked(waypoints).any()
+                or shapely.distance(swept(d), shapely.MultiPoint(waypoints)) < 2.0
+            ):  # keep 2 m (two grid steps) from every waypoint and its connector
                 continue
             entry = f"points = {pts}, active = [[{on:g}, {off:g}]]"
             if track:

@@ -20,7 +20,7 @@ from .. import ROOT
 from ..library.readers import read_instance
 from ..library.references import seed_map_hash
 from ..runner.run import experiment_store
-from . import analysis, figures
+from . import analysis, figures, timeline
 from .plot import plot_routes
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -49,8 +49,8 @@ class _Writer:
         )
         return {"html": html, "csv": csv}
 
-    def figure(self, name: str) -> tuple[Path, str]:
-        rel = f"figures/{_slug(name)}.png"
+    def figure(self, name: str, ext: str = "png") -> tuple[Path, str]:
+        rel = f"figures/{_slug(name)}.{ext}"
         return self.out / rel, rel
 
 
@@ -174,6 +174,25 @@ def _description(meta: dict) -> str:
     return ""
 
 
+def _dynamic_figures(w, problem, best, tag, solver, model, m) -> list[dict]:
+    """A dynamic mission's best solution (least makespan) of one solver: timeline and animation."""
+    routes = problem.from_ids(best.routes)
+    label = f"{problem.instance.name} · N_v={m} · {solver} · f1={best.f1:.2f} s f2={best.f2:.2f} s"
+    static = solver not in ("dp", "aco", "aco-ls", "greedy")
+    note = (" It planned on a static variant (dynamic obstacles present or absent at all times) and its routes "
+            "were flown in the moving world: the price of planning as if the world stood still.") if static else ""  # fmt: skip
+    fpath, src = w.figure(f"{tag}-{solver}-timeline")
+    timeline.plot_timeline(problem, routes, fpath, label)
+    apath, asrc = w.figure(f"{tag}-{solver}-animation", "svg")
+    timeline.animate_svg(problem, routes, apath, label)
+    return [
+        {"src": src, "caption": f"Timeline of the best solution (least f2) of {solver}: per UAV flight, hover "
+         "and arrivals, beside the dynamic obstacles' windows." + note},
+        {"src": asrc, "caption": f"Animation (looping) of the same solution of {solver}: UAVs as dots along "
+         "their timed paths; dynamic obstacles red, shown during their windows and moved along their tracks."},
+    ]  # fmt: skip
+
+
 def _instance_blocks(
     w, rows, runs, refs, inst, path, hv_rows, conv_figs, route_figs, fleet_figs
 ) -> list[dict]:
@@ -223,6 +242,9 @@ def _instance_blocks(
                     "solver"
                 ):
                     best = s.loc[s.f2.idxmin()]
+                    if problem.dynamic:
+                        block["figures"] += _dynamic_figures(w, problem, best, tag, solver, model, m)
+                        continue
                     fpath, src = w.figure(f"{tag}-{solver}-routes")
                     plot_routes(
                         problem,
