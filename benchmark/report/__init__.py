@@ -178,19 +178,25 @@ def _dynamic_figures(w, problem, best, tag, solver, model, m) -> list[dict]:
     """A dynamic mission's best solution (least makespan) of one solver: timeline and animation."""
     routes = problem.from_ids(best.routes)
     label = f"{problem.instance.name} · N_v={m} · {solver} · f1={best.f1:.2f} s f2={best.f2:.2f} s"
-    static = solver not in ("dp", "aco", "aco-ls", "greedy")
-    note = (" It planned on a static variant (dynamic obstacles present or absent at all times) and its routes "
-            "were flown in the moving world: the price of planning as if the world stood still.") if static else ""  # fmt: skip
+    note = ""
+    if solver not in ("dp", "aco", "aco-ls", "greedy"):
+        note = (
+            " It planned on a static variant (dynamic obstacles present or absent at all times) and its "
+            "routes were flown in the moving world: the price of planning as if the world stood still."
+        )
     fpath, src = w.figure(f"{tag}-{solver}-timeline")
     timeline.plot_timeline(problem, routes, fpath, label)
     apath, asrc = w.figure(f"{tag}-{solver}-animation", "svg")
     timeline.animate_svg(problem, routes, apath, label)
-    return [
-        {"src": src, "caption": f"Timeline of the best solution (least f2) of {solver}: per UAV flight, hover "
-         "and arrivals, beside the dynamic obstacles' windows." + note},
-        {"src": asrc, "caption": f"Animation (looping) of the same solution of {solver}: UAVs as dots along "
-         "their timed paths; dynamic obstacles red, shown during their windows and moved along their tracks."},
-    ]  # fmt: skip
+    timeline_caption = (
+        f"Timeline of the best solution (least f2) of {solver}: per UAV flight, hover and arrivals, "
+        "beside the dynamic obstacles' windows." + note
+    )
+    animation_caption = (
+        f"Animation (looping) of the same solution of {solver}: UAVs as dots along their timed paths; "
+        "dynamic obstacles red, shown during their windows and moved along their tracks."
+    )
+    return [{"src": src, "caption": timeline_caption}, {"src": asrc, "caption": animation_caption}]
 
 
 def _instance_blocks(

@@ -87,7 +87,8 @@ def animate_svg(problem: Problem, routes, path: str, title: str = "", seconds: f
         if len(coords) == 1:
             x, y = pt(*coords[0]).split(",")
             return f'<circle cx="{x}" cy="{y}" r="3" {fill} stroke="{stroke}"/>'
-        return f'<polyline points="{" ".join(pt(*c) for c in coords)}" fill="none" stroke-width="4" stroke="{stroke}"/>'
+        line = " ".join(pt(*c) for c in coords)
+        return f'<polyline points="{line}" fill="none" stroke-width="4" stroke="{stroke}"/>'
 
     def key_times(times):
         return ";".join(f"{min(max(t / horizon, 0.0), 1.0):.5f}" for t in times)
@@ -115,8 +116,9 @@ def animate_svg(problem: Problem, routes, path: str, title: str = "", seconds: f
             ts.append(horizon)
             vals.append(vals[-1])
             keep = [i for i, t in enumerate(ts) if t <= horizon]
-            anim.append(f'<animate attributeName="opacity" values="{";".join(vals[i] for i in keep)}" '
-                        f'keyTimes="{key_times([ts[i] for i in keep])}" calcMode="discrete" {dur}/>')  # fmt: skip
+            shown, kt = ";".join(vals[i] for i in keep), key_times([ts[i] for i in keep])
+            anim.append(f'<animate attributeName="opacity" values="{shown}" '
+                        f'keyTimes="{kt}" calcMode="discrete" {dur}/>')  # fmt: skip
         body = shape(d.geometry, 'fill="#d62728" fill-opacity="0.55"', "#a00")
         out.append(f"<g>{body}{''.join(anim)}</g>")
     for u, p in enumerate(paths):
@@ -127,9 +129,10 @@ def animate_svg(problem: Problem, routes, path: str, title: str = "", seconds: f
         xs = [pt(x, y) for x, y, _ in p] + [pt(*p[-1, :2])]
         cx = ";".join(v.split(",")[0] for v in xs)
         cy = ";".join(v.split(",")[1] for v in xs)
+        kt = key_times(ts)
         out.append(f'<circle r="6" fill="{color}" stroke="black"><title>UAV {u + 1}</title>'
-                   f'<animate attributeName="cx" values="{cx}" keyTimes="{key_times(ts)}" {dur}/>'
-                   f'<animate attributeName="cy" values="{cy}" keyTimes="{key_times(ts)}" {dur}/></circle>')  # fmt: skip
+                   f'<animate attributeName="cx" values="{cx}" keyTimes="{kt}" {dur}/>'
+                   f'<animate attributeName="cy" values="{cy}" keyTimes="{kt}" {dur}/></circle>')  # fmt: skip
     for k, wid in enumerate(inst.ids):
         x, y = pt(*inst.xy[k]).split(",")
         mark = "#c00" if k in (inst.start, inst.end) else "black"
