@@ -38,11 +38,15 @@ relocate / swap between routes, first improvement, aimed at the active objective
 `max`, a move must lower the longer of the two routes it touches). It assumes a symmetric cost matrix
 (all of uavbench's cost models are symmetric).
 
-Dynamic missions (moving or blinking obstacles, `solvers.costs.sipp`): the ants construct on the
-free-world matrix (eta = 1 / c, c the shortest distance with the static obstacles only: a lower bound of
-every leg's flight time x speed), and every solution is flown in time before it counts: the archive,
-eq. 10's and eqs. 14-15's f1, f2 are the flown sum of arrival times and makespan (x speed inside the
-colony, one unit with its distances), and a flown route that breaks a limit keeps the solution out.
+Dynamic missions (moving or blinking obstacles, `solvers.costs.sipp`): the ants construct in time. An
+ant's partial cost (eq. 11) is its clock, and eta of a link i -> k in eq. 12 is 1 / (A_ik(t) - t) at the
+ant's time t (the leg's flight time then, waiting included), from the memoised SIPP legs; each UAV leaves
+a waypoint on arrival. The archive and eqs. 14-15 use the flown f1 (sum of arrival times) and f2
+(makespan); inside the colony times are kept x speed, one unit with its distances. The repair and the
+descents of `aco-ls` (relocate, swap, 2-opt) work on the free-world lengths (the static obstacles only:
+a lower bound of every leg's flight time x speed), and what they find is flown before it is offered to
+the archive; a flown route that breaks a limit keeps its solution out. `aco-ls` then ends with a descent
+in time (`solvers.timed_search`) from its best solutions.
 
 The whole iteration loop runs in compiled code with its own xoshiro256+ generator, seeded from the run's
 numpy Generator, so one seed gives the same archive bit for bit. The clock is read once per iteration
@@ -60,6 +64,7 @@ from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult
 from .problem import Problem
+from .timed_search import descend
 
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
 PAPER_ITERATIONS = 1000
@@ -69,6 +74,19 @@ progress = None  # a callable(iterations, best f1, best f2) the colony calls whi
 
 
 scorer = None  # dynamic missions: a callable(rt, cnt, length) that overwrites length with flown values
+legs = None  # dynamic missions: the problem's TimedLegs, for the ants' A_ik(t) queries
+
+
+def _arrivals(i, t, ks, out) -> None:
+    for f in range(len(ks)):
+        out[f] = legs.arrive(int(i), int(ks[f]), float(t))
+
+
+@njit(cache=True)
+def _leg_times(i, t, ks, out):
+    """out[f] = A(i, ks[f], t): the earliest arrivals from i left at t (memoised in `legs`)."""
+    with objmode():
+        _arrivals(i, t, ks, out)
 
 
 def _flown(rt, cnt, length) -> None:
@@ -146,15 +164,16 @@ def _weight(eta_b, tau1, tau2, i, k, a1, a2):
 
 
 @njit(cache=True, inline="always")  # a call per group would cost more than its work
-def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
+def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, timed, v, beta):
     """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck.
     ph = (eta^beta, weights, tau1, tau2); prm = (q0, q1, alpha1, alpha2, p0, rho, tau0_1, tau0_2, limit);
-    `work` holds scratch arrays (free task list in index order, values, positions, able ants); rs the
-    generator's state."""
+    `work` holds scratch arrays (free task list in index order, values, positions, able ants, arrivals,
+    one task); rs the generator's state. `timed` (a dynamic mission): length is each ant's clock x speed
+    v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t (`legs`)."""
     eta_b, w, tau1, tau2 = ph
     q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit = prm
     nt = len(tasks)
-    free, values, pos, can = work
+    free, values, pos, can, arr, one = work
     free[:nt] = tasks  # the unassigned tasks, in index order
     n_free = nt
     pos[:] = s
@@ -193,17 +212,27 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
                     k -= 1
         i = pos[a]
         wi, arg = w[i], -1
+        if timed:  # the links' values at this ant's time: tau part of w times eta(t)^beta
+            _leg_times(i, length[a] / v, free[:n_free], arr)
+            for f in range(n_free):
+                k = free[f]
+                dt = max((arr[f] - length[a] / v) * v, 1e-9)
+                values[f] = wi[k] / eta_b[i, k] * (1.0 / dt) ** beta if arr[f] < np.inf else 0.0
+        else:
+            for f in range(n_free):
+                values[f] = wi[free[f]]
         if _random(rs) < p0:  # eq. 12: the free task of largest tau1^a1 tau2^a2 eta^beta (first on ties)
             vmax = -1.0
             for f in range(n_free):
                 k = free[f]
-                if (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit) and wi[k] > vmax:
-                    vmax, arg = wi[k], f
+                if (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit) and values[f] > vmax:
+                    vmax, arg = values[f], f
         else:  # eq. 12: one drawn in proportion to that value
             total = 0.0
             for f in range(n_free):
                 k = free[f]
-                values[f] = wi[k] if limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit else 0.0
+                if not (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit):
+                    values[f] = 0.0
                 total += values[f]
             x = _random(rs) * total
             for f in range(n_free):
@@ -218,14 +247,20 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs):
         w[i, k] = _weight(eta_b, tau1, tau2, i, k, a1, a2)
         rt[a, cnt[a]] = k
         cnt[a] += 1
-        length[a] += c[i, k]
+        length[a] = arr[arg] * v if timed else length[a] + c[i, k]
         pos[a] = k
         n_free -= 1
         for f in range(arg, n_free):
             free[f] = free[f + 1]
+            arr[f] = arr[f + 1]
     for a in range(m):
         i = pos[a]
-        length[a] += c[i, t]
+        if timed:
+            one[0] = t
+            _leg_times(i, length[a] / v, one, arr)
+            length[a] = arr[0] * v
+        else:
+            length[a] += c[i, t]
         tau1[i, t] = (1 - rho) * tau1[i, t] + rho * tau0_1
         tau2[i, t] = (1 - rho) * tau2[i, t] + rho * tau0_2
         w[i, t] = _weight(eta_b, tau1, tau2, i, t, a1, a2)
@@ -500,6 +535,7 @@ def _colony(
     init_cnt,
     archive_size,
     timed,
+    speed,
 ):
     rs = _seed_state(seed)
     n, nt = c.shape[0], len(tasks)
@@ -529,6 +565,8 @@ def _colony(
         np.empty(max(nt, 1)),
         np.empty(m, dtype=np.int64),
         np.empty(m, dtype=np.bool_),
+        np.empty(max(nt, 1)),
+        np.empty(1, dtype=np.int64),
     )
     d1, d2 = np.zeros((n, n)), np.zeros((n, n))
     arch_f = np.empty((archive_size, 2))
@@ -551,8 +589,13 @@ def _colony(
     done, reported = 0, 0.0
     for it in range(iterations):
         for g in range(n_groups):
-            ok[g] = _construct(c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs)
+            ok[g] = _construct(
+                c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs, timed, speed, beta
+            )
             if not ok[g]:  # repair: min-max descent (moves out of the longest route) on the completed one
+                if timed:  # the descent works on free-world lengths
+                    for a in range(m):
+                        g_len[g, a] = _route_len(c, s, t, g_rt[g], a, g_cnt[g, a])
                 _local_search(c, s, t, m, g_rt[g], g_cnt[g], g_len[g], True, np.inf, np.inf, *tmp)
                 ok[g] = g_len[g].max() <= limit + 1e-9
         if ls_mode > 0:  # the iteration's best construction, towards the active objective
@@ -561,7 +604,17 @@ def _colony(
                 v = g_len[g].max() if ls_mode == 2 else g_len[g].sum()
                 if ok[g] and v < best_v:
                     best, best_v = g, v
-            if best >= 0:
+            if best >= 0 and timed:  # a descent on free-world lengths of a copy, flown, then offered
+                x_rt[:], x_cnt[:] = g_rt[best], g_cnt[best]
+                for a in range(m):
+                    x_len[a] = _route_len(c, s, t, x_rt, a, x_cnt[a])
+                _local_search(c, s, t, m, x_rt, x_cnt, x_len, ls_mode == 2, limit, np.inf, *tmp)
+                _score(timed, x_rt, x_cnt, x_len)
+                if x_len.max() <= keep:
+                    size = _archive_insert(
+                        x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
+                    )
+            elif best >= 0:
                 _local_search(
                     c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit, np.inf, *tmp
                 )
@@ -631,6 +684,26 @@ def _colony(
     return arch_f[:size].copy(), arch_rt[:size].copy(), arch_cnt[:size].copy(), hist[:done].copy()
 
 
+def _descend_in_time(problem: Problem, archive, deadline):
+    """The archive plus the descents in time (both objectives) from its best-f1 and best-f2 members, with
+    the dominated solutions dropped."""
+    by_f = [problem.objectives(r) for r in archive]
+    starts = {
+        min(range(len(archive)), key=lambda k: by_f[k]),
+        min(range(len(archive)), key=lambda k: by_f[k][::-1]),
+    }
+    found = [descend(problem, archive[k], obj, deadline) for k in sorted(starts) for obj in ("sum", "max")]
+    pool = archive + found
+    values = [problem.objectives(r) for r in pool]
+    keep, seen = [], set()
+    for k, (f1, f2) in enumerate(values):
+        dominated = any((g1 <= f1 and g2 <= f2) and (g1 < f1 or g2 < f2) for g1, g2 in values)
+        if not dominated and (round(f1, 9), round(f2, 9)) not in seen:
+            seen.add((round(f1, 9), round(f2, 9)))
+            keep.append(pool[k])
+    return keep
+
+
 def _flown_scorer(problem: Problem):
     """`scorer` for a dynamic mission: each route's arrival time x speed, inf when it breaks a limit."""
     s, e, v = problem.start, problem.end, problem.speed
@@ -689,14 +762,22 @@ class AcoSolver(Solver):
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
-        global scorer
+        global scorer, legs
         scorer = _flown_scorer(problem) if problem.dynamic else None
+        legs = problem.timed
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         init_rt = np.zeros((n_uavs, max(len(tasks), 1)), dtype=np.int64)
         init_cnt = np.array([len(r) - 2 for r in init], dtype=np.int64)
         for a, r in enumerate(init):
             init_rt[a, : len(r) - 2] = r[1:-1]
         limit = problem.max_route_length
+        if problem.dynamic:  # an ant's clock x speed bounds its flight time, not its energy (the scorer's)
+            t_max = problem.instance.fleet.max_flight_time
+            limit = None if t_max is None else t_max * problem.speed
+        deadline = None
+        time_limit = float(budget.time_limit or 0.0)
+        if problem.dynamic and self.local_search and time_limit:  # a tenth for the descent in time
+            deadline, time_limit = time.perf_counter() + time_limit, 0.9 * time_limit
         arch_f, arch_rt, arch_cnt, hist = _colony(
             np.ascontiguousarray(problem.matrix, dtype=np.float64),
             problem.start,
@@ -705,7 +786,7 @@ class AcoSolver(Solver):
             n_uavs,
             p["n_groups"],
             iterations,
-            float(budget.time_limit or 0.0),
+            time_limit,
             p["q0"],
             p["q1"],
             p["alpha1"],
@@ -722,6 +803,7 @@ class AcoSolver(Solver):
             init_cnt,
             p["archive_size"],
             problem.dynamic,
+            problem.speed,
         )
         if problem.dynamic:  # the colony ran on flown times x speed (one unit with its distances)
             arch_f, hist = (
@@ -738,6 +820,13 @@ class AcoSolver(Solver):
             )
         order = np.lexsort((arch_f[:, 0], arch_f[:, 1]))  # by f2, then f1: the best-f2 solution first
         archive = [self._routes(problem, arch_rt[k], arch_cnt[k]) for k in order]
+        if problem.dynamic and self.local_search:
+            archive = _descend_in_time(problem, archive, deadline)
+            arch_f = np.array([problem.objectives(r) for r in archive])
+            order = np.lexsort((arch_f[:, 0], arch_f[:, 1]))
+            archive = [archive[k] for k in order]
+            arch_f = arch_f[order]
+            order = np.arange(len(archive))
         best_f1 = archive[int(np.lexsort((arch_f[order, 1], arch_f[order, 0]))[0])]
         best = best_f1 if objective == "sum" else archive[0]
         f1, f2 = problem.objectives(best)

@@ -5,6 +5,7 @@ import heapq
 import itertools
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -297,3 +298,33 @@ def test_report_figures_of_a_dynamic_mission(tmp_path):
     moving = [d for d in p.instance.dynamic if d.track]
     assert len(svg.getElementsByTagName("animateTransform")) == len(moving)
     assert len(svg.getElementsByTagName("animate")) >= 2 * len(r.routes)
+
+
+def test_shipped_dynamic_suite_is_the_generators_output():
+    from benchmark.library.generate import generate
+
+    for path, (n, seed, k) in (
+        ("dyn-n9-s1", (9, 1, 3)),
+        ("dyn-n10-s2", (10, 2, 4)),
+        ("dyn-n11-s3", (11, 3, 4)),
+    ):
+        text = generate(n, 4, seed, "uniform", 60.0, 40.0, seed == 3, (2, 3), k)
+        assert (Path("instances/dynamic") / f"{path}.toml").read_text() == text
+
+
+@pytest.mark.parametrize("objective", ["sum", "max"])
+def test_descent_in_time_never_worsens_and_stays_flyable(objective):
+    from solvers.greedy import greedy_routes
+    from solvers.timed_search import descend
+
+    p = Problem.from_instance(read_instance("instances/dynamic/dyn-n10-s2.toml"))
+    key = (lambda f: f) if objective == "sum" else (lambda f: f[::-1])
+    for seed in range(3):
+        start = greedy_routes(p, 3, np.random.default_rng(seed))
+        found = descend(p, start, objective)
+        assert key(p.objectives(found)) <= key(p.objectives(start))
+        assert validate(p, found, 3).valid
+    exact = get_solver("dp").solve(p, 3, objective)
+    assert key(p.objectives(found)) >= key((exact.f1, exact.f2)) or np.allclose(
+        p.objectives(found), (exact.f1, exact.f2)
+    )

@@ -64,7 +64,7 @@ def _dynamic(rng: np.random.Generator, k: int, w: float, h: float, waypoints: np
     for i in range(k):
         for _ in range(50):
             cx, cy = rng.uniform(0.15 * w, 0.85 * w), rng.uniform(0.15 * h, 0.85 * h)
-            r = rng.uniform(0.04, 0.08) * size
+            r = rng.uniform(0.08, 0.16) * size
             pts = [[round(cx - r, 2), round(cy - r, 2)], [round(cx + r, 2), round(cy - r, 2)],
                    [round(cx + r, 2), round(cy + r, 2)], [round(cx - r, 2), round(cy + r, 2)]]  # fmt: skip
             on = round(float(rng.uniform(0, crossing)), 2)
@@ -169,7 +169,7 @@ def generate(
         "",
         "[fleet]",
         f"sizes = {list(fleet)}",
-        f"speed = {speed:g}",
+        f"speed = {speed!r}",
         "altitude = 15.0",
         "",
     ]

@@ -20,7 +20,10 @@ def print_summary(db, experiment: str) -> None:
     with pd.option_context(
         "display.width", 160, "display.max_columns", 20, "display.float_format", "{:.4f}".format
     ):
-        print("\nbest f2 (longest route, m) per instance, cost model and fleet size:")
+        print(
+            "\nbest f2 (longest route: m; makespan: s on dynamic missions) per instance, cost model and "
+            "fleet size:"
+        )
         print(best.to_string())
         t = runs.groupby("solver").wall_time.median().rename("median wall time (s)")
         print("\n" + t.to_string())
