@@ -19,14 +19,16 @@
 
 Dynamic missions (moving or blinking obstacles): step 1 runs on earliest-arrival labels instead,
 path[S, j] = the earliest time at j having visited S from t = 0, extended by the leg functions A_jk(t)
-(`solvers.costs.sipp`). Under FIFO legs the earliest label dominates every later one, so this is exact;
-best[S] (the earliest arrival at the end depot) is in seconds and steps 2 and 3 are unchanged: f1 = the
-sum of arrival times, f2 = the makespan. With a battery the energy of a label depends on the times at
+(`solvers.costs.sipp.leg_time`, compiled: the static shortest path when it is clear when flown, else
+SIPP). Under FIFO legs the earliest label dominates every later one, so this is exact; best[S] (the
+earliest arrival at the end depot) is in seconds and steps 2 and 3 are unchanged: f1 = the sum of arrival
+times, f2 = the makespan. With a battery the energy of a label depends on the times at
 which its legs are flown, so no label dominates another at a different time: every label with a
 distinct arrival time is kept (the lower energy at equal times) and those over the battery dropped, which
 stays exact for flights that leave each waypoint on arrival along the leg's earliest-arrival path; beyond
-`MAX_LABELS` labels dp refuses. These tables are built in Python (one SIPP query per new label, memoised):
-dynamic missions are refused above `max_tasks_dynamic` (default 12).
+`MAX_LABELS` labels dp refuses. Those labelled tables are built in Python (one memoised leg query per
+new label). Dynamic missions are refused above `max_tasks_dynamic` (default 16, 12 with a battery):
+each of the n^2 2^n steps is a leg query in time, not a matrix lookup (measured: README).
 
 Costs: Held-Karp n^2 2^n steps and n 2^n floats (8 MiB at 16 tasks, 160 MiB at 20); each split level
 about 3^n / 2 steps. Measured (`make perf`): see the README. The memory needed is checked against what is
@@ -42,12 +44,14 @@ import numpy as np
 from numba import njit
 
 from .costs import check_memory
+from .costs.sipp import leg_time
 from .errors import InputError
 from .interface import Budget, Solver, SolveResult, idle_routes
 from .problem import Problem
 
 MAX_TASKS = 20
-MAX_TASKS_DYNAMIC = 12
+MAX_TASKS_DYNAMIC = 16
+MAX_TASKS_BATTERY = 12  # dynamic mission with a battery: the labels are kept in Python
 MAX_LABELS = 2_000_000
 REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexicographic order
 
@@ -235,6 +239,66 @@ def _timed_tables(problem: Problem, tasks: np.ndarray):
     return best, route_of
 
 
+@njit(cache=True)
+def _timed_held_karp(start, end, tasks, legs, scratch):
+    """Step 1 on a dynamic mission without a battery: path[S, j] = the earliest arrival at task j having
+    visited S from t = 0 (FIFO: the earliest label dominates), best[S] = then at the end depot."""
+    n = len(tasks)
+    size = 1 << n
+    path = np.full((size, n), np.inf)
+    for j in range(n):
+        path[1 << j, j] = leg_time(start, tasks[j], 0.0, legs, scratch)
+    for s in range(1, size):
+        for j in range(n):
+            v = path[s, j]
+            if (s >> j) & 1 == 0 or v == np.inf:
+                continue
+            for k in range(n):
+                if (s >> k) & 1 == 0:
+                    w = leg_time(tasks[j], tasks[k], v, legs, scratch)
+                    if w < path[s | (1 << k), k]:
+                        path[s | (1 << k), k] = w
+    best = np.empty(size)
+    best[0] = leg_time(start, end, 0.0, legs, scratch)
+    for s in range(1, size):
+        b = np.inf
+        for j in range(n):
+            if (s >> j) & 1 and path[s, j] < np.inf:
+                b = min(b, leg_time(tasks[j], end, path[s, j], legs, scratch))
+        best[s] = b
+    return path, best
+
+
+@njit(cache=True)
+def _timed_route(path, start, end, tasks, s, legs, scratch):
+    """The earliest route over subset s, read back: each predecessor recomputes its label exactly."""
+    n = len(tasks)
+    order = np.empty(n, dtype=np.int64)
+    count, j, b = 0, -1, np.inf
+    for i in range(n):
+        if (s >> i) & 1 and path[s, i] < np.inf:
+            x = leg_time(tasks[i], end, path[s, i], legs, scratch)
+            if x < b:
+                j, b = i, x
+    while s:
+        order[count] = tasks[j]
+        count += 1
+        prev = s ^ (1 << j)
+        if prev == 0:
+            break
+        nxt = -1
+        for i in range(n):
+            if (prev >> i) & 1 and path[prev, i] < np.inf:
+                if leg_time(tasks[i], tasks[j], path[prev, i], legs, scratch) == path[s, j]:
+                    nxt = i
+                    break
+        s, j = prev, nxt
+    out = np.empty(count + 2, dtype=np.int64)
+    out[0], out[-1] = start, end
+    out[1:-1] = order[:count][::-1]
+    return out
+
+
 class DpSolver(Solver):
     proves_infeasibility = True
     """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
@@ -263,13 +327,23 @@ class DpSolver(Solver):
         n = len(problem.tasks)
         if n > self.max_tasks:
             raise InputError(self.name, "tasks", f"{n} tasks; dp is limited to {self.max_tasks} (max_tasks)")
-        if problem.dynamic and n > self.max_tasks_dynamic:
-            raise InputError(self.name, "tasks", f"{n} tasks on a dynamic mission; dp is limited to "
-                             f"{self.max_tasks_dynamic} there (max_tasks_dynamic)")  # fmt: skip
+        if problem.dynamic:
+            cap = self.max_tasks_dynamic
+            if problem.instance.fleet.battery is not None:
+                cap = min(cap, MAX_TASKS_BATTERY)
+            if n > cap:
+                why = f"{n} tasks on a dynamic mission; dp is limited to {cap} there"
+                raise InputError(self.name, "tasks", why + " (max_tasks_dynamic; 12 with a battery)")
         check_memory(self.memory(n, n_uavs), self.name, "tasks", f"{n} tasks")
         tasks = np.asarray(problem.tasks, dtype=np.int64)
-        if problem.dynamic:
+        if problem.dynamic and problem.instance.fleet.battery is not None:
             return _timed_tables(problem, tasks)
+        if problem.dynamic:
+            legs, scratch = problem.timed.compiled([problem.start, problem.end, *problem.tasks])
+            path, best = _timed_held_karp(problem.start, problem.end, tasks, legs, scratch)
+            return best, lambda s: _timed_route(
+                path, problem.start, problem.end, tasks, s, legs, scratch
+            ).tolist()
         c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
         path, best = _held_karp(c, problem.start, problem.end, tasks)
         return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s).tolist()

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
-from .grid import DI, DJ, SQRT2, _pop, _push
+from .grid import DI, DJ, SQRT2, _pop, _push, astar_path
 from .moving import Moving
 
 INF = np.inf
@@ -124,6 +124,51 @@ def _trace(node_ptr, n, goal_state, g, parent, pdep):
     return nodes, arrive, depart
 
 
+@njit(cache=True)
+def free_flight(path, t, ny, r, speed, n, mv_ptr, mv_iv):
+    """The arrival flying the node path from t without waiting, or inf if a move meets a conflict. When
+    the path is a shortest path of the static grid and it is clear, this is A(t) exactly: no flight is
+    shorter (SIPP is not needed)."""
+    for q in range(len(path) - 1):
+        u, v = path[q], path[q + 1]
+        di, dj = v // ny - u // ny, v % ny - u % ny
+        m = 0
+        while DI[m] != di or DJ[m] != dj:
+            m += 1
+        cm = m * n + u if m < 4 else (m - 4) * n + v
+        d = (r * SQRT2 if (m & 3) >= 2 else r) / speed
+        for k in range(mv_ptr[cm], mv_ptr[cm + 1]):
+            if t + d <= mv_iv[k, 0]:
+                break
+            if t < mv_iv[k, 1]:
+                return INF
+        t += d
+    return t
+
+
+@njit(cache=True)
+def leg_time(a, b, t, legs, scratch):
+    """A_ab(t) from compiled code: connectors, the free path when it is clear, else SIPP. `legs` and
+    `scratch` are `TimedLegs.compiled()`."""
+    free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, nodes, conn, fp_ptr, fp_nodes, npts = legs
+    g, stamp, shut, parent, pdep, hf, hg, hn, gen = scratch
+    if a == b:
+        return t
+    t1 = t + conn[a] / speed
+    na, nb = nodes[a], nodes[b]
+    if na == nb:
+        return t1 + conn[b] / speed
+    n = free.shape[1] * ny
+    q = a * npts + b
+    fast = free_flight(fp_nodes[fp_ptr[q] : fp_ptr[q + 1]], t1, ny, r, speed, n, mv_ptr, mv_iv)
+    if fast < INF:
+        return fast + conn[b] / speed
+    gen[0] += 1
+    graph = (free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv)
+    arr, _ = sipp(*graph, na, t1, nb, g, stamp, shut, parent, pdep, hf, hg, hn, gen[0])
+    return arr + conn[b] / speed
+
+
 class TimedLegs:
     """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
 
@@ -150,7 +195,38 @@ class TimedLegs:
         self._heap = (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
         self._gen = 0
         self._cache: dict = {}
+        self._free_paths: dict = {}
         self.queries = 0
+
+    def free_path(self, a: int, b: int) -> np.ndarray:
+        """A shortest node path of the static grid from a's node to b's (memoised; reversed for b -> a)."""
+        key = (min(a, b), max(a, b))
+        if key not in self._free_paths:
+            self._free_paths[key] = astar_path(self.grid, self.nodes[key[0]], self.nodes[key[1]])
+        p = self._free_paths[key]
+        return p if a <= b else p[::-1].copy()
+
+    def compiled(self, waypoints) -> tuple:
+        """(legs, scratch) for `leg_time`, with the free paths between `waypoints` (indices)."""
+        npts = self.instance.n
+        ptr = np.zeros(npts * npts + 1, dtype=np.int64)
+        chunks = {}
+        for a in waypoints:
+            for b in waypoints:
+                if a != b and self.nodes[a] != self.nodes[b]:
+                    chunks[a * npts + b] = self.free_path(int(a), int(b))
+        sizes = np.zeros(npts * npts, dtype=np.int64)
+        for q, p in chunks.items():
+            sizes[q] = len(p)
+        np.cumsum(sizes, out=ptr[1:])
+        flat = np.zeros(max(ptr[-1], 1), dtype=np.int64)
+        for q, p in chunks.items():
+            flat[ptr[q] : ptr[q + 1]] = p
+        grid = self.grid
+        legs = (grid.free, grid.ny, grid.r, self.speed, self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv,
+                self.nodes, self.connector, ptr, flat, npts)  # fmt: skip
+        scratch = tuple(np.zeros_like(x) for x in (*self._scratch, *self._heap))  # its own: no shared stamps
+        return legs, (*scratch, np.zeros(1, dtype=np.int64))
 
     def _intervals(self):
         """Safe intervals of every node and conflict intervals of every canonical move, as CSR."""
@@ -237,8 +313,23 @@ class TimedLegs:
         v, ca, cb = self.speed, self.connector[a], self.connector[b]
         na, nb = int(self.nodes[a]), int(self.nodes[b])
         t1 = t + ca / v
+        grid = self.grid
+        free = self.free_path(a, b) if na != nb else None
+        fast = (
+            INF
+            if free is None
+            else free_flight(free, t1, grid.ny, grid.r, v, grid.n_nodes, self.mv_ptr, self.mv_iv)
+        )
         if na == nb:
             nodes, arrive, depart = np.array([na]), np.array([t1]), np.array([t1])
+        elif fast < INF:  # the shortest path, flown without waiting, is clear
+            nodes, arrive = free, np.empty(len(free))
+            pts, arrive[0] = grid.node_xy(free), t1
+            for q in range(1, len(free)):  # the same sums as free_flight, to the last bit
+                arrive[q] = (
+                    arrive[q - 1] + (grid.r * math.sqrt(2.0) if np.all(pts[q] != pts[q - 1]) else grid.r) / v
+                )
+            depart = arrive
         else:
             _, st = self._search(na, t1, nb)
             if st < 0:
