@@ -168,11 +168,45 @@ def dp_figures() -> None:
     print("  targets: 16 tasks well under 1 s per objective, 20 tasks under 1 min\n")
 
 
+def dynamic_figures(repeats: int) -> None:
+    """Dynamic missions: a leg query A_ij(t) (memo off) and `dp` per size, generated 60 x 40 m maps with 4
+    dynamic obstacles, N_v = 3, objective max, after compilation."""
+    import tempfile
+    from pathlib import Path
+
+    from .library.generate import generate
+
+    def mission(n_tasks: int) -> Problem:
+        with tempfile.TemporaryDirectory() as tmp:
+            f = Path(tmp) / "m.toml"
+            f.write_text(generate(n_tasks + 2, 4, n_tasks, "uniform", 60.0, 40.0, False, (3,), 4))
+            return Problem.from_instance(read_instance(f))
+
+    dp = get_solver("dp")
+    dp.solve(mission(5), 3, "max")  # compile / load the cache
+    print("Dynamic missions (dp, dynamic): generated 60 x 40 m maps, 4 dynamic obstacles, N_v = 3, max")
+    print(f"  {'tasks':>5} {'legs built s':>12} {'query us':>9} {'dp s':>7}")
+    for n_tasks in (10, 12, 14, 15, 16):
+        problem = mission(n_tasks)
+        t_legs, legs = _median_time(lambda p=problem: p.timed, 1)
+        rng = np.random.default_rng(n_tasks)
+        pairs, times = rng.integers(0, problem.n, (2, 200)), rng.uniform(0, 30, 200)
+        queries = [(int(a), int(b), float(t)) for a, b, t in zip(*pairs, times) if a != b]
+        t0 = time.perf_counter()
+        for a, b, t in queries:
+            legs._timed(a, b, t)  # no memo
+        per_query = (time.perf_counter() - t0) / len(queries)
+        t_dp, _ = _median_time(lambda p=problem: dp.solve(p, 3, "max"), 1)
+        print(f"  {n_tasks:>5} {t_legs:>12.2f} {per_query * 1e6:>9.0f} {t_dp:>7.2f}", flush=True)
+    print()
+
+
 def main(args) -> int:
     repeats = args.repeats
     print(f"uavbench perf · {machine()} · medians of {repeats} runs\n")
     aco_figures(repeats)
     dp_figures()
+    dynamic_figures(repeats)
     exact_frontier(args.exact_limit, args.exact_instances)
     inst = random_obstacle_map(100, 50, 500.0)
     obstacles = Obstacles(inst.obstacles)
