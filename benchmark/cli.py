@@ -180,6 +180,11 @@ def cmd_solve(args) -> int:
         "f1": report.f1,
         "f2": report.f2,
         "t_max": report.t_max,
+        "dynamic": problem.dynamic,  # f1, f2 in seconds (sum of arrivals, makespan)
+        "arrivals": report.arrivals,
+        "distances": report.route_lengths,
+        "hovers": report.hovers,
+        "energies_wh": [e / 3600 for e in report.energies],
         "bound": result.bound,
         "gap": result.info.get("gap"),
         "routes": problem.to_ids(result.routes),
@@ -200,7 +205,8 @@ def cmd_solve(args) -> int:
             f"objective {args.objective} · status {result.status} · {result.wall_time * 1e3:.1f} ms "
             f"(+ {result.setup_time * 1e3:.0f} ms one-off setup)"
         )
-        print(f"f1 = {report.f1:.4f} m   f2 = {report.f2:.4f} m   T_max = {report.t_max:.2f} s")
+        unit = "s" if problem.dynamic else "m"
+        print(f"f1 = {report.f1:.4f} {unit}   f2 = {report.f2:.4f} {unit}   T_max = {report.t_max:.2f} s")
         if certified is not None:
             gap = (
                 ""
@@ -208,8 +214,14 @@ def cmd_solve(args) -> int:
                 else f": at most {100 * out['certified_gap']:.2f} % above it"
             )
             print(f"certified: every solution has f2 > {certified:.4f} m{gap}")
-        for u, (route, length) in enumerate(zip(out["routes"], report.route_lengths), 1):
-            print(f"  UAV {u}: {' '.join(map(str, route))}   ({length:.4f} m)")
+        for u, route in enumerate(out["routes"], 1):
+            k = u - 1
+            flown = f"{report.route_lengths[k]:.4f} m" if k < len(report.route_lengths) else ""
+            if problem.dynamic and k < len(report.arrivals):
+                flown = f"arrives {report.arrivals[k]:.4f} s, {flown}, hover {report.hovers[k]:.2f} s"
+            if k < len(report.energies):
+                flown += f", {report.energies[k] / 3600:.4f} Wh"
+            print(f"  UAV {u}: {' '.join(map(str, route))}   ({flown})")
         print("valid" if report.valid else "INVALID:\n  " + "\n  ".join(report.violations))
     if args.plot:
         from .report.plot import plot_routes

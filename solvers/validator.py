@@ -81,13 +81,17 @@ def validate(
         if visits[k]:
             rep.violations.append(f"depot {ids[k]} visited inside a route")
     if problem.dynamic:
-        _fly(problem, routes, rep)
+        _fly(problem, routes, rep, check_paths)
         _claims(rep, claimed_f1, claimed_f2)
         return rep
     c = problem.matrix
     rep.route_lengths = [float(sum(c[a, b] for a, b in zip(r, r[1:]))) for r in routes]
     rep.f1, rep.f2 = float(sum(rep.route_lengths)), float(max(rep.route_lengths))  # eqs. 2, 3
     rep.t_max = rep.f2 / problem.speed
+    v, airframe = problem.speed, problem.instance.fleet.airframe
+    rep.arrivals = [length / v for length in rep.route_lengths]
+    rep.hovers = [0.0] * len(routes)
+    rep.energies = [airframe.energy(length, 0.0, v) for length in rep.route_lengths]
     legs = {(a, b) for r in routes for a, b in zip(r, r[1:]) if a != b}
     for a, b in sorted(legs):
         if not np.isfinite(c[a, b]):
@@ -114,8 +118,9 @@ def _claims(rep: Report, claimed_f1, claimed_f2) -> None:
             rep.violations.append(f"misreported {label}: solver says {claim:.9g}, routes give {true:.9g}")
 
 
-def _fly(problem: Problem, routes, rep: Report) -> None:
-    """The dynamic-mission checks of the module docstring."""
+def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> None:
+    """The dynamic-mission checks of the module docstring (without the collision tests when not
+    `check_paths`)."""
     inst, v = problem.instance, problem.speed
     fleet = inst.fleet
     static = Obstacles(inst.obstacles, inst.clearance) if inst.obstacles else None
@@ -137,9 +142,9 @@ def _fly(problem: Problem, routes, rep: Report) -> None:
             ):
                 rep.violations.append(f"{where}: a move does not take distance / speed")
             seg = np.stack([path[:-1, :2], path[1:, :2]], axis=1)
-            if static is not None and static.segments_blocked(seg[step > 0]).any():
+            if check_paths and static is not None and static.segments_blocked(seg[step > 0]).any():
                 rep.violations.append(f"{where}: path collides with an obstacle")
-            k = _dynamic_hit(inst, path)
+            k = _dynamic_hit(inst, path) if check_paths else None
             if k is not None:
                 rep.violations.append(
                     f"{where}: collides with dynamic obstacle {k} at t = {path[0, 2]:.6g}.. s"

@@ -328,3 +328,31 @@ def test_descent_in_time_never_worsens_and_stays_flyable(objective):
     assert key(p.objectives(found)) >= key((exact.f1, exact.f2)) or np.allclose(
         p.objectives(found), (exact.f1, exact.f2)
     )
+
+
+def test_cli_solves_a_dynamic_mission_and_names_bad_input(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    mission = "instances/dynamic/dyn-n9-s1.toml"
+    out = {}
+    for solver in ("dp", "lkh", "aco-ls"):
+        args = ("--solver", solver, "--uavs", "2", "--objective", "max", "--time-limit", "1", "--json")
+        r = run_cli("solve", mission, *args)
+        assert r.returncode == 0, r.stderr
+        out[solver] = json.loads(r.stdout)
+        o = out[solver]
+        assert (
+            o["valid"]
+            and o["dynamic"]
+            and len(o["arrivals"]) == 2
+            and o["f2"] == pytest.approx(max(o["arrivals"]))
+        )
+        assert all(e > 0 for e in o["energies_wh"]) and all(h >= 0 for h in o["hovers"])
+    assert out["lkh"]["f2"] >= out["dp"]["f2"] - 1e-9 and out["aco-ls"]["f2"] >= out["dp"]["f2"] - 1e-9
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(mission).read_text().replace("active = [[", "active = [[99, 1], [", 1))
+    r = run_cli("check", bad)
+    assert r.returncode == 2 and r.stderr.count("\n") <= 1 and "obstacles[" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr

@@ -71,6 +71,9 @@ def execute(job: dict) -> dict:
         "f1": None,
         "f2": None,
         "t_max": None,
+        "distance": None,  # m flown by all UAVs
+        "hover": None,  # s hovered by all UAVs
+        "energy": None,  # Wh spent by all UAVs (solvers.energy)
         "routes": [],
         "archive": [],
         "valid": None,
@@ -82,6 +85,9 @@ def execute(job: dict) -> dict:
             f1=rep.f1,
             f2=rep.f2,
             t_max=rep.t_max,
+            distance=sum(rep.route_lengths),
+            hover=sum(rep.hovers),
+            energy=sum(rep.energies) / 3600,
             routes=problem.to_ids(routes),
             valid=rep.valid,
             violations=rep.violations,

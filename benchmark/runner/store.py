@@ -26,7 +26,7 @@ CREATE TABLE IF NOT EXISTS results (
     instance_hash TEXT, n_waypoints INTEGER, model TEXT, solver TEXT, params TEXT, n_uavs INTEGER,
     objective TEXT, repetition INTEGER, seed INTEGER, iterations INTEGER, time_limit REAL,
     status TEXT, f1 REAL, f2 REAL, t_max REAL, wall_time REAL, cpu_time REAL, bound REAL, gap REAL,
-    setup_time REAL, certified_bound REAL,
+    setup_time REAL, certified_bound REAL, distance REAL, hover REAL, energy REAL,
     valid INTEGER, violations TEXT, message TEXT, routes TEXT, history TEXT, archive TEXT, finished TEXT
 );
 CREATE TABLE IF NOT EXISTS runs (
@@ -36,9 +36,16 @@ CREATE TABLE IF NOT EXISTS runs (
 JSON_COLUMNS = ("params", "violations", "routes", "history", "archive")
 HEADER = b"SQLite format 3\x00"
 ADDED_LATER = {
-    "results": {"setup_time": "REAL", "certified_bound": "REAL"}
+    "results": {
+        "setup_time": "REAL",
+        "certified_bound": "REAL",
+        "distance": "REAL",
+        "hover": "REAL",
+        "energy": "REAL",
+    }
 }  # columns a store from an older uavbench may lack
 HINT = "move it away or pass another --results folder"
+DAMAGE = (sqlite3.Error, UnicodeDecodeError)  # a damaged store may hold text that is not UTF-8
 READ_ONLY = "cannot be written (read-only file or folder); pass another --results folder"
 
 
@@ -76,7 +83,7 @@ class Store:
         try:
             self.db = self._connect(readonly)
             self._check_schema(readonly)
-        except sqlite3.Error as e:
+        except DAMAGE as e:
             raise self._error(e) from None
 
     def _connect(self, readonly: bool) -> sqlite3.Connection:
@@ -145,13 +152,13 @@ class Store:
         try:
             with self.db:
                 return self.db.execute(sql, args)
-        except sqlite3.Error as e:
+        except DAMAGE as e:
             raise self._error(e) from None
 
     def _read(self, sql: str, args=()) -> pd.DataFrame:
         try:
             return pd.read_sql_query(sql, self.db, params=args)
-        except (sqlite3.Error, pd.errors.DatabaseError) as e:
+        except (*DAMAGE, pd.errors.DatabaseError) as e:
             raise self._error(e) from None
 
     def keys(self) -> set[str]:
