@@ -188,9 +188,12 @@ def _dynamic_figures(w, problem, best, tag, solver, model, m) -> list[dict]:
     timeline.plot_timeline(problem, routes, fpath, label)
     apath, asrc = w.figure(f"{tag}-{solver}-animation", "svg")
     timeline.animate_svg(problem, routes, apath, label)
+    flown = ""
+    if pd.notna(best.get("distance")):
+        flown = f" All UAVs: {best.distance:.1f} m flown, {best.hover:.2f} s hovered, {best.energy:.3f} Wh."
     timeline_caption = (
         f"Timeline of the best solution (least f2) of {solver}: per UAV flight, hover and arrivals, "
-        "beside the dynamic obstacles' windows." + note
+        "beside the dynamic obstacles' windows." + flown + note
     )
     animation_caption = (
         f"Animation (looping) of the same solution of {solver}: UAVs as dots along their timed paths; "

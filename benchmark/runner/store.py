@@ -211,7 +211,7 @@ class Store:
 JOB_COLUMNS = ("experiment", "instance", "instance_name", "instance_hash", "n_waypoints", "model", "solver",
                "params", "n_uavs", "objective", "repetition", "seed", "iterations", "time_limit")  # fmt: skip
 RESULT_COLUMNS = ("status", "f1", "f2", "t_max", "wall_time", "setup_time", "cpu_time", "bound", "gap",
-                  "certified_bound",
+                  "certified_bound", "distance", "hover", "energy",
                   "valid", "violations", "message", "routes", "history", "archive")  # fmt: skip
 
 
