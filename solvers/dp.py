@@ -56,14 +56,24 @@ MAX_LABELS = 2_000_000
 REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexicographic order
 
 
+@njit(cache=True, inline="always")
+def _leg(c, a, b, t, legs, scratch):
+    """Where a route that reached a at t (or after length t) is at b: t + c[a, b] on a static mission,
+    A_ab(t) on a dynamic one (`legs` not None: `solvers.costs.sipp.leg_time`)."""
+    if legs is None:
+        return t + c[a, b]
+    return leg_time(a, b, t, legs, scratch)
+
+
 @njit(cache=True)
-def _held_karp(c, start, end, tasks):
-    """path[S, j] (shortest start -> S ending at task j) and best[S] (-> then to the end depot)."""
+def _held_karp(c, start, end, tasks, legs, scratch):
+    """path[S, j] (shortest start -> S ending at task j; dynamic: the earliest arrival) and best[S]
+    (-> then to the end depot)."""
     n = len(tasks)
     size = 1 << n
     path = np.full((size, n), np.inf)
     for j in range(n):
-        path[1 << j, j] = c[start, tasks[j]]
+        path[1 << j, j] = _leg(c, start, tasks[j], 0.0, legs, scratch)
     for s in range(1, size):
         for j in range(n):
             v = path[s, j]
@@ -71,17 +81,17 @@ def _held_karp(c, start, end, tasks):
                 continue
             for k in range(n):
                 if (s >> k) & 1 == 0:
-                    w = v + c[tasks[j], tasks[k]]
+                    w = _leg(c, tasks[j], tasks[k], v, legs, scratch)
                     t = s | (1 << k)
                     if w < path[t, k]:
                         path[t, k] = w
     best = np.empty(size)
-    best[0] = c[start, end]
+    best[0] = _leg(c, start, end, 0.0, legs, scratch)
     for s in range(1, size):
         b = np.inf
         for j in range(n):
-            if (s >> j) & 1:
-                b = min(b, path[s, j] + c[tasks[j], end])
+            if (s >> j) & 1 and path[s, j] < np.inf:
+                b = min(b, _leg(c, tasks[j], end, path[s, j], legs, scratch))
         best[s] = b
     return path, best
 
@@ -140,15 +150,17 @@ def _split(best, n_uavs, cap, minmax):
 
 
 @njit(cache=True)
-def _route(path, c, start, end, tasks, s):
-    """The shortest route over subset s, read back from the Held-Karp table."""
+def _route(path, c, start, end, tasks, s, legs, scratch):
+    """The shortest (dynamic: earliest) route over subset s, read back from the Held-Karp table."""
     n = len(tasks)
     order = np.empty(n, dtype=np.int64)
     count = 0
     j, b = -1, np.inf
     for i in range(n):
-        if (s >> i) & 1 and path[s, i] + c[tasks[i], end] < b:
-            j, b = i, path[s, i] + c[tasks[i], end]
+        if (s >> i) & 1 and path[s, i] < np.inf:
+            x = _leg(c, tasks[i], end, path[s, i], legs, scratch)
+            if x < b:
+                j, b = i, x
     while s:
         order[count] = tasks[j]
         count += 1
@@ -157,9 +169,10 @@ def _route(path, c, start, end, tasks, s):
             break
         target, nxt = path[s, j], -1
         for i in range(n):  # the predecessor whose label plus the leg gives this one exactly
-            if (prev >> i) & 1 and path[prev, i] + c[tasks[i], tasks[j]] == target:
-                nxt = i
-                break
+            if (prev >> i) & 1 and path[prev, i] < np.inf:
+                if _leg(c, tasks[i], tasks[j], path[prev, i], legs, scratch) == target:
+                    nxt = i
+                    break
         s, j = prev, nxt
     out = np.empty(count + 2, dtype=np.int64)
     out[0], out[-1] = start, end
@@ -239,66 +252,6 @@ def _timed_tables(problem: Problem, tasks: np.ndarray):
     return best, route_of
 
 
-@njit(cache=True)
-def _timed_held_karp(start, end, tasks, legs, scratch):
-    """Step 1 on a dynamic mission without a battery: path[S, j] = the earliest arrival at task j having
-    visited S from t = 0 (FIFO: the earliest label dominates), best[S] = then at the end depot."""
-    n = len(tasks)
-    size = 1 << n
-    path = np.full((size, n), np.inf)
-    for j in range(n):
-        path[1 << j, j] = leg_time(start, tasks[j], 0.0, legs, scratch)
-    for s in range(1, size):
-        for j in range(n):
-            v = path[s, j]
-            if (s >> j) & 1 == 0 or v == np.inf:
-                continue
-            for k in range(n):
-                if (s >> k) & 1 == 0:
-                    w = leg_time(tasks[j], tasks[k], v, legs, scratch)
-                    if w < path[s | (1 << k), k]:
-                        path[s | (1 << k), k] = w
-    best = np.empty(size)
-    best[0] = leg_time(start, end, 0.0, legs, scratch)
-    for s in range(1, size):
-        b = np.inf
-        for j in range(n):
-            if (s >> j) & 1 and path[s, j] < np.inf:
-                b = min(b, leg_time(tasks[j], end, path[s, j], legs, scratch))
-        best[s] = b
-    return path, best
-
-
-@njit(cache=True)
-def _timed_route(path, start, end, tasks, s, legs, scratch):
-    """The earliest route over subset s, read back: each predecessor recomputes its label exactly."""
-    n = len(tasks)
-    order = np.empty(n, dtype=np.int64)
-    count, j, b = 0, -1, np.inf
-    for i in range(n):
-        if (s >> i) & 1 and path[s, i] < np.inf:
-            x = leg_time(tasks[i], end, path[s, i], legs, scratch)
-            if x < b:
-                j, b = i, x
-    while s:
-        order[count] = tasks[j]
-        count += 1
-        prev = s ^ (1 << j)
-        if prev == 0:
-            break
-        nxt = -1
-        for i in range(n):
-            if (prev >> i) & 1 and path[prev, i] < np.inf:
-                if leg_time(tasks[i], tasks[j], path[prev, i], legs, scratch) == path[s, j]:
-                    nxt = i
-                    break
-        s, j = prev, nxt
-    out = np.empty(count + 2, dtype=np.int64)
-    out[0], out[-1] = start, end
-    out[1:-1] = order[:count][::-1]
-    return out
-
-
 class DpSolver(Solver):
     proves_infeasibility = True
     """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
@@ -338,15 +291,12 @@ class DpSolver(Solver):
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         if problem.dynamic and problem.instance.fleet.battery is not None:
             return _timed_tables(problem, tasks)
+        c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
+        legs = scratch = None
         if problem.dynamic:
             legs, scratch = problem.timed.compiled([problem.start, problem.end, *problem.tasks])
-            path, best = _timed_held_karp(problem.start, problem.end, tasks, legs, scratch)
-            return best, lambda s: _timed_route(
-                path, problem.start, problem.end, tasks, s, legs, scratch
-            ).tolist()
-        c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
-        path, best = _held_karp(c, problem.start, problem.end, tasks)
-        return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s).tolist()
+        path, best = _held_karp(c, problem.start, problem.end, tasks, legs, scratch)
+        return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s, legs, scratch).tolist()
 
     def _cap(self, problem: Problem) -> float:
         if problem.dynamic:  # parts are arrival times; the battery is kept inside the tables
