@@ -356,3 +356,14 @@ def test_cli_solves_a_dynamic_mission_and_names_bad_input(tmp_path):
     r = run_cli("check", bad)
     assert r.returncode == 2 and r.stderr.count("\n") <= 1 and "obstacles[" in r.stderr + r.stdout
     assert "Traceback" not in r.stderr
+
+
+def test_planner_keeps_dynamic_obstacles_battery_and_airframe(tmp_path):
+    from benchmark.planner import mission
+
+    inst = read_instance("instances/dynamic/dyn-n10-s2.toml")
+    inst = replace(inst, fleet=replace(inst.fleet, battery=3.0, airframe=Airframe(W=25.0)))
+    saved = mission.save(mission.from_instance(inst), tmp_path / "m.toml")
+    back = read_instance(saved)
+    assert back.content_hash() == inst.content_hash() and len(back.dynamic) == len(inst.dynamic)
+    assert back.fleet.battery == 3.0 and back.fleet.airframe == Airframe(W=25.0)

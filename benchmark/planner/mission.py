@@ -12,6 +12,7 @@ import numpy as np
 import shapely
 import tomli_w
 
+from solvers.energy import Airframe
 from solvers.errors import InputError
 from solvers.instance import Instance
 from solvers.problem import Problem
@@ -49,19 +50,20 @@ def check(mission: dict) -> Problem:
 
 def from_instance(inst: Instance) -> dict:
     """An instance read from any file as a mission dict (geographic ones in their local metres)."""
-    obstacles = []
-    for g in inst.obstacles:
-        if isinstance(g, shapely.Polygon):
-            obstacles.append({"points": np.asarray(g.exterior.coords)[:-1].tolist()})
-        elif isinstance(g, shapely.Point):
-            obstacles.append({"from": [g.x, g.y], "to": [g.x, g.y]})
-        else:
-            pts = np.asarray(g.coords).tolist()
-            obstacles += [{"from": a, "to": b} for a, b in zip(pts[:-1], pts[1:])]
+    obstacles = [o for g in inst.obstacles for o in _obstacle(g)]
+    for d in inst.dynamic:  # drawn where the file puts them; windows and tracks kept as they are
+        timed = {"active": [list(w) for w in d.active]} if d.active else {}
+        if d.track:
+            timed["track"] = [list(p) for p in d.track]
+        obstacles += [o | timed for o in _obstacle(d.geometry)]
     bounds = inst.bounds or (*inst.xy.min(axis=0), *inst.xy.max(axis=0))
     fleet = {"sizes": list(inst.fleet.sizes), "speed": inst.fleet.speed, "altitude": inst.fleet.altitude}
     if inst.fleet.max_flight_time is not None:
         fleet["max_flight_time"] = inst.fleet.max_flight_time
+    if inst.fleet.battery is not None:
+        fleet["battery_wh"] = inst.fleet.battery
+    if inst.fleet.airframe != Airframe():
+        fleet["airframe"] = inst.fleet.airframe.as_dict()
     return {
         "name": inst.name,
         "description": inst.description,
@@ -78,6 +80,16 @@ def from_instance(inst: Instance) -> dict:
         "obstacles": obstacles,
         "fleet": fleet,
     }
+
+
+def _obstacle(g) -> list[dict]:
+    """A shapely obstacle as the file's obstacle tables (a polyline wall: one segment each)."""
+    if isinstance(g, shapely.Polygon):
+        return [{"points": np.asarray(g.exterior.coords)[:-1].tolist()}]
+    if isinstance(g, shapely.Point):
+        return [{"from": [g.x, g.y], "to": [g.x, g.y]}]
+    pts = np.asarray(g.coords).tolist()
+    return [{"from": a, "to": b} for a, b in zip(pts[:-1], pts[1:])]
 
 
 def to_toml(mission: dict) -> str:
