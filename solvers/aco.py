@@ -45,8 +45,9 @@ a waypoint on arrival. The archive and eqs. 14-15 use the flown f1 (sum of arriv
 (makespan); inside the colony times are kept x speed, one unit with its distances. The repair and the
 descents of `aco-ls` (relocate, swap, 2-opt) work on the free-world lengths (the static obstacles only:
 a lower bound of every leg's flight time x speed), and what they find is flown before it is offered to
-the archive; a flown route that breaks a limit keeps its solution out. `aco-ls` then ends with a descent
-in time (`solvers.timed_search`) from its best solutions.
+the archive; a flown route that breaks a limit keeps its solution out. Each time the archive's best of
+the active objective improves, `aco-ls` runs a descent in time (`solvers.timed_search`) from it, and it
+ends with one from its best-f1 and best-f2 solutions.
 
 The whole iteration loop runs in compiled code with its own xoshiro256+ generator, seeded from the run's
 numpy Generator, so one seed gives the same archive bit for bit. The clock is read once per iteration
@@ -91,6 +92,20 @@ def _leg_times(i, t, ks, out):
 
 def _flown(rt, cnt, length) -> None:
     scorer(rt, cnt, length)
+
+
+descender = None  # dynamic missions, aco-ls: a callable(rt, cnt, max_mode) improving the routes in time
+
+
+def _descend_routes(rt, cnt, max_mode) -> None:
+    descender(rt, cnt, max_mode)
+
+
+@njit(cache=True)
+def _descend(rt, cnt, max_mode):
+    """`aco-ls` on a dynamic mission: the descent in time (`solvers.timed_search`) on rt, cnt in place."""
+    with objmode():
+        _descend_routes(rt, cnt, max_mode)
 
 
 @njit(cache=True)
@@ -586,7 +601,7 @@ def _colony(
     ok = np.zeros(n_groups, dtype=np.bool_)
     hist = np.empty((min(iterations, 4096), 3))  # grows: a time budget leaves the count open
     t0 = _clock()
-    done, reported = 0, 0.0
+    done, reported, descended = 0, 0.0, np.inf
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(
@@ -664,6 +679,20 @@ def _colony(
                         x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
                     )
                 k = min(k, size - 1)
+        if timed and ls_mode > 0 and size:  # a descent in time from a new best of the active objective
+            k = 0
+            for q in range(1, size):
+                if arch_f[q, ls_mode - 1] < arch_f[k, ls_mode - 1]:
+                    k = q
+            if arch_f[k, ls_mode - 1] < descended:
+                descended = arch_f[k, ls_mode - 1]
+                x_rt[:], x_cnt[:] = arch_rt[k], arch_cnt[k]
+                _descend(x_rt, x_cnt, ls_mode == 2)
+                _score(timed, x_rt, x_cnt, x_len)
+                if x_len.max() <= keep:
+                    size = _archive_insert(
+                        x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
+                    )
         _global_update(
             ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
         )
@@ -702,6 +731,19 @@ def _descend_in_time(problem: Problem, archive, deadline):
             seen.add((round(f1, 9), round(f2, 9)))
             keep.append(pool[k])
     return keep
+
+
+def _descender(problem: Problem):
+    """`descender` for a dynamic mission: `descend` on the routes held in (rt, cnt), written back."""
+    s, e = problem.start, problem.end
+
+    def improve(rt, cnt, max_mode):
+        routes = [[s, *rt[a, : cnt[a]].tolist(), e] for a in range(len(cnt))]
+        for a, r in enumerate(descend(problem, routes, "max" if max_mode else "sum")):
+            cnt[a] = len(r) - 2
+            rt[a, : cnt[a]] = r[1:-1]
+
+    return improve
 
 
 def _flown_scorer(problem: Problem):
@@ -762,8 +804,9 @@ class AcoSolver(Solver):
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
-        global scorer, legs
+        global scorer, legs, descender
         scorer = _flown_scorer(problem) if problem.dynamic else None
+        descender = _descender(problem) if problem.dynamic else None
         legs = problem.timed
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         init_rt = np.zeros((n_uavs, max(len(tasks), 1)), dtype=np.int64)
