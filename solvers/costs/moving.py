@@ -219,15 +219,14 @@ class Moving:
         self.c = effective_clearance(clearance)
         self.parts = [(convex_pieces(d.geometry), track_pieces(d), windows(d)) for d in self.schedules]
         self.reach = [swept(d).buffer(clearance + 1e-6).bounds for d in self.schedules]
+        self._tree = shapely.STRtree([shapely.box(*b) for b in self.reach])
 
     def conflicts(self, seg: np.ndarray) -> np.ndarray:
         """(k, 2) merged closed intervals during which the segment (2, 2) conflicts with any obstacle."""
         found = []
-        x0, x1 = seg[:, 0].min(), seg[:, 0].max()
-        y0, y1 = seg[:, 1].min(), seg[:, 1].max()
-        for (pieces, tracks, wins), (bx0, by0, bx1, by1) in zip(self.parts, self.reach):
-            if x1 < bx0 or x0 > bx1 or y1 < by0 or y0 > by1:
-                continue
+        box = shapely.box(seg[:, 0].min(), seg[:, 1].min(), seg[:, 0].max(), seg[:, 1].max())
+        for k in sorted(self._tree.query(box)):  # the obstacles whose reach meets the segment's box
+            pieces, tracks, wins = self.parts[k]
             out = np.empty((len(pieces) * len(tracks) * len(wins) + 1, 2))
             k = conflict_times(np.asarray(seg, float), pieces, tracks, wins, self.c, out)
             found.append(out[:k])

@@ -169,6 +169,59 @@ def leg_time(a, b, t, legs, scratch):
     return arr + conn[b] / speed
 
 
+def intervals(grid, mv: Moving):
+    """(node_ptr, node_iv, mv_ptr, mv_iv): the safe intervals of every node of the grid and the conflict
+    intervals of every canonical move with the dynamic obstacles `mv`, as CSR arrays (what `sipp` reads)."""
+    n, r = grid.n_nodes, grid.r
+    near = np.zeros(n, dtype=bool)
+    for x0, y0, x1, y1 in mv.reach:
+        i0, i1 = (
+            max(0, math.floor((x0 - grid.x0) / r) - 2),
+            min(grid.nx - 1, math.ceil((x1 - grid.x0) / r) + 2),
+        )
+        j0, j1 = (
+            max(0, math.floor((y0 - grid.y0) / r) - 2),
+            min(grid.ny - 1, math.ceil((y1 - grid.y0) / r) + 2),
+        )
+        if i0 <= i1 and j0 <= j1:
+            ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+            near[(ii * grid.ny + jj).ravel()] = True
+    node_lists = [None] * n
+    for u in np.flatnonzero(near):
+        p = grid.node_xy(np.array([u]))[0]
+        node_lists[u] = mv.conflicts(np.array([p, p]))
+    counts = np.ones(n, dtype=np.int64)
+    for u in np.flatnonzero(near):
+        counts[u] = len(node_lists[u]) + 1
+    node_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=node_ptr[1:])
+    node_iv = np.empty((node_ptr[-1], 2))
+    node_iv[:, 0], node_iv[:, 1] = -INF, INF
+    for u in np.flatnonzero(near):
+        c = node_lists[u]
+        if len(c):  # safe: before the first conflict, between conflicts, after the last
+            lo = np.r_[-INF, c[:, 1]]
+            hi = np.r_[c[:, 0], INF]
+            node_iv[node_ptr[u] : node_ptr[u + 1]] = np.column_stack([lo, hi])
+    mv_counts = np.zeros(4 * n, dtype=np.int64)
+    mv_lists = {}
+    for u in np.flatnonzero(near):
+        ui, uj = divmod(int(u), grid.ny)
+        a = grid.node_xy(np.array([u]))[0]
+        for d in range(4):
+            if 0 <= ui + DI[d] < grid.nx and 0 <= uj + DJ[d] < grid.ny and grid.free[d, ui, uj]:
+                c = mv.conflicts(np.array([a, a + r * np.array([DI[d], DJ[d]])]))
+                if len(c):
+                    mv_lists[d * n + u] = c
+                    mv_counts[d * n + u] = len(c)
+    mv_ptr = np.zeros(4 * n + 1, dtype=np.int64)
+    np.cumsum(mv_counts, out=mv_ptr[1:])
+    mv_iv = np.empty((max(mv_ptr[-1], 1), 2))
+    for k, c in mv_lists.items():
+        mv_iv[mv_ptr[k] : mv_ptr[k + 1]] = c
+    return node_ptr, node_iv, mv_ptr, mv_iv
+
+
 class TimedLegs:
     """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
 
@@ -186,7 +239,7 @@ class TimedLegs:
                     "its grid node or the way to it lies in the path",
                 )
                 raise InputError(instance.path, where, why + " of a dynamic obstacle")
-        self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv = self._intervals()
+        self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv = intervals(grid, self.moving)
         states = len(self.node_iv)
         self._scratch = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
                          np.empty(states, np.int64), np.empty(states))  # fmt: skip
@@ -227,58 +280,6 @@ class TimedLegs:
                 self.nodes, self.connector, ptr, flat, npts)  # fmt: skip
         scratch = tuple(np.zeros_like(x) for x in (*self._scratch, *self._heap))  # its own: no shared stamps
         return legs, (*scratch, np.zeros(1, dtype=np.int64))
-
-    def _intervals(self):
-        """Safe intervals of every node and conflict intervals of every canonical move, as CSR."""
-        grid, mv = self.grid, self.moving
-        n, r = grid.n_nodes, grid.r
-        near = np.zeros(n, dtype=bool)
-        for x0, y0, x1, y1 in mv.reach:
-            i0, i1 = (
-                max(0, math.floor((x0 - grid.x0) / r) - 2),
-                min(grid.nx - 1, math.ceil((x1 - grid.x0) / r) + 2),
-            )
-            j0, j1 = (
-                max(0, math.floor((y0 - grid.y0) / r) - 2),
-                min(grid.ny - 1, math.ceil((y1 - grid.y0) / r) + 2),
-            )
-            if i0 <= i1 and j0 <= j1:
-                ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
-                near[(ii * grid.ny + jj).ravel()] = True
-        node_lists = [None] * n
-        for u in np.flatnonzero(near):
-            p = grid.node_xy(np.array([u]))[0]
-            node_lists[u] = mv.conflicts(np.array([p, p]))
-        counts = np.ones(n, dtype=np.int64)
-        for u in np.flatnonzero(near):
-            counts[u] = len(node_lists[u]) + 1
-        node_ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(counts, out=node_ptr[1:])
-        node_iv = np.empty((node_ptr[-1], 2))
-        node_iv[:, 0], node_iv[:, 1] = -INF, INF
-        for u in np.flatnonzero(near):
-            c = node_lists[u]
-            if len(c):  # safe: before the first conflict, between conflicts, after the last
-                lo = np.r_[-INF, c[:, 1]]
-                hi = np.r_[c[:, 0], INF]
-                node_iv[node_ptr[u] : node_ptr[u + 1]] = np.column_stack([lo, hi])
-        mv_counts = np.zeros(4 * n, dtype=np.int64)
-        mv_lists = {}
-        for u in np.flatnonzero(near):
-            ui, uj = divmod(int(u), grid.ny)
-            a = grid.node_xy(np.array([u]))[0]
-            for d in range(4):
-                if 0 <= ui + DI[d] < grid.nx and 0 <= uj + DJ[d] < grid.ny and grid.free[d, ui, uj]:
-                    c = mv.conflicts(np.array([a, a + r * np.array([DI[d], DJ[d]])]))
-                    if len(c):
-                        mv_lists[d * n + u] = c
-                        mv_counts[d * n + u] = len(c)
-        mv_ptr = np.zeros(4 * n + 1, dtype=np.int64)
-        np.cumsum(mv_counts, out=mv_ptr[1:])
-        mv_iv = np.empty((max(mv_ptr[-1], 1), 2))
-        for k, c in mv_lists.items():
-            mv_iv[mv_ptr[k] : mv_ptr[k + 1]] = c
-        return node_ptr, node_iv, mv_ptr, mv_iv
 
     def _search(self, s: int, t0: float, goal: int):
         self._gen += 1
