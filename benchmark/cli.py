@@ -406,6 +406,12 @@ def cmd_plan(args) -> int:
     return 0
 
 
+def cmd_gppc(args) -> int:
+    from .gppc import main
+
+    return main(args)
+
+
 def cmd_generate(args) -> int:
     from .library.generate import generate
 
@@ -657,6 +663,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="write here (and check it) instead of stdout",
     )
     c.set_defaults(run=cmd_generate)
+
+    c = sub.add_parser(
+        "gppc", help="check the leg planner against the GPPC dynamic start kit's optimal costs"
+    )
+    c.add_argument("scenario", help="the kit's scenario (.scen, its patch file beside it)")
+    c.add_argument(
+        "--queries", type=_positive(int), default=None, metavar="N", help="only the first N queries"
+    )
+    c.set_defaults(run=cmd_gppc)
 
     c = sub.add_parser("worker", help=argparse.SUPPRESS)  # the runner's isolated job process
     c.set_defaults(run=cmd_worker)

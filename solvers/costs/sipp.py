@@ -222,6 +222,16 @@ def intervals(grid, mv: Moving):
     return node_ptr, node_iv, mv_ptr, mv_iv
 
 
+def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
+    """`sipp`'s work arrays for a state space: (g, stamp, shut, parent, pdep) and the heap, large enough
+    for every push (a state is pushed at most once per improving predecessor state)."""
+    states = int(node_ptr[-1])
+    work = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
+            np.empty(states, np.int64), np.empty(states))  # fmt: skip
+    cap = 8 * int(np.diff(node_ptr).max()) * states + 8
+    return work, (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
+
+
 class TimedLegs:
     """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
 
@@ -240,12 +250,7 @@ class TimedLegs:
                 )
                 raise InputError(instance.path, where, why + " of a dynamic obstacle")
         self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv = intervals(grid, self.moving)
-        states = len(self.node_iv)
-        self._scratch = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
-                         np.empty(states, np.int64), np.empty(states))  # fmt: skip
-        widest = int(np.diff(self.node_ptr).max())
-        cap = 8 * widest * states + 8
-        self._heap = (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
+        self._scratch, self._heap = search_space(self.node_ptr)
         self._gen = 0
         self._cache: dict = {}
         self._free_paths: dict = {}
