@@ -94,8 +94,8 @@ def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
     out = []
     for gen, (state, sx, sy, gx, gy, cost, line) in enumerate(asked, 1):
         t0 = state * SPAN
-        arrival, _ = sipp(grid.free, grid.ny, 1.0, 1.0, node_ptr, node_iv, mv_ptr, mv_iv, sx * grid.ny + sy, t0,
-                          gx * grid.ny + gy, *work, *heap, gen)  # fmt: skip
+        graph = (grid.free, grid.ny, 1.0, 1.0, node_ptr, node_iv, mv_ptr, mv_iv)
+        arrival, _ = sipp(*graph, sx * grid.ny + sy, t0, gx * grid.ny + gy, *work, *heap, gen)
         out.append((line, cost, arrival - t0))
     return out
 
@@ -103,7 +103,7 @@ def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
 def main(args) -> int:
     rows = replay(Path(args.scenario), args.queries)
     bad = [(line, want, got) for line, want, got in rows if not abs(want - got) <= TOL * max(1.0, want)]
-    for line, want, got in bad[:10]:
+    for line, _, got in bad[:10]:
         print(f"  differs: {line}: ours {got:.11g}")
     worst = max((abs(want - got) for _, want, got in rows), default=0.0)
     print(f"{args.scenario}: {len(rows)} queries, {len(rows) - len(bad)} equal to the kit's optimum "
