@@ -60,35 +60,43 @@ def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
     h, w = int(tokens[tokens.index("height") + 1]), int(tokens[tokens.index("width") + 1])
     grid0 = np.zeros((h, w), dtype=bool)  # the kit's map starts with every cell free
     patches = read_patches(scen_path.parent / tokens[tokens.index("patch") + 1])
-    states, asked, cur = [grid0.copy()], [], grid0.copy()
+    asked, cur, state = [], grid0.copy(), 0
+    since = {(x, y): 0 for y, x in zip(*np.nonzero(grid0))}  # blocked cell -> the state it was blocked from
+    windows = defaultdict(list)  # cell -> [(first state, end state)] while it was blocked
     k = tokens.index("commands") + 1
     while k < len(tokens) and (queries is None or len(asked) < queries):
         if tokens[k] == "P":
             pid, x, y = map(int, tokens[k + 2 : k + 5])
             p = patches[pid]
-            cur[y : y + p.shape[0], x : x + p.shape[1]] = p
-            states.append(cur.copy())
+            view = cur[y : y + p.shape[0], x : x + p.shape[1]]
+            state += 1
+            for dy, dx in zip(*np.nonzero(view != p)):  # only the cells that flip
+                cell = (x + dx, y + dy)
+                if p[dy, dx]:
+                    since[cell] = state
+                else:
+                    windows[cell].append((since.pop(cell), state))
+            view[:] = p
             k += 5
         else:
             sx, sy, gx, gy = map(int, tokens[k + 2 : k + 6])
-            asked.append((len(states) - 1, sx, sy, gx, gy, float(tokens[k + 6]), " ".join(tokens[k : k + 7])))
+            asked.append((state, sx, sy, gx, gy, float(tokens[k + 6]), " ".join(tokens[k : k + 7])))
             k += 7
-    history = np.stack(states)  # [state, y, x]
-    always = history.all(axis=0)
-    groups = defaultdict(list)  # the cells that change, by the states in which they are blocked
-    for y, x in zip(*np.nonzero(history.any(axis=0) & ~always)):
-        groups[history[:, y, x].tobytes()].append((x, y))
-    schedules = []
-    for pattern, cells in groups.items():
-        blocked = np.frombuffer(pattern, dtype=bool)
-        edges = np.flatnonzero(np.diff(np.r_[0, blocked.astype(int), 0]))
-        windows = tuple((a * SPAN, b * SPAN) for a, b in zip(edges[::2], edges[1::2]))
+    for cell, first in since.items():
+        windows[cell].append((first, None))  # blocked to the end
+    groups = defaultdict(list)  # cells blocked over the same states form one obstacle
+    for cell, spans in windows.items():
+        groups[tuple(spans)].append(cell)
+    schedules, static = [], []
+    for spans, cells in groups.items():
         shape = shapely.union_all([shapely.box(x - 0.5, y - 0.5, x + 0.5, y + 0.5) for x, y in cells])
-        schedules += [Schedule(part, windows) for part in shapely.get_parts(shape)]
-    static = shapely.union_all(
-        [shapely.box(x - 0.5, y - 0.5, x + 0.5, y + 0.5) for y, x in zip(*np.nonzero(always))]
-    )
-    grid = Grid.build((0, 0, w - 1, h - 1), 1.0, Obstacles(list(shapely.get_parts(static))))
+        if spans == ((0, None),):  # blocked in every state: a static obstacle
+            static.append(shape)
+            continue
+        wins = tuple((a * SPAN, np.inf if b is None else b * SPAN) for a, b in spans)
+        schedules += [Schedule(part, wins) for part in shapely.get_parts(shape)]
+    static = list(shapely.get_parts(shapely.union_all(static))) if static else []
+    grid = Grid.build((0, 0, w - 1, h - 1), 1.0, Obstacles(static))
     node_ptr, node_iv, mv_ptr, mv_iv = intervals(grid, Moving(schedules, 0.0))
     work, heap = search_space(node_ptr)
     out = []

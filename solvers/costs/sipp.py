@@ -89,8 +89,17 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
                 arr = t + d
                 if stamp[sv] != gen or arr < g[sv]:
                     g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
+                    if size == len(hf):  # the heap is full: twice as large (a copy for this search)
+                        hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
                     size = _push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
     return INF, -1
+
+
+@njit(cache=True)
+def _grown(a, size):
+    out = np.empty(2 * len(a), dtype=a.dtype)
+    out[:size] = a[:size]
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -223,12 +232,12 @@ def intervals(grid, mv: Moving):
 
 
 def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
-    """`sipp`'s work arrays for a state space: (g, stamp, shut, parent, pdep) and the heap, large enough
-    for every push (a state is pushed at most once per improving predecessor state)."""
+    """`sipp`'s work arrays for a state space: (g, stamp, shut, parent, pdep) and a heap of 8 entries per
+    state (a search that needs more grows its own copy)."""
     states = int(node_ptr[-1])
     work = (np.empty(states), np.zeros(states, np.int32), np.zeros(states, np.int32),
             np.empty(states, np.int64), np.empty(states))  # fmt: skip
-    cap = 8 * int(np.diff(node_ptr).max()) * states + 8
+    cap = 8 * states + 8
     return work, (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
 
 
