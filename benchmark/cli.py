@@ -582,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--suite",
         action="append",
-        choices=("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits"),
+        choices=("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits", "dynamic"),
         required=True,
     )
     c.add_argument(

@@ -31,7 +31,9 @@ from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
-SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits")
+DYNAMIC = INSTANCES / "dynamic"
+
+SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits", "dynamic")
 LIMIT_MAPS = (12, 15, 18, 21)  # waypoints of the generated open maps (10, 13, 16, 19 tasks), N_v = 3
 LIMIT_FACTORS = (1.00, 1.03, 1.10)  # flight-time limit / the exact min-max optimum
 
@@ -95,6 +97,16 @@ def front_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
     return maps
 
 
+def dynamic_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
+    """(label, problem, fleet sizes) of the `dynamic` suite: the shipped dynamic missions and generated
+    ones of 10-14 waypoints with 4 dynamic obstacles (f1, f2 in seconds)."""
+    maps = [(f.stem, Problem.from_instance(read_instance(f)), (2, 3)) for f in sorted(DYNAMIC.glob("*.toml"))]
+    for n, seed in itertools.product((10, 12, 14), (1, 2)):
+        label = f"generated {n} wp dyn {'closed' if seed == 2 else 'open'}"
+        maps.append((label, generated_problem(n, seed, seed == 2, dynamic=4), (2, 3)))
+    return maps
+
+
 def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1000) -> None:
     print(
         f"fronts: {solver}, {seeds} seeds x {iterations} iterations, hypervolume ratio of the archive to the "
@@ -119,12 +131,13 @@ def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1
     print(f"median ratio {statistics.median(ratios):.3f} over {len(ratios)} runs (goal >= 0.95)")
 
 
-def exact_suite(solver: str, params: dict, seconds: float) -> None:
-    """Gap of one seeded run to the exact optimum (`dp`) for each objective, on the `fronts` maps."""
-    print(f"exact: {solver}, {seconds:g} s a run, gap of f1 (sum) and f2 (max) to the exact optimum (dp)")
+def exact_suite(solver: str, params: dict, seconds: float, maps=None, name: str = "exact") -> None:
+    """Gap of one seeded run to the exact optimum (`dp`) for each objective, on the `fronts` maps (or
+    `maps`)."""
+    print(f"{name}: {solver}, {seconds:g} s a run, gap of f1 (sum) and f2 (max) to the exact optimum (dp)")
     print(f"{'map':<28} {'N_v':>3} {'f1 gap %':>9} {'f2 gap %':>9} {'s (sum)':>8} {'s (max)':>8}")
     gaps: dict[str, list[float]] = {"sum": [], "max": []}
-    for label, problem, sizes in front_maps():
+    for label, problem, sizes in maps or front_maps():
         for m in sizes:
             row, times = [], []
             for objective, k in (("sum", 0), ("max", 1)):
@@ -229,6 +242,8 @@ def main(args) -> int:
         exact_suite(args.solver, params, args.time_limit)
     if "limits" in args.suite:
         limits_suite(args.solver, params, args.time_limit)
+    if "dynamic" in args.suite:
+        exact_suite(args.solver, params, args.time_limit, dynamic_maps(), "dynamic")
     jobs = [job for suite in args.suite if suite in ("mtsplib", "mils200") for job in suite_jobs(suite)]
     if not jobs:
         return 0
