@@ -31,3 +31,13 @@ def test_exact_suite_gaps_against_dp(monkeypatch, capsys):
     assert "sum: median gap 0.000 %, worst 0.000 %, at the optimum 2 / 2" in lkh
     worst = float(re.search(r"max: median gap \S+ %, worst (\S+) %", greedy).group(1))
     assert worst > 0  # the nearest-neighbour start is not optimal here: the suite can tell
+
+
+def test_dynamic_suite_scores_against_the_exact_dynamic_optimum(capsys):
+    maps = quality.dynamic_maps()
+    assert len(maps) == 9 and all(p.dynamic for _, p, _ in maps)
+    quality.exact_suite("greedy", {}, 1.0, maps[:2], "dynamic")
+    out = capsys.readouterr().out
+    assert out.startswith("dynamic: greedy") and "at the optimum" in out
+    gaps = [float(g) for g in re.findall(r"^dyn-\S+\s+\d\s+(\S+)\s+(\S+)", out, re.M) for g in g]
+    assert len(gaps) == 8 and min(gaps) >= 0 and max(gaps) > 0  # greedy is never below dp, and not optimal
