@@ -103,8 +103,13 @@ class Solver(ABC):
         if not flown:
             first = next(iter(results.values()))
             return SolveResult([], first.status, info={**first.info, **info})
-        key = (lambda k: flown[k]) if objective == "sum" else (lambda k: flown[k][::-1])
-        best = min(flown, key=key)
+        fits = {k for k in flown if not any(map(problem.violation, results[k].routes))}
+        key = (
+            (lambda k: (k not in fits, flown[k]))
+            if objective == "sum"
+            else (lambda k: (k not in fits, flown[k][::-1]))
+        )
+        best = min(flown, key=key)  # routes that keep the limits when flown first
         r = results[best]
         r.f1, r.f2 = flown[best]
         r.status, r.bound, r.archive = "feasible", None, [a for a in r.archive if a]

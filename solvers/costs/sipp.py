@@ -263,7 +263,6 @@ class TimedLegs:
         self._gen = 0
         self._cache: dict = {}
         self._free_paths: dict = {}
-        self.queries = 0
 
     def free_path(self, a: int, b: int) -> np.ndarray:
         """A shortest node path of the static grid from a's node to b's (memoised; reversed for b -> a)."""
@@ -302,7 +301,6 @@ class TimedLegs:
             self._scratch[1][:] = 0
             self._scratch[2][:] = 0
         g, stamp, shut, parent, pdep = self._scratch
-        self.queries += 1
         graph = (self.grid.free, self.grid.ny, self.grid.r, self.speed, self.node_ptr, self.node_iv)
         return sipp(
             *graph, self.mv_ptr, self.mv_iv, s, t0, goal, g, stamp, shut, parent, pdep, *self._heap, self._gen
