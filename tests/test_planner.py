@@ -339,3 +339,23 @@ def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
     finally:
         srv.should_exit = True
         thread.join(10)
+
+
+@needs_chromium
+def test_a_dynamic_mission_shows_its_dynamic_obstacles(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    inst = read_instance(Path(__file__).resolve().parents[1] / "instances" / "dynamic" / "dyn-n9-s1.toml")
+    planner = Planner(from_instance(inst), folder=tmp_path)
+    srv, thread, url = _serve(planner)
+    try:
+        with sync_playwright() as p:
+            browser, page, errors = _open(p, url)
+            page.wait_for_selector("path.obstacle")
+            dashed = page.locator("path.obstacle[stroke-dasharray]")
+            assert dashed.count() == len(inst.dynamic) and not errors
+            assert page.locator("path.obstacle").count() == len(inst.obstacles) + len(inst.dynamic)
+            browser.close()
+    finally:
+        srv.should_exit = True
+        thread.join(10)

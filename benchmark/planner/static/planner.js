@@ -86,9 +86,12 @@ async function drawMission(badId) {
   if (b) L.rectangle([ll(b[0], b[1]), ll(b[2], b[3])], { color: "#999", weight: 1, fill: false, interactive: false }).addTo(layers.obstacles);
   mission.obstacles.forEach((o, k) => {
     let shape;
-    if (o.points) shape = L.polygon(o.points.map((p) => ll(p[0], p[1])), { color: "#444", className: "obstacle" });
-    else if (o.x_from !== undefined) shape = L.polyline([ll(o.x_from, o.y), ll(o.x_to, o.y)], { color: "#444", weight: 4, className: "obstacle" });
-    else shape = L.polyline([ll(o.from[0], o.from[1]), ll(o.to[0], o.to[1])], { color: "#444", weight: 4, className: "obstacle" });
+    const dynamic = o.active !== undefined || o.track !== undefined; // drawn where the file puts it, dashed red
+    const color = dynamic ? "#d62728" : "#444", dashArray = dynamic ? "6 4" : null;
+    if (o.points) shape = L.polygon(o.points.map((p) => ll(p[0], p[1])), { color, dashArray, className: "obstacle" });
+    else if (o.x_from !== undefined) shape = L.polyline([ll(o.x_from, o.y), ll(o.x_to, o.y)], { color, dashArray, weight: 4, className: "obstacle" });
+    else shape = L.polyline([ll(o.from[0], o.from[1]), ll(o.to[0], o.to[1])], { color, dashArray, weight: 4, className: "obstacle" });
+    if (dynamic) shape.bindTooltip(`dynamic: active ${JSON.stringify(o.active || "always")}` + (o.track ? `, track ${JSON.stringify(o.track)}` : ""));
     shape.on("click", (e) => { if (tool() === "delete") { L.DomEvent.stop(e); mission.obstacles.splice(k, 1); edited(); } });
     shape.addTo(layers.obstacles);
   });
