@@ -212,36 +212,76 @@ def effective_clearance(clearance: float) -> float:
 
 
 class Moving:
-    """The dynamic obstacles of an instance, prepared for exact conflict queries on segments."""
+    """The dynamic obstacles of an instance, prepared for exact conflict queries on segments: each
+    obstacle's convex pieces, track rows and windows packed into flat arrays (CSR by obstacle)."""
 
     def __init__(self, schedules, clearance: float):
         self.schedules = list(schedules)
         self.c = effective_clearance(clearance)
-        self.parts = [(convex_pieces(d.geometry), track_pieces(d), windows(d)) for d in self.schedules]
+        parts = [(convex_pieces(d.geometry), track_pieces(d), windows(d)) for d in self.schedules]
+        self.packed = tuple(x for k in range(3) for x in _pack([p[k] for p in parts], (3, 6, 2)[k]))
         self.reach = [swept(d).buffer(clearance + 1e-6).bounds for d in self.schedules]
         self._tree = shapely.STRtree([shapely.box(*b) for b in self.reach])
 
     def conflicts(self, seg: np.ndarray) -> np.ndarray:
         """(k, 2) merged closed intervals during which the segment (2, 2) conflicts with any obstacle."""
-        found = []
-        box = shapely.box(seg[:, 0].min(), seg[:, 1].min(), seg[:, 0].max(), seg[:, 1].max())
-        for k in sorted(self._tree.query(box)):  # the obstacles whose reach meets the segment's box
-            pieces, tracks, wins = self.parts[k]
-            out = np.empty((len(pieces) * len(tracks) * len(wins) + 1, 2))
-            k = conflict_times(np.asarray(seg, float), pieces, tracks, wins, self.c, out)
-            found.append(out[:k])
-        return merge(np.vstack(found)) if found else np.empty((0, 2))
+        ptr, iv = self.conflicts_many(np.asarray(seg, float)[None])
+        return iv[ptr[0] : ptr[1]]
+
+    def conflicts_many(self, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For (S, 2, 2) segments: (ptr, iv), segment s's merged conflict intervals being
+        iv[ptr[s] : ptr[s + 1]]. The obstacles near each segment come from one bulk STRtree query."""
+        segs = np.asarray(segs, dtype=float).reshape(-1, 2, 2)
+        lo, hi = segs.min(axis=1), segs.max(axis=1)
+        seg_idx, obs_idx = self._tree.query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+        order = np.lexsort((obs_idx, seg_idx))
+        return _conflicts_batch(segs, seg_idx[order], obs_idx[order], *self.packed, self.c)
 
 
-def merge(iv: np.ndarray) -> np.ndarray:
-    """Union of closed intervals, sorted."""
-    if not len(iv):
-        return iv.reshape(0, 2)
-    iv = iv[np.argsort(iv[:, 0])]
-    out = [list(iv[0])]
-    for a, b in iv[1:]:
-        if a <= out[-1][1]:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return np.array(out)
+def _pack(arrays, width):
+    """Arrays of rows (per obstacle) as one flat array and its CSR pointer."""
+    ptr = np.zeros(len(arrays) + 1, dtype=np.int64)
+    np.cumsum([len(a) for a in arrays], out=ptr[1:])
+    shape = (3, 2) if width == 3 else (width,)
+    flat = np.concatenate(arrays) if arrays else np.empty((0, *shape))
+    return np.ascontiguousarray(flat, dtype=float), ptr
+
+
+@njit(cache=True)
+def _conflicts_batch(segs, seg_idx, obs_idx, pieces, p_ptr, tracks, t_ptr, wins, w_ptr, c):
+    """`Moving.conflicts_many` over the (segment, obstacle) pairs, grouped by segment."""
+    n = len(segs)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    cap = 16
+    out = np.empty((cap, 2))
+    size, q = 0, 0
+    for s in range(n):
+        start = size
+        while q < len(seg_idx) and seg_idx[q] == s:
+            k = obs_idx[q]
+            pk, tk, wk = (
+                pieces[p_ptr[k] : p_ptr[k + 1]],
+                tracks[t_ptr[k] : t_ptr[k + 1]],
+                wins[w_ptr[k] : w_ptr[k + 1]],
+            )
+            need = len(pk) * len(tk) * len(wk) + 1
+            while size + need > cap:
+                cap *= 2
+                grown = np.empty((cap, 2))
+                grown[:size] = out[:size]
+                out = grown
+            size += conflict_times(segs[s], pk, tk, wk, c, out[size:])
+            q += 1
+        if size - start > 1:  # several obstacles: merge their intervals
+            block = out[start:size]
+            block = block[np.argsort(block[:, 0])].copy()
+            m = 0
+            for i in range(len(block)):
+                if m and block[i, 0] <= out[start + m - 1, 1]:
+                    out[start + m - 1, 1] = max(out[start + m - 1, 1], block[i, 1])
+                else:
+                    out[start + m, 0], out[start + m, 1] = block[i, 0], block[i, 1]
+                    m += 1
+            size = start + m
+        ptr[s + 1] = size
+    return ptr, out[:size].copy()

@@ -195,40 +195,52 @@ def intervals(grid, mv: Moving):
         if i0 <= i1 and j0 <= j1:
             ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
             near[(ii * grid.ny + jj).ravel()] = True
-    node_lists = [None] * n
-    for u in np.flatnonzero(near):
-        p = grid.node_xy(np.array([u]))[0]
-        node_lists[u] = mv.conflicts(np.array([p, p]))
+    nodes = np.flatnonzero(near)
+    xy = grid.node_xy(nodes)
+    ptr, iv = mv.conflicts_many(np.stack([xy, xy], axis=1))
     counts = np.ones(n, dtype=np.int64)
-    for u in np.flatnonzero(near):
-        counts[u] = len(node_lists[u]) + 1
+    counts[nodes] = np.diff(ptr) + 1
     node_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=node_ptr[1:])
     node_iv = np.empty((node_ptr[-1], 2))
     node_iv[:, 0], node_iv[:, 1] = -INF, INF
-    for u in np.flatnonzero(near):
-        c = node_lists[u]
-        if len(c):  # safe: before the first conflict, between conflicts, after the last
-            lo = np.r_[-INF, c[:, 1]]
-            hi = np.r_[c[:, 0], INF]
-            node_iv[node_ptr[u] : node_ptr[u + 1]] = np.column_stack([lo, hi])
+    _safe_intervals(nodes, ptr, iv, node_ptr, node_iv)
+    ui, uj = nodes // grid.ny, nodes % grid.ny
+    moves, ends = [], []
+    for d in range(4):  # the canonical moves out of the near nodes that stay on the grid and are free
+        vi, vj = ui + DI[d], uj + DJ[d]
+        ok = (vi >= 0) & (vi < grid.nx) & (vj >= 0) & (vj < grid.ny)
+        ok[ok] = grid.free[d, ui[ok], uj[ok]] == 1
+        moves.append(d * n + nodes[ok])
+        ends.append(np.stack([xy[ok], xy[ok] + r * np.array([DI[d], DJ[d]])], axis=1))
+    moves = np.concatenate(moves)
+    m_ptr, m_iv = mv.conflicts_many(np.concatenate(ends) if len(moves) else np.empty((0, 2, 2)))
     mv_counts = np.zeros(4 * n, dtype=np.int64)
-    mv_lists = {}
-    for u in np.flatnonzero(near):
-        ui, uj = divmod(int(u), grid.ny)
-        a = grid.node_xy(np.array([u]))[0]
-        for d in range(4):
-            if 0 <= ui + DI[d] < grid.nx and 0 <= uj + DJ[d] < grid.ny and grid.free[d, ui, uj]:
-                c = mv.conflicts(np.array([a, a + r * np.array([DI[d], DJ[d]])]))
-                if len(c):
-                    mv_lists[d * n + u] = c
-                    mv_counts[d * n + u] = len(c)
+    mv_counts[moves] = np.diff(m_ptr)
     mv_ptr = np.zeros(4 * n + 1, dtype=np.int64)
     np.cumsum(mv_counts, out=mv_ptr[1:])
     mv_iv = np.empty((max(mv_ptr[-1], 1), 2))
-    for k, c in mv_lists.items():
-        mv_iv[mv_ptr[k] : mv_ptr[k + 1]] = c
+    order = np.argsort(moves, kind="stable")  # m_iv is grouped by segment; mv_iv by move id
+    _scatter(moves[order], m_ptr, m_iv, order, mv_ptr, mv_iv)
     return node_ptr, node_iv, mv_ptr, mv_iv
+
+
+@njit(cache=True)
+def _safe_intervals(nodes, ptr, iv, node_ptr, node_iv):
+    """Each near node's safe intervals: before its first conflict, between conflicts, after the last."""
+    for q in range(len(nodes)):
+        base, a, b = node_ptr[nodes[q]], ptr[q], ptr[q + 1]
+        for k in range(b - a + 1):
+            node_iv[base + k, 0] = -INF if k == 0 else iv[a + k - 1, 1]
+            node_iv[base + k, 1] = INF if k == b - a else iv[a + k, 0]
+
+
+@njit(cache=True)
+def _scatter(sorted_moves, m_ptr, m_iv, order, mv_ptr, mv_iv):
+    for q in range(len(sorted_moves)):
+        src, dst = order[q], mv_ptr[sorted_moves[q]]
+        for k in range(m_ptr[src + 1] - m_ptr[src]):
+            mv_iv[dst + k] = m_iv[m_ptr[src] + k]
 
 
 def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
