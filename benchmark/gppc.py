@@ -16,6 +16,7 @@ speed 1 m/s leaving at its state's start: its arrival minus its departure must b
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections import defaultdict
 from pathlib import Path
 
@@ -52,6 +53,19 @@ def read_patches(path: Path) -> list[np.ndarray]:
     return out
 
 
+def _cells(cells) -> shapely.Geometry:
+    """The union of unit squares around cells (x, y), built from each row's runs of cells."""
+    by_row = defaultdict(list)
+    for x, y in cells:
+        by_row[y].append(x)
+    boxes = []
+    for y, xs in by_row.items():
+        xs = np.sort(xs)
+        for run in np.split(xs, np.flatnonzero(np.diff(xs) > 1) + 1):
+            boxes.append(shapely.box(run[0] - 0.5, y - 0.5, run[-1] + 0.5, y + 0.5))
+    return shapely.union_all(boxes)
+
+
 def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
     """(query line, the kit's cost, ours) for the first `queries` queries (all by default)."""
     tokens = scen_path.read_text().split()
@@ -84,16 +98,26 @@ def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
             k += 7
     for cell, first in since.items():
         windows[cell].append((first, None))  # blocked to the end
-    groups = defaultdict(list)  # cells blocked over the same states form one obstacle
+    asked_states = sorted({a[0] for a in asked})
+
+    def end(b):  # the positions of the queried states before state b (all, for None)
+        return len(asked_states) if b is None else bisect_left(asked_states, b)
+
+    groups = defaultdict(list)  # cells blocked in the same queried states (by position) form one obstacle
     for cell, spans in windows.items():
-        groups[tuple(spans)].append(cell)
+        seen = tuple(
+            i for i, q in enumerate(asked_states) if any(a <= q and (b is None or q < b) for a, b in spans)
+        )
+        if seen:  # a cell blocked only between queries never matters
+            groups[seen].append(cell)
     schedules, static = [], []
-    for spans, cells in groups.items():
-        shape = shapely.union_all([shapely.box(x - 0.5, y - 0.5, x + 0.5, y + 0.5) for x, y in cells])
-        if spans == ((0, None),):  # blocked in every state: a static obstacle
+    for seen, cells in groups.items():
+        shape = _cells(cells)
+        if len(seen) == len(asked_states):  # blocked in every queried state: a static obstacle
             static.append(shape)
             continue
-        wins = tuple((a * SPAN, np.inf if b is None else b * SPAN) for a, b in spans)
+        runs = np.split(np.array(seen), np.flatnonzero(np.diff(seen) > 1) + 1)  # runs of queried states
+        wins = tuple((asked_states[r[0]] * SPAN, (asked_states[r[-1]] + 1) * SPAN) for r in runs)
         schedules += [Schedule(part, wins) for part in shapely.get_parts(shape)]
     static = list(shapely.get_parts(shapely.union_all(static))) if static else []
     grid = Grid.build((0, 0, w - 1, h - 1), 1.0, Obstacles(static))
