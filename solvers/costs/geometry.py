@@ -69,12 +69,14 @@ class Obstacles:
         degenerate = np.all(segments[:, 0] == segments[:, 1], axis=1)
         geoms = np.where(degenerate, shapely.points(segments[:, 0]), as_lines(segments))
         c = self.clearance
+        # both predicates are symmetric: query the segments' tree with the obstacles, so that each
+        # obstacle (a large polygon, maybe) is prepared once rather than tested against every segment
         if c > 0:
             slack = 1e-7 if grazing else TOL  # grazing may come exactly to the clearance
-            idx, _ = self.tree.query(geoms, predicate="dwithin", distance=c - slack)
+            _, idx = shapely.STRtree(geoms).query(self.parts, predicate="dwithin", distance=c - slack)
             blocked[idx] = True
         elif not grazing:
-            idx, _ = self.tree.query(geoms, predicate="intersects")
+            _, idx = shapely.STRtree(geoms).query(self.parts, predicate="intersects")
             blocked[idx] = True
         else:
             gi, oi = self.tree.query(geoms, predicate="intersects")
