@@ -11,7 +11,8 @@ blocked cell a unit square (the strict reading with clearance 0 forbids touching
 is the kit's no-corner-cutting rule), the cells that never change are static obstacles, and each group of
 cells that the patches block and free at the same moments is one dynamic obstacle whose windows are the
 map states in which it is blocked (state j lasts [j SPAN, (j + 1) SPAN]). Each query is an SIPP search at
-speed 1 m/s leaving at its state's start: its arrival minus its departure must be the kit's cost.
+speed 1 m/s leaving at its state's start: its arrival minus its departure must be the kit's cost (a
+search that can only arrive by waiting for a later map state answers "no path", as the kit's -1 does).
 """
 
 from __future__ import annotations
@@ -67,7 +68,8 @@ def _cells(cells) -> shapely.Geometry:
 
 
 def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
-    """(query line, the kit's cost, ours) for the first `queries` queries (all by default)."""
+    """(query line, the kit's cost, ours) for the first `queries` queries (all by default); inf where
+    there is no path (the kit writes -1)."""
     tokens = scen_path.read_text().split()
     if tokens[:2] != ["version", "2"] or "commands" not in tokens:
         raise InputError(scen_path, "header", "not a GPPC dynamic scenario (version 2)")
@@ -128,16 +130,21 @@ def replay(scen_path: Path, queries: int | None = None) -> list[tuple]:
         t0 = state * SPAN
         graph = (grid.free, grid.ny, 1.0, 1.0, node_ptr, node_iv, mv_ptr, mv_iv)
         arrival, _ = sipp(*graph, sx * grid.ny + sy, t0, gx * grid.ny + gy, *work, *heap, gen)
-        out.append((line, cost, arrival - t0))
+        took = arrival - t0  # a path that waits past its state's span is one the map as it was lacks
+        out.append((line, np.inf if cost < 0 else cost, took if took < SPAN else np.inf))
     return out
 
 
 def main(args) -> int:
     rows = replay(Path(args.scenario), args.queries)
-    bad = [(line, want, got) for line, want, got in rows if not abs(want - got) <= TOL * max(1.0, want)]
+    bad = [
+        (line, want, got)
+        for line, want, got in rows
+        if not (want == got or abs(want - got) <= TOL * max(1.0, want))
+    ]
     for line, _, got in bad[:10]:
         print(f"  differs: {line}: ours {got:.11g}")
-    worst = max((abs(want - got) for _, want, got in rows), default=0.0)
+    worst = max((abs(want - got) for _, want, got in rows if want < np.inf), default=0.0)
     print(f"{args.scenario}: {len(rows)} queries, {len(rows) - len(bad)} equal to the kit's optimum "
           f"(largest difference {worst:.2e})")  # fmt: skip
     return 0 if not bad else 1
