@@ -139,6 +139,34 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     assert len(log) == 36
 
 
+def test_worker_start_up_is_not_charged_to_the_job(tmp_path, monkeypatch):
+    """A worker that takes 3 s to import still gives its first job the whole 1.5 s hard limit."""
+    from benchmark.runner.experiment import load_experiment
+    from benchmark.runner.worker import WorkerProcess
+
+    (tmp_path / "sitecustomize.py").write_text("import time\ntime.sleep(3.0)\n")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    exp = tmp_path / "one.toml"
+    exp.write_text(f"""
+name = "one"
+grace = 1.5
+[[group]]
+instances = ["{SEED}"]
+models = ["euclidean"]
+fleet = [2]
+solvers = [{{ name = "greedy" }}]
+""")
+    _, jobs = load_experiment(exp)
+    worker = WorkerProcess()
+    t0 = time.perf_counter()
+    try:
+        result = worker.run(jobs[0].to_dict())
+    finally:
+        worker.stop()
+    assert jobs[0].hard_limit == 1.5 and time.perf_counter() - t0 > 3.0
+    assert result["status"] == "feasible", result
+
+
 @pytest.mark.parametrize(
     "edit, expected",
     [

@@ -1,12 +1,13 @@
 """Job isolation: each job runs in a long-lived child process (`python -m benchmark worker`).
 
-The parent sends one job as a JSON line and waits for one JSON line back (a job with `"progress": true`
-may first send lines `{"progress": {...}}`: the colony's iterations and best f1, f2 so far, for the
-planner). A job that overruns its hard
-limit gets its worker killed (status `timeout`); a worker that dies (segfault, abort, out of memory)
-leaves status `error` with its exit code; either way a fresh worker takes the next job, and the rest of
-the benchmark carries on. Inside the worker, fd 1 is moved to a private descriptor for the protocol and
-stray prints from solver libraries go to stderr.
+A fresh worker first sends `{"ready": true}` once its imports are done; its start-up (a second or more on a
+loaded machine) is not charged to any job. The parent then sends one job as a JSON line and waits for one
+JSON line back (a job with `"progress": true` may first send lines `{"progress": {...}}`: the colony's
+iterations and best f1, f2 so far, for the planner). A job that overruns its hard limit, counted from
+when it was sent, gets its worker killed (status `timeout`); a worker that dies (segfault, abort, out of
+memory) leaves status `error` with its exit code; either way a fresh worker takes the next job, and the
+rest of the benchmark carries on. Inside the worker, fd 1 is moved to a private descriptor for the protocol
+and stray prints from solver libraries go to stderr.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from solvers import aco
 
 from .. import ROOT
 from .jobs import execute
+
+START_LIMIT = 300.0  # seconds a fresh worker may take to import everything before it is given up on
 
 
 class WorkerProcess:
@@ -49,6 +52,14 @@ class WorkerProcess:
         )
         self.lines = queue.Queue()
         threading.Thread(target=self._read, args=(self.proc, self.lines), daemon=True).start()
+        try:
+            ready = self.lines.get(timeout=START_LIMIT)
+        except queue.Empty:
+            self.stop()
+            raise RuntimeError(f"worker did not start within {START_LIMIT:g} s") from None
+        if ready is None or not ready.startswith('{"ready"'):
+            self.stop()
+            raise RuntimeError("worker died while starting")
 
     @staticmethod
     def _read(proc, lines) -> None:
@@ -59,7 +70,10 @@ class WorkerProcess:
     def run(self, job: dict, on_progress=None) -> dict:
         """The job's result; `stop` from another thread (the planner's cancel) ends it as a dead worker."""
         if self.proc is None or self.proc.poll() is not None:
-            self._start()
+            try:
+                self._start()
+            except RuntimeError as e:
+                return {"status": "error", "message": str(e), "wall_time": 0.0}
         proc, lines, t0 = self.proc, self.lines, time.perf_counter()
         try:
             proc.stdin.write(json.dumps(job) + "\n")
@@ -112,6 +126,8 @@ def worker_main() -> int:
     """The child's loop: a job per stdin line, a result per line on the protocol descriptor."""
     out = os.fdopen(os.dup(1), "w")
     os.dup2(2, 1)  # anything a library prints lands on stderr
+    out.write(json.dumps({"ready": True}) + "\n")
+    out.flush()
     for line in sys.stdin:
         job = json.loads(line)
         aco.progress = _progress_writer(out) if job.get("progress") else None
