@@ -69,12 +69,13 @@ class Obstacles:
         degenerate = np.all(segments[:, 0] == segments[:, 1], axis=1)
         geoms = np.where(degenerate, shapely.points(segments[:, 0]), as_lines(segments))
         c = self.clearance
-        if c > 0:
+        if c > 0 or not grazing:
             slack = 1e-7 if grazing else TOL  # grazing may come exactly to the clearance
-            idx, _ = self.tree.query(geoms, predicate="dwithin", distance=c - slack)
-            blocked[idx] = True
-        elif not grazing:
-            idx, _ = self.tree.query(geoms, predicate="intersects")
+            kind = {"predicate": "dwithin", "distance": c - slack} if c > 0 else {"predicate": "intersects"}
+            if len(geoms) > 4 * len(self.parts):  # many segments, few obstacles: prepare each obstacle once
+                _, idx = shapely.STRtree(geoms).query(self.parts, **kind)  # (the predicates are symmetric)
+            else:
+                idx, _ = self.tree.query(geoms, **kind)
             blocked[idx] = True
         else:
             gi, oi = self.tree.query(geoms, predicate="intersects")
