@@ -186,7 +186,7 @@ def dynamic_figures(repeats: int) -> None:
     dp.solve(mission(5), 3, "max")  # compile / load the cache
     print("Dynamic missions (dp, dynamic): generated 60 x 40 m maps, 4 dynamic obstacles, N_v = 3, max")
     print(f"  {'tasks':>5} {'legs built s':>12} {'query us':>9} {'dp s':>7}")
-    for n_tasks in (10, 12, 14, 15, 16):
+    for n_tasks in (10, 12, 14, 16, 18, 20):
         problem = mission(n_tasks)
         t_legs, legs = _median_time(lambda p=problem: p.timed, 1)
         rng = np.random.default_rng(n_tasks)

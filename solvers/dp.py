@@ -19,16 +19,17 @@
 
 Dynamic missions (moving or blinking obstacles): step 1 runs on earliest-arrival labels instead,
 path[S, j] = the earliest time at j having visited S from t = 0, extended by the leg functions A_jk(t)
-(`solvers.costs.sipp.leg_time`, compiled: the static shortest path when it is clear when flown, else
-SIPP). Under FIFO legs the earliest label dominates every later one, so this is exact; best[S] (the
-earliest arrival at the end depot) is in seconds and steps 2 and 3 are unchanged: f1 = the sum of arrival
-times, f2 = the makespan. With a battery the energy of a label depends on the times at
-which its legs are flown, so no label dominates another at a different time: every label with a
-distinct arrival time is kept (the lower energy at equal times) and those over the battery dropped, which
-stays exact for flights that leave each waypoint on arrival along the leg's earliest-arrival path; beyond
-`MAX_LABELS` labels dp refuses. Those labelled tables are built in Python (one memoised leg query per
-new label). Dynamic missions are refused above `max_tasks_dynamic` (default 16, 12 with a battery):
-each of the n^2 2^n steps is a leg query in time, not a matrix lookup (measured: README).
+(`solvers.costs.sipp.leg_time`, compiled: the static shortest path when it is clear when flown, else the
+leg's kept SIPP answers when two around t agree (FIFO), else SIPP). Under FIFO legs the earliest label
+dominates every later one, so this is exact; best[S] (the earliest arrival at the end depot) is in
+seconds and steps 2 and 3 are unchanged: f1 = the sum of arrival times, f2 = the makespan. With a battery
+the energy of a label depends on the times at which its legs are flown, so no label dominates another at
+a different time: every label with a distinct arrival time is kept (the lower energy at equal times) and
+those over the battery dropped, which stays exact for flights that leave each waypoint on arrival along
+the leg's earliest-arrival path; beyond `MAX_LABELS` labels dp refuses. Those labelled tables are built
+in Python (one memoised leg query per new label). Dynamic missions are refused above `max_tasks_dynamic`
+(default 20, as on static ones; 12 with a battery): each of the n^2 2^n steps is a leg query in time, not
+a matrix lookup (measured: README).
 
 Costs: Held-Karp n^2 2^n steps and n 2^n floats (8 MiB at 16 tasks, 160 MiB at 20); each split level
 about 3^n / 2 steps. Measured (`make perf`): see the README. The memory needed is checked against what is
@@ -50,7 +51,7 @@ from .interface import Budget, Solver, SolveResult, idle_routes
 from .problem import Problem
 
 MAX_TASKS = 20
-MAX_TASKS_DYNAMIC = 16
+MAX_TASKS_DYNAMIC = 20
 MAX_TASKS_BATTERY = 12  # dynamic mission with a battery: the labels are kept in Python
 MAX_LABELS = 2_000_000
 REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexicographic order

@@ -138,6 +138,30 @@ def test_waiting_for_an_obstacle_to_pass_beats_earliest_arrival_per_node():
     assert p.timed.leg(0, 1, 0.0)[2] == pytest.approx(2.0)  # two seconds of hover
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_leg_memo_equals_a_fresh_search(seed):
+    """`leg_time` answers a departure between two kept SIPP answers with equal arrivals from its memo
+    (FIFO): over dense departure times in random order, on random schedules, every answer equals a fresh
+    search, and the memo saves searches."""
+    from solvers.costs.sipp import leg_time
+
+    rng = np.random.default_rng(300 + seed)
+    inst = None
+    while inst is None:
+        inst = _grid_instance(rng, _random_schedules(rng, 7, 4), n=7, tasks=3)
+    p = Problem.from_instance(inst, cache=False)
+    legs, scratch = p.timed.compiled(list(range(p.n)))
+    *work, m_t, m_a, m_n = p.timed.compiled(list(range(p.n)))[1]
+    no_memo = (*work, m_t[:, :0], m_a[:, :0], m_n)  # room for no answer
+    queries = [(a, b, t) for a in range(p.n) for b in range(p.n) if a != b for t in np.arange(0, 12, 0.05)]
+    for k in rng.permutation(len(queries)):
+        a, b, t = queries[k]
+        fresh = p.timed._timed(a, b, float(t))[1][0]
+        assert leg_time(a, b, float(t), legs, scratch) == pytest.approx(fresh, abs=1e-9)
+        assert leg_time(a, b, float(t), legs, no_memo) == pytest.approx(fresh, abs=1e-9)
+    assert 0 < scratch[8][0] < no_memo[8][0]  # searches run
+
+
 def test_validator_catches_a_path_through_a_moving_obstacle():
     box = Schedule(shapely.box(0, 0, 1, 1), ((0.0, 10.0),), ((0.0, 0.0, 0.0), (10.0, 10.0, 0.0)))
     inst = Instance(name="m", ids=(1, 2), xy=np.array([[5.0, 5.0], [6.0, 6.0]]), start=0, end=1,

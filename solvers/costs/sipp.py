@@ -155,12 +155,30 @@ def free_flight(path, t, ny, r, speed, n, mv_ptr, mv_iv):
     return t
 
 
+MEMO = 1 << 22  # SIPP answers `leg_time` keeps (64 MiB), shared evenly among the legs; the rest are not kept
+
+
+@njit(cache=True)
+def _memo_find(times, count, t):
+    """The number of kept departures <= t (a binary search in times[:count])."""
+    lo, hi = 0, count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if times[mid] <= t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @njit(cache=True)
 def leg_time(a, b, t, legs, scratch):
     """A_ab(t) from compiled code: connectors, the free path when it is clear, else SIPP. `legs` and
-    `scratch` are `TimedLegs.compiled()`."""
+    `scratch` are `TimedLegs.compiled()`. SIPP answers are kept per leg: by FIFO, t' <= t <= t'' gives
+    A(t') <= A(t) <= A(t''), so a t between two kept departures with equal arrivals (a stretch where the
+    UAV waits for a window anyway) has that arrival, exactly, without a search."""
     free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, nodes, conn, fp_ptr, fp_nodes, npts = legs
-    g, stamp, shut, parent, pdep, hf, hg, hn, gen = scratch
+    g, stamp, shut, parent, pdep, hf, hg, hn, gen, m_t, m_a, m_n = scratch
     if a == b:
         return t
     t1 = t + conn[a] / speed
@@ -172,10 +190,19 @@ def leg_time(a, b, t, legs, scratch):
     fast = free_flight(fp_nodes[fp_ptr[q] : fp_ptr[q + 1]], t1, ny, r, speed, n, mv_ptr, mv_iv)
     if fast < INF:
         return fast + conn[b] / speed
+    count = m_n[q]
+    i = _memo_find(m_t[q], count, t)
+    if i > 0 and (m_t[q, i - 1] == t or (i < count and m_a[q, i - 1] == m_a[q, i])):
+        return m_a[q, i - 1]
     gen[0] += 1
     graph = (free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv)
     arr, _ = sipp(*graph, na, t1, nb, g, stamp, shut, parent, pdep, hf, hg, hn, gen[0])
-    return arr + conn[b] / speed
+    arr += conn[b] / speed
+    if count < m_t.shape[1]:
+        m_t[q, i + 1 : count + 1] = m_t[q, i:count].copy()
+        m_a[q, i + 1 : count + 1] = m_a[q, i:count].copy()
+        m_t[q, i], m_a[q, i], m_n[q] = t, arr, count + 1
+    return arr
 
 
 def intervals(grid, mv: Moving):
@@ -304,7 +331,10 @@ class TimedLegs:
         legs = (grid.free, grid.ny, grid.r, self.speed, self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv,
                 self.nodes, self.connector, ptr, flat, npts)  # fmt: skip
         scratch = tuple(np.zeros_like(x) for x in (*self._scratch, *self._heap))  # its own: no shared stamps
-        return legs, (*scratch, np.zeros(1, dtype=np.int64))
+        per_leg = max(64, MEMO // max(1, len(waypoints)) ** 2)
+        pairs = npts * npts
+        memo = (np.zeros((pairs, per_leg)), np.zeros((pairs, per_leg)), np.zeros(pairs, np.int64))
+        return legs, (*scratch, np.zeros(1, dtype=np.int64), *memo)
 
     def _search(self, s: int, t0: float, goal: int):
         self._gen += 1
