@@ -136,8 +136,9 @@ def cmd_check(args) -> int:
             failed += 1
             continue
         print(
-            f"{file}: ok ({inst.n} waypoints, {len(inst.obstacles)} obstacles, {inst.model} model, "
-            f"fleet sizes {list(inst.fleet.sizes)})"
+            f"{file}: ok ({inst.n} waypoints, {len(inst.obstacles)} obstacles"
+            + (f" and {len(inst.dynamic)} dynamic" if inst.dynamic else "")
+            + f", {inst.model} model, fleet sizes {list(inst.fleet.sizes)})"
         )
     return 2 if failed else 0
 

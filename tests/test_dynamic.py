@@ -265,6 +265,9 @@ def test_static_battery_is_a_distance_limit():
         ("active = [[0, 2], [1, 3]]", "obstacles[0].active", "overlap"),
         ("track = [[0, 0, 0], [0, 1, 1]]", "obstacles[0].track[1]", "increase strictly"),
         ("active = []", "obstacles[0].active", "empty"),
+        ("active = [5, 2]", "obstacles[0].active", "t_on < t_off"),
+        ("active = [1, 2, 3]", "obstacles[0].active[0]", "at most 2"),
+        ("active = [[1, 2], 3]", "obstacles[0].active[1]", "valid list"),
         ("track = [[0, 0, 0], [5, -9, -4]]", "waypoints[id=1]", "dynamic obstacles[0]"),
     ],
 )
@@ -287,6 +290,29 @@ sizes = [2]
     with pytest.raises(InputError) as e:
         read_instance(f)
     assert e.value.field == field and reason in str(e.value)
+
+
+def test_one_window_may_be_written_flat(tmp_path):
+    """`active = [t_on, t_off]` (the issue's spelling) is the window list [[t_on, t_off]], on any obstacle."""
+    body = """name = "w"
+waypoints = [{ id = 1, x = 1, y = 1 }, { id = 2, x = 9, y = 9 }, { id = 3, x = 9, y = 1 }]
+obstacles = [
+  { points = [[4, 4], [6, 4], [6, 6], [4, 6]], active = %s }, { from = [2, 7], to = [5, 7], active = %s },
+]
+[map]
+model = "grid"
+bounds = [0, 0, 12, 10]
+[depots]
+start = 1
+end = 2
+[fleet]
+sizes = [2]
+"""
+    flat, nested = tmp_path / "flat.toml", tmp_path / "nested.toml"
+    flat.write_text(body % ("[2, 7.5]", "[0, 3]"))
+    nested.write_text(body % ("[[2, 7.5]]", "[[0, 3]]"))
+    a, b = read_instance(flat), read_instance(nested)
+    assert a.dynamic == b.dynamic and [d.active for d in a.dynamic] == [((2.0, 7.5),), ((0.0, 3.0),)]
 
 
 def test_dynamic_obstacles_need_the_grid_model(tmp_path):

@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import shapely
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
 from vrplib.parse import parse_vrplib
 
 from solvers.costs.geometry import Obstacles
@@ -57,12 +57,20 @@ class _Waypoint(_Strict):
 
 
 Seconds = Annotated[float, Field(ge=0, le=1e9)]
+Window = Annotated[list[Seconds], Field(min_length=2, max_length=2)]
+
+
+def _one_window(value):
+    """`active = [t_on, t_off]` (numbers, not lists) is one window: [[t_on, t_off]]."""
+    if isinstance(value, list) and value and not any(isinstance(v, list | dict) for v in value):
+        return [value]
+    return value
 
 
 class _Timed(_Strict):
     """What makes an obstacle dynamic: time windows and a track (README, "Dynamic obstacles")."""
 
-    active: list[Annotated[list[Seconds], Field(min_length=2, max_length=2)]] | None = None
+    active: Annotated[list[Window] | None, BeforeValidator(_one_window)] = None
     track: list[Annotated[list[float], Field(min_length=3, max_length=3)]] | None = None
 
 
