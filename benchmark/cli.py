@@ -427,6 +427,7 @@ def cmd_generate(args) -> int:
         args.closed,
         tuple(args.fleet),
         args.dynamic,
+        args.gates,
     )
     if args.out:
         with open(args.out, "w") as f:
@@ -656,6 +657,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--fleet", type=_positive(int, MAX_UAVS), nargs="+", default=[2, 4], metavar="N_V")
     c.add_argument(
         "--dynamic", type=_nonnegative_int, default=0, metavar="K", help="dynamic obstacles: blinking, moving"
+    )
+    c.add_argument(
+        "--gates",
+        type=_nonnegative_int,
+        default=0,
+        metavar="G",
+        help="walls across the map, each with a door a dynamic obstacle shuts twice",
     )
     c.add_argument(
         "--out",

@@ -292,6 +292,27 @@ sizes = [2]
     assert e.value.field == field and reason in str(e.value)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_gates_are_the_only_ways_and_no_static_plan_beats_dp(seed, tmp_path):
+    """`generate --gates`: every waypoint is reachable, a door shut for good cuts waypoints off, and no
+    static plan flown in time beats the exact optimum."""
+    from benchmark.library.generate import generate
+    from solvers.errors import InputError
+
+    path = tmp_path / "gates.toml"
+    path.write_text(generate(8, 2, seed, "uniform", 40.0, 30.0, seed % 2 == 1, (2,), 0, 2))
+    p = Problem.from_instance(read_instance(path), cache=False)
+    doors = [d for d in p.instance.dynamic if len(d.active) == 2]
+    assert len(doors) == 2 and np.isfinite(p.matrix).all()
+    shut = replace(p.instance, obstacles=(*p.instance.obstacles, *(d.geometry for d in doors)), dynamic=())
+    with pytest.raises(InputError, match="unreachable"):
+        Problem.from_instance(shut, cache=False).matrix  # noqa: B018
+    best = get_solver("dp").solve(p, 2, "max")
+    static = get_solver("ortools").solve(p, 2, "max", Budget(time_limit=0.5))
+    assert validate(p, best.routes, 2).valid and validate(p, static.routes, 2).valid
+    assert best.status == "optimal" and static.f2 >= best.f2 - 1e-9
+
+
 def test_one_window_may_be_written_flat(tmp_path):
     """`active = [t_on, t_off]` (the issue's spelling) is the window list [[t_on, t_off]], on any obstacle."""
     body = """name = "w"
@@ -353,12 +374,13 @@ def test_report_figures_of_a_dynamic_mission(tmp_path):
 def test_shipped_dynamic_suite_is_the_generators_output():
     from benchmark.library.generate import generate
 
-    for path, (n, seed, k) in (
-        ("dyn-n9-s1", (9, 1, 3)),
-        ("dyn-n10-s2", (10, 2, 4)),
-        ("dyn-n11-s3", (11, 3, 4)),
+    for path, (n, seed, k, gates) in (
+        ("dyn-n9-s1", (9, 1, 3, 0)),
+        ("dyn-n10-s2", (10, 2, 4, 0)),
+        ("dyn-n11-s3", (11, 3, 4, 0)),
+        ("gates-n10-s1", (10, 1, 0, 2)),
     ):
-        text = generate(n, 4, seed, "uniform", 60.0, 40.0, seed == 3, (2, 3), k)
+        text = generate(n, 4, seed, "uniform", 60.0, 40.0, seed == 3, (2, 3), k, gates)
         assert (Path("instances/dynamic") / f"{path}.toml").read_text() == text
 
 

@@ -35,7 +35,7 @@ def test_exact_suite_gaps_against_dp(monkeypatch, capsys):
 
 def test_dynamic_suite_scores_against_the_exact_dynamic_optimum(capsys):
     maps = quality.dynamic_maps()
-    assert len(maps) == 9 and all(p.dynamic for _, p, _ in maps)
+    assert len(maps) == 10 and all(p.dynamic for _, p, _ in maps)
     quality.exact_suite("greedy", {}, 1.0, maps[:2], "dynamic")
     out = capsys.readouterr().out
     assert out.startswith("dynamic: greedy") and "at the optimum" in out

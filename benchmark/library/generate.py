@@ -3,7 +3,10 @@
 With `dynamic` = K, K more obstacles are dynamic: squares that appear for a time window or move along
 a track while their window lasts (README, "Dynamic obstacles"). Each is kept only if it never comes near
 a waypoint, and every window closes, so the world ends as the static map: every waypoint is reachable
-at some time and a UAV can always hover at a waypoint (FIFO legs).
+at some time and a UAV can always hover at a waypoint (FIFO legs). With `gates` = G, G walls cross the
+map from side to side (vertical, evenly spaced), each with a 3 m door that a dynamic square shuts during
+two windows: a UAV that must pass waits at the door or is already through, so hovering pays, and a
+planner that ignores time is caught out.
 
 Waypoints sit on free nodes of a 1 m grid inside the largest connected free region, so every one is
 reachable from the start depot under the grid model (and so under visibility too). The same arguments
@@ -89,6 +92,21 @@ def _dynamic(rng: np.random.Generator, k: int, w: float, h: float, waypoints: np
     return out
 
 
+def _gates(rng: np.random.Generator, g: int, w: float, h: float, speed: float):
+    """G crossing walls with a door each (module docstring): the walls as (kind, points) and the doors'
+    blockers as TOML inline tables."""
+    walls, doors, crossing = [], [], math.hypot(w, h) / speed
+    for i in range(g):
+        x = round(w * (i + 1) / (g + 1), 2)
+        y = round(float(rng.uniform(0.2 * h, 0.8 * h)), 2)
+        walls += [("wall", [[x, 0.0], [x, round(y - 1.5, 2)]]), ("wall", [[x, round(y + 1.5, 2)], [x, h]])]
+        t = np.round(np.cumsum(rng.uniform(0.1, 0.5, 4)) * crossing, 2)  # shut, open, shut, open
+        pts = [[round(x - 1.5, 2), round(y - 1.5, 2)], [round(x + 1.5, 2), round(y - 1.5, 2)],
+               [round(x + 1.5, 2), round(y + 1.5, 2)], [round(x - 1.5, 2), round(y + 1.5, 2)]]  # fmt: skip
+        doors.append(f"  {{ points = {pts}, active = [[{t[0]:g}, {t[1]:g}], [{t[2]:g}, {t[3]:g}]] }},")
+    return walls, doors
+
+
 def generate(
     n_waypoints: int,
     n_obstacles: int,
@@ -99,6 +117,7 @@ def generate(
     closed: bool = False,
     fleet: tuple[int, ...] = (2, 4),
     dynamic: int = 0,
+    gates: int = 0,
 ) -> str:
     if n_waypoints < 2:
         raise InputError("--waypoints", "waypoints", f"need at least 2, got {n_waypoints}")
@@ -106,10 +125,17 @@ def generate(
         raise InputError("--obstacles", "obstacles", f"must not be negative, got {n_obstacles}")
     if dynamic < 0:
         raise InputError("--dynamic", "dynamic", f"must not be negative, got {dynamic}")
+    most = int((width - 2) // 4)  # walls at least 4 m apart
+    if not 0 <= gates <= most:
+        why = f"must lie in [0, {most}] on a {width:g} m wide map, got {gates}"
+        raise InputError("--gates", "gates", why)
     if layout not in LAYOUTS:
         raise InputError("--layout", "layout", f"unknown layout {layout!r} (known: {', '.join(LAYOUTS)})")
     rng = np.random.default_rng(seed)
     obstacles = _obstacles(rng, n_obstacles, width, height)
+    speed = 5.0 if dynamic or gates else 20.0  # dynamic: slow enough that the obstacles' windows matter
+    walls, doors = _gates(rng, gates, width, height, speed) if gates else ([], [])
+    obstacles += walls
     geoms = [shapely.LineString(p) if kind == "wall" else shapely.Polygon(p) for kind, p in obstacles]
     obs = Obstacles(geoms)
     grid = Grid.build((0, 0, width, height), 1.0, obs)
@@ -117,6 +143,8 @@ def generate(
     nodes = np.arange(grid.n_nodes)
     xy = grid.node_xy(nodes)
     free = ~obs.point_blocked(xy) if geoms else np.ones(len(nodes), bool)
+    for _, (foot, top) in walls[::2]:  # waypoints 2.5 m clear of every door's blocker
+        free &= np.maximum(np.abs(xy[:, 0] - foot[0]), np.abs(xy[:, 1] - top[1] - 1.5)) > 4.0
     main = np.bincount(labels[free]).argmax()
     candidates = nodes[free & (labels == main)]
     if len(candidates) < n_waypoints:
@@ -134,17 +162,18 @@ def generate(
         weight = np.exp(-((d / (0.06 * min(width, height))) ** 2)) + 1e-12
         chosen = rng.choice(candidates, n_waypoints, replace=False, p=weight / weight.sum())
     wp = xy[chosen]
-    speed = 5.0 if dynamic else 20.0  # dynamic: slow enough that the obstacles' windows matter
-    moving = _dynamic(rng, dynamic, width, height, wp, speed) if dynamic else []
-    tag = f"-d{dynamic}" if dynamic else ""
+    moving = doors + (_dynamic(rng, dynamic, width, height, wp, speed) if dynamic else [])
+    tag = (f"-g{gates}" if gates else "") + (f"-d{dynamic}" if dynamic else "")
     lines = [
         f'name = "gen-n{n_waypoints}-k{n_obstacles}{tag}-{layout}-s{seed}"',
         f'description = "generated: {n_waypoints} waypoints, {n_obstacles} obstacles'
-        + (f" and {len(moving)} dynamic ones" if dynamic else "")
+        + (f", {gates} gates" if gates else "")
+        + (f" and {len(moving)} dynamic ones" if moving else "")
         + f', {layout} layout, {width:g} x {height:g} m"',
         f'source = "uavbench generate --waypoints {n_waypoints} --obstacles {n_obstacles} --seed {seed} '
         f"--layout {layout} --map {width:g}x{height:g}{' --closed' if closed else ''} "
-        f'--fleet {" ".join(map(str, fleet))}{f" --dynamic {dynamic}" if dynamic else ""}"',
+        f'--fleet {" ".join(map(str, fleet))}{f" --dynamic {dynamic}" if dynamic else ""}'
+        f'{f" --gates {gates}" if gates else ""}"',
         "",
         "waypoints = [",
         *(f"  {{ id = {i + 1}, x = {x:g}, y = {y:g} }}," for i, (x, y) in enumerate(wp)),
