@@ -172,7 +172,7 @@ def generate(
         + f', {layout} layout, {width:g} x {height:g} m"',
         f'source = "uavbench generate --waypoints {n_waypoints} --obstacles {n_obstacles} --seed {seed} '
         f"--layout {layout} --map {width:g}x{height:g}{' --closed' if closed else ''} "
-        f'--fleet {" ".join(map(str, fleet))}{f" --dynamic {dynamic}" if dynamic else ""}'
+        f"--fleet {' '.join(map(str, fleet))}{f' --dynamic {dynamic}' if dynamic else ''}"
         f'{f" --gates {gates}" if gates else ""}"',
         "",
         "waypoints = [",
