@@ -244,7 +244,8 @@ def _export(problem: Problem, routes, args, quiet: bool) -> None:
 
     files = export_plans(problem, routes, args.export, args.origin, args.margin)
     if not quiet:
-        print(f"exported {len(files)} files to {args.export} (plans read back: every segment clear)")
+        clear = "every segment clear" + (", on its timing too" if problem.dynamic else "")
+        print(f"exported {len(files)} files to {args.export} (plans read back: {clear})")
 
 
 def cmd_bound(args) -> int:

@@ -144,7 +144,7 @@ def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> Non
             seg = np.stack([path[:-1, :2], path[1:, :2]], axis=1)
             if check_paths and static is not None and static.segments_blocked(seg[step > 0]).any():
                 rep.violations.append(f"{where}: path collides with an obstacle")
-            k = _dynamic_hit(inst, path) if check_paths else None
+            k = dynamic_hit(inst, path) if check_paths else None
             if k is not None:
                 rep.violations.append(
                     f"{where}: collides with dynamic obstacle {k} at t = {path[0, 2]:.6g}.. s"
@@ -167,7 +167,7 @@ def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> Non
     rep.t_max = rep.f2
 
 
-def _dynamic_hit(inst, path: np.ndarray) -> int | None:
+def dynamic_hit(inst, path: np.ndarray) -> int | None:
     """The index of a dynamic obstacle some piece of the timed path meets, or None. Each piece is tested
     against the obstacle swept over the piece's time (shrunk by 1e-7 s at both ends: contact at the
     instant a window opens or closes is allowed, README) inside each of its windows."""

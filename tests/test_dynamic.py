@@ -19,7 +19,7 @@ from solvers.instance import Fleet, Instance, Schedule
 from solvers.interface import Budget
 from solvers.problem import Problem
 from solvers.registry import get_solver
-from solvers.validator import _dynamic_hit, validate
+from solvers.validator import dynamic_hit, validate
 
 
 def test_energy_model_numbers_of_zeng_xu_zhang():
@@ -84,7 +84,7 @@ def _brute_force(problem, a, b, t0):
     moments = sorted({e - d for e in ends for d in (0.0, 1 / v, math.sqrt(2) / v)} | {t0})
     s, goal = int(legs.nodes[a]), int(legs.nodes[b])
     xy = lambda u: grid.node_xy(np.array([u]))[0]  # noqa: E731
-    clear = lambda p, q, ta, tb: _dynamic_hit(inst, np.array([[*p, ta], [*q, tb]])) is None  # noqa: E731
+    clear = lambda p, q, ta, tb: dynamic_hit(inst, np.array([[*p, ta], [*q, tb]])) is None  # noqa: E731
     heap, seen = [(t0, s)], set()
     while heap:
         t, u = heapq.heappop(heap)
@@ -120,7 +120,7 @@ def test_sipp_equals_brute_force_in_node_time(seed):
     got = problem.timed.arrive(a, b, t0)
     assert got == pytest.approx(_brute_force(problem, a, b, t0), abs=1e-9)
     path = problem.timed.path(a, b, t0)  # and the path found is flyable: the validator's own test
-    assert _dynamic_hit(inst, path) is None and path[-1, 2] == pytest.approx(got)
+    assert dynamic_hit(inst, path) is None and path[-1, 2] == pytest.approx(got)
 
 
 def test_waiting_for_an_obstacle_to_pass_beats_earliest_arrival_per_node():
@@ -134,7 +134,7 @@ def test_waiting_for_an_obstacle_to_pass_beats_earliest_arrival_per_node():
     assert p.timed.arrive(0, 1, 0.0) == pytest.approx(3.0 + 3.0)  # wait at x = 1 until t = 3
     assert p.timed.arrive(0, 1, 3.5) == pytest.approx(7.5)
     path = p.timed.path(0, 1, 0.0)
-    assert _dynamic_hit(inst, path) is None
+    assert dynamic_hit(inst, path) is None
     assert p.timed.leg(0, 1, 0.0)[2] == pytest.approx(2.0)  # two seconds of hover
 
 
@@ -167,9 +167,9 @@ def test_validator_catches_a_path_through_a_moving_obstacle():
     inst = Instance(name="m", ids=(1, 2), xy=np.array([[5.0, 5.0], [6.0, 6.0]]), start=0, end=1,
                     fleet=Fleet((1,)), model="grid", bounds=(0, 0, 10, 10), dynamic=(box,))  # fmt: skip
     through = np.array([[3.5, -1.0, 3.0], [3.5, 2.0, 3.1]])  # the box covers x in [3, 4] at t = 3
-    assert _dynamic_hit(inst, through) == 0
-    assert _dynamic_hit(inst, through + [0, 0, 2.0]) is None  # it has gone by t = 5
-    assert _dynamic_hit(inst, np.array([[3.5, 0.5, 0.0], [3.5, 0.5, 2.4]])) is None  # hover before it comes
+    assert dynamic_hit(inst, through) == 0
+    assert dynamic_hit(inst, through + [0, 0, 2.0]) is None  # it has gone by t = 5
+    assert dynamic_hit(inst, np.array([[3.5, 0.5, 0.0], [3.5, 0.5, 2.4]])) is None  # hover before it comes
 
 
 @pytest.mark.parametrize("seed, closed", [(1, False), (2, True), (3, False), (4, True), (5, False)])

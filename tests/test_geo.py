@@ -311,6 +311,45 @@ def test_plans_and_waypoints_imported_by_mavsdk(exported, mavsdk_system):
         assert [(i.command, i.x, i.y) for i in wp.mission_items[1:]] == [(i.command, i.x, i.y) for i in items]
 
 
+def test_dynamic_plans_hold_where_the_uavs_hover_and_keep_clear_on_their_timing(tmp_path, mavsdk_system):
+    """A gated dynamic mission exported: read back by pymavlink (hold = param1 of each waypoint) and
+    MAVSDK, flown at the fleet speed with those holds from t = 0, every UAV keeps clear of the moving
+    obstacles (the validator's swept-shape test) and arrives when the solution says."""
+    from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
+    from pymavlink import mavwp
+
+    from solvers.validator import dynamic_hit
+
+    p = Problem.from_instance(read_instance(ROOT / "instances/dynamic/gates-n10-s1.toml"))
+    r = get_solver("dp").solve(p, 2, "max")
+    flights = [p.fly(route) for route in r.routes]
+    assert sum(f.hover for f in flights) > 0.5  # the UAVs wait at the doors
+    origin = (47.39, 8.54, 400.0)
+    export_plans(p, r.routes, tmp_path, origin=origin)
+    proj, v = Projection(*origin), p.speed
+    for k, flight in enumerate(flights, 1):
+        loader = mavwp.MAVWPLoader()
+        items = [loader.wp(i) for i in range(loader.load(str(tmp_path / f"uav{k}.waypoints")))][1:]
+        xy = proj.to_local(np.array([[w.y, w.x] for w in items]))
+        t, rows = 0.0, [(*xy[0], 0.0)]
+        for q in range(1, len(items)):  # fly it: straight at the fleet speed, in steps of at most 1 m
+            a, b = xy[q - 1], xy[q]
+            pieces = max(1, int(np.ceil(np.hypot(*(b - a)) - 1e-9)))
+            for f in range(1, pieces + 1):
+                rows.append((*(a + (b - a) * f / pieces), t + np.hypot(*(b - a)) * f / pieces / v))
+            t += np.hypot(*(b - a)) / v
+            if items[q].command == 16 and items[q].param1 > 0:
+                t += items[q].param1
+                rows.append((*b, t))
+        assert dynamic_hit(p.instance, np.array(rows)) is None
+        assert t == pytest.approx(flight.arrival, abs=1e-6)
+        assert sum(w.param1 for w in items if w.command == 16) == pytest.approx(flight.hover, abs=1e-6)
+        plan = MissionRaw(mavsdk_system).import_qgroundcontrol_mission(str(tmp_path / f"AutoLoad{k}.plan"))
+        assert [i.param1 for i in plan.mission_items if i.command == 16] == pytest.approx(
+            [w.param1 for w in items if w.command == 16], abs=1e-6
+        )
+
+
 def test_kml_export_valid_against_the_kml_schema(exported):
     from fastkml import kml
 

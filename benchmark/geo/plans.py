@@ -12,12 +12,19 @@ The flown path, not the visit order: each leg is the cost model's obstacle-avoid
 its graph vertices; grid: the A* path reduced to the nodes where it turns; Euclidean: the straight leg),
 so an autopilot flying straight from point to point stays clear. `margin` computes those paths with the
 obstacles grown by that many metres more. `check_plans` reads the `.plan` files back and checks them.
+
+On a dynamic mission the path is the one flown in time (`TimedLegs.path`: the SIPP paths from t = 0,
+leaving each waypoint on arrival), reduced to where it turns or hovers, and a hover is the hold time of
+its waypoint item (param 1 of MAV_CMD 16, seconds): flown at the fleet speed with every UAV leaving the
+start depot at the mission's t = 0 (after the takeoff climb), the plan keeps clear of the moving
+obstacles, which `check_plans` verifies on the plan's own timing.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -28,6 +35,7 @@ from solvers.costs import load_costs
 from solvers.costs.geometry import Obstacles, polyline_segments
 from solvers.errors import InputError
 from solvers.problem import Problem, Route
+from solvers.validator import dynamic_hit
 
 from .projection import Projection
 
@@ -40,21 +48,62 @@ KML_NS = "http://www.opengis.net/kml/2.2"
 
 def flown_paths(problem: Problem, routes: list[Route], margin: float = 0.0) -> list[np.ndarray]:
     """Per UAV, the (k, 2) polyline it flies in the local plane, waypoints and via-points in order."""
-    costs = problem.costs
+    return [stops[:, :2] for stops in flight_stops(problem, routes, margin)]
+
+
+def flight_stops(problem: Problem, routes: list[Route], margin: float = 0.0) -> list[np.ndarray]:
+    """Per UAV, (k, 3) rows (x, y, hold seconds): the points of the flown path and the hover at each
+    (0 on a static mission)."""
     if margin > 0:
         inst = problem.instance
         grown = dataclasses.replace(inst, clearance=inst.clearance + margin)
         try:
-            costs = load_costs(grown, costs.name)
+            problem = Problem(grown, load_costs(grown, problem.costs.name))
+            if problem.dynamic:
+                problem.timed  # noqa: B018 -- the waypoints must stay clear with the margin too
         except InputError as e:
             raise InputError("--margin", "margin", f"{margin:g} m: {e.field} {e.reason}") from None
     out = []
     for route in routes:
+        if problem.dynamic:
+            out.append(_stops(_timed_path(problem, route), {tuple(problem.instance.xy[k]) for k in route}))
+            continue
         pts = [problem.instance.xy[route[0]]]
         for a, b in zip(route[:-1], route[1:]):
-            pts.extend(costs.path(a, b)[1:])
-        out.append(np.asarray(pts, dtype=float))
+            pts.extend(problem.costs.path(a, b)[1:])
+        out.append(np.c_[np.asarray(pts, dtype=float), np.zeros(len(pts))])
     return out
+
+
+def _timed_path(problem: Problem, route: Route) -> np.ndarray:
+    """(m, 3) rows (x, y, t) of the route flown from t = 0 (hovers are repeated points)."""
+    rows, t = [np.array([[*problem.instance.xy[route[0]], 0.0]])], 0.0
+    for a, b in zip(route[:-1], route[1:]):
+        leg = problem.timed.path(a, b, t)
+        rows.append(leg[1:])
+        t = leg[-1, 2]
+    return np.vstack(rows)
+
+
+def _stops(timed: np.ndarray, waypoints: set) -> np.ndarray:
+    """A timed path as (x, y, hold) stops: a hover becomes its point's hold, and points where the path
+    goes straight on without holding are dropped (at a constant speed that changes no time), but never
+    one of the `waypoints` (x, y)."""
+    stops = [[*timed[0, :2], 0.0]]
+    for (x0, y0, t0), (x1, y1, t1) in zip(timed[:-1], timed[1:]):
+        if (x0, y0) == (x1, y1):
+            stops[-1][2] += t1 - t0
+            continue
+        if len(stops) >= 2 and stops[-1][2] == 0.0 and (stops[-1][0], stops[-1][1]) not in waypoints:
+            (ax, ay, _), (bx, by, _) = stops[-2], stops[-1]
+            if (
+                abs((bx - ax) * (y1 - by) - (by - ay) * (x1 - bx)) < 1e-9
+                and (bx - ax) * (x1 - bx) + (by - ay) * (y1 - by) > 0
+            ):
+                stops[-1] = [x1, y1, 0.0]
+                continue
+        stops.append([x1, y1, 0.0])
+    return np.array(stops)
 
 
 def no_fly_zones(problem: Problem) -> list[shapely.Polygon]:
@@ -92,15 +141,16 @@ def export_plans(
         folder.mkdir(exist_ok=True)
     except OSError as e:
         raise InputError(folder, "", f"cannot make the export folder: {e.strerror}") from None
-    paths = flown_paths(problem, routes, margin)
+    stops = flight_stops(problem, routes, margin)
+    paths = [s[:, :2] for s in stops]
     fences = [proj.to_geo(np.asarray(z.exterior.coords)[:-1]) for z in no_fly_zones(problem)]
     written = []
-    for k, path in enumerate(paths, 1):
-        geo = proj.to_geo(path)
+    for k, (path, s) in enumerate(zip(paths, stops), 1):
+        items = _items(problem, proj.to_geo(path), s[:, 2])
         written.append(
-            _write(folder / f"AutoLoad{k}.plan", json.dumps(_plan(problem, geo, proj, fences), indent=2))
+            _write(folder / f"AutoLoad{k}.plan", json.dumps(_plan(problem, items, proj, fences), indent=2))
         )
-        written.append(_write(folder / f"uav{k}.waypoints", _waypoints(problem, geo, proj)))
+        written.append(_write(folder / f"uav{k}.waypoints", _waypoints(items, proj)))
     features = _features(problem, routes, paths, proj, fences)
     written.append(_write(folder / "routes.geojson", json.dumps(features, indent=1)))
     written.append(_write(folder / "routes.kml", _kml(problem, features)))
@@ -118,16 +168,21 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _items(problem: Problem, geo: np.ndarray) -> list[tuple[int, float, float, float]]:
-    """(command, lat, lon, relative altitude): takeoff at the start, the path's points, land at the end."""
+def _items(
+    problem: Problem, geo: np.ndarray, hold: np.ndarray
+) -> list[tuple[int, float, float, float, float]]:
+    """(command, hold s, lat, lon, relative altitude): takeoff at the start (then a waypoint there if the
+    UAV first hovers), the path's points with their holds, land at the end."""
     alt = problem.instance.fleet.altitude
-    items = [(TAKEOFF, geo[0, 1], geo[0, 0], alt)]
-    items += [(WAYPOINT, lat, lon, alt) for lon, lat in geo[1:-1]]
-    items.append((LAND, geo[-1, 1], geo[-1, 0], 0.0))
+    items = [(TAKEOFF, 0.0, geo[0, 1], geo[0, 0], alt)]
+    if hold[0] > 0:
+        items.append((WAYPOINT, float(hold[0]), geo[0, 1], geo[0, 0], alt))
+    items += [(WAYPOINT, float(h), lat, lon, alt) for (lon, lat), h in zip(geo[1:-1], hold[1:-1])]
+    items.append((LAND, 0.0, geo[-1, 1], geo[-1, 0], 0.0))
     return items
 
 
-def _plan(problem: Problem, geo: np.ndarray, proj: Projection, fences: list[np.ndarray]) -> dict:
+def _plan(problem: Problem, items: list, proj: Projection, fences: list[np.ndarray]) -> dict:
     speed = problem.instance.fleet.speed
     items = [
         {
@@ -136,12 +191,12 @@ def _plan(problem: Problem, geo: np.ndarray, proj: Projection, fences: list[np.n
             "command": command,
             "doJumpId": k,
             "frame": RELATIVE_ALT,
-            "params": [0, 0, 0, None, float(lat), float(lon), float(alt)],
+            "params": [hold, 0, 0, None, float(lat), float(lon), float(alt)],
             "Altitude": float(alt),
             "AltitudeMode": 1,
             "AMSLAltAboveTerrain": None,
         }
-        for k, (command, lat, lon, alt) in enumerate(_items(problem, geo), 1)
+        for k, (command, hold, lat, lon, alt) in enumerate(items, 1)
     ]
     return {
         "fileType": "Plan",
@@ -169,21 +224,19 @@ def _plan(problem: Problem, geo: np.ndarray, proj: Projection, fences: list[np.n
     }
 
 
-def _waypoints(problem: Problem, geo: np.ndarray, proj: Projection) -> str:
+def _waypoints(items: list, proj: Projection) -> str:
     """QGC WPL 110: index, current, frame, command, p1..p4, lat, lon, alt, autocontinue (tab-separated);
-    line 0 is home (absolute altitude)."""
-    rows = [(0, 1, 0, WAYPOINT, proj.lat, proj.lon, proj.alt)]
-    rows += [
-        (k, 0, RELATIVE_ALT, c, lat, lon, alt) for k, (c, lat, lon, alt) in enumerate(_items(problem, geo), 1)
-    ]
+    line 0 is home (absolute altitude); p1 of a waypoint is its hold time."""
+    rows = [(0, 1, 0, WAYPOINT, 0.0, proj.lat, proj.lon, proj.alt)]
+    rows += [(k, 0, RELATIVE_ALT, c, h, lat, lon, alt) for k, (c, h, lat, lon, alt) in enumerate(items, 1)]
     lines = ["QGC WPL 110"]
-    for k, current, frame, command, lat, lon, alt in rows:
+    for k, current, frame, command, hold, lat, lon, alt in rows:
         fields = [
             k,
             current,
             frame,
             command,
-            0,
+            repr(float(hold)) if hold else 0,
             0,
             0,
             0,
@@ -281,15 +334,24 @@ def _kml(problem: Problem, features: dict) -> str:
 def check_plans(problem: Problem, files: list[Path], origin=None, margin: float = 0.0) -> list[str]:
     """Read `.plan` files back: every task on some plan (a path may also pass over another waypoint, a
     node of the visibility graph, so a waypoint may appear twice), each plan from the start depot to the
-    end depot, every segment clear of the obstacles (with their clearance + margin). Returns the
-    violations (empty: the plans are sound)."""
+    end depot, every segment clear of the obstacles (with their clearance + margin); on a dynamic mission,
+    the plan flown at its cruise speed with its hold times from t = 0 clear of the moving obstacles too.
+    Returns the violations (empty: the plans are sound)."""
     inst = problem.instance
+    grown = dataclasses.replace(inst, clearance=inst.clearance + margin)
     proj = Projection(*(origin or inst.origin))
     obstacles = Obstacles(inst.obstacles, inst.clearance + margin) if inst.obstacles else None
     visits, out = np.zeros(inst.n, dtype=int), []
     for f in files:
-        items = json.loads(Path(f).read_text())["mission"]["items"]
+        mission = json.loads(Path(f).read_text())["mission"]
+        items = mission["items"]
         xy = proj.to_local(np.array([[it["params"][5], it["params"][4]] for it in items]))
+        if inst.dynamic:
+            holds = [it["params"][0] or 0.0 for it in items]
+            timing = _plan_timing(xy, holds, mission["cruiseSpeed"], inst.resolution)
+            hit = dynamic_hit(grown, timing)
+            if hit is not None:
+                out.append(f"{Path(f).name}: flown on its timing, it meets dynamic obstacle {hit}")
         ends = (inst.start, inst.end)
         for end, point in zip(ends, (xy[0], xy[-1])):
             if np.hypot(*(point - inst.xy[end])) > MATCH:
@@ -306,3 +368,21 @@ def check_plans(problem: Problem, files: list[Path], origin=None, margin: float 
     if missed:
         out.append(f"waypoints on no plan: {missed}")
     return out
+
+
+def _plan_timing(xy: np.ndarray, holds: list[float], speed: float, step: float) -> np.ndarray:
+    """(m, 3) rows (x, y, t) of a plan flown from its first item at t = 0 at `speed`, holding at each item
+    for its hold time; segments cut into pieces of at most `step` m (the grid's moves: the validator's
+    swept-shape test is as fine as the planner's)."""
+    t, rows = 0.0, [(*xy[0], 0.0)]
+    for k, (p, hold) in enumerate(zip(xy, holds)):
+        if k:
+            q, length = xy[k - 1], float(np.hypot(*(p - xy[k - 1])))
+            pieces = max(1, math.ceil(length / step - 1e-9))
+            for f in range(1, pieces + 1):
+                rows.append((*(q + (p - q) * f / pieces), t + length * f / pieces / speed))
+            t += length / speed
+        if hold > 0:
+            t += hold
+            rows.append((*p, t))
+    return np.array(rows)
