@@ -258,6 +258,22 @@ def test_static_battery_is_a_distance_limit():
         assert validate(with_battery, r1.routes, 2).valid
 
 
+def _three_waypoints(obstacles: str) -> str:
+    """A 12 x 10 m grid mission of three waypoints with these obstacles (TOML inline tables)."""
+    return f"""name = "three"
+waypoints = [{{ id = 1, x = 1, y = 1 }}, {{ id = 2, x = 9, y = 9 }}, {{ id = 3, x = 9, y = 1 }}]
+obstacles = [{obstacles}]
+[map]
+model = "grid"
+bounds = [0, 0, 12, 10]
+[depots]
+start = 1
+end = 2
+[fleet]
+sizes = [2]
+"""
+
+
 @pytest.mark.parametrize(
     "text, field, reason",
     [
@@ -275,18 +291,7 @@ def test_bad_dynamic_obstacles_are_named(tmp_path, text, field, reason):
     from solvers.errors import InputError
 
     f = tmp_path / "bad.toml"
-    f.write_text(f"""name = "bad"
-waypoints = [{{ id = 1, x = 1, y = 1 }}, {{ id = 2, x = 9, y = 9 }}, {{ id = 3, x = 9, y = 1 }}]
-obstacles = [{{ points = [[9, 4], [11, 4], [11, 6], [9, 6]], {text} }}]
-[map]
-model = "grid"
-bounds = [0, 0, 12, 10]
-[depots]
-start = 1
-end = 2
-[fleet]
-sizes = [2]
-""")
+    f.write_text(_three_waypoints(f"{{ points = [[9, 4], [11, 4], [11, 6], [9, 6]], {text} }}"))
     with pytest.raises(InputError) as e:
         read_instance(f)
     assert e.value.field == field and reason in str(e.value)
@@ -315,23 +320,11 @@ def test_gates_are_the_only_ways_and_no_static_plan_beats_dp(seed, tmp_path):
 
 def test_one_window_may_be_written_flat(tmp_path):
     """`active = [t_on, t_off]` (the issue's spelling) is the window list [[t_on, t_off]], on any obstacle."""
-    body = """name = "w"
-waypoints = [{ id = 1, x = 1, y = 1 }, { id = 2, x = 9, y = 9 }, { id = 3, x = 9, y = 1 }]
-obstacles = [
-  { points = [[4, 4], [6, 4], [6, 6], [4, 6]], active = %s }, { from = [2, 7], to = [5, 7], active = %s },
-]
-[map]
-model = "grid"
-bounds = [0, 0, 12, 10]
-[depots]
-start = 1
-end = 2
-[fleet]
-sizes = [2]
-"""
+    body = "{ points = [[4, 4], [6, 4], [6, 6], [4, 6]], active = %s }, "
+    body += "{ from = [2, 7], to = [5, 7], active = %s }"
     flat, nested = tmp_path / "flat.toml", tmp_path / "nested.toml"
-    flat.write_text(body % ("[2, 7.5]", "[0, 3]"))
-    nested.write_text(body % ("[[2, 7.5]]", "[[0, 3]]"))
+    flat.write_text(_three_waypoints(body % ("[2, 7.5]", "[0, 3]")))
+    nested.write_text(_three_waypoints(body % ("[[2, 7.5]]", "[[0, 3]]")))
     a, b = read_instance(flat), read_instance(nested)
     assert a.dynamic == b.dynamic and [d.active for d in a.dynamic] == [((2.0, 7.5),), ((0.0, 3.0),)]
 
