@@ -21,6 +21,7 @@ from benchmark.library.readers import read_instance
 from solvers.interface import Budget
 from solvers.problem import Problem
 from solvers.registry import get_solver
+from solvers.validator import validate
 
 MISSION = ROOT / "instances" / "geo" / "powerline.geojson"
 GEOD = pyproj.Geod(ellps="WGS84")
@@ -84,8 +85,11 @@ def _kml(mission: dict) -> str:
                 " ".join(f"{a},{b}" for a, b in g["coordinates"])
             )
         marks.append(f"<Placemark><ExtendedData>{data}</ExtendedData>{body}</Placemark>")
-    fleet = mission["properties"]["fleet"].items()
-    block = "".join(f'<Data name="fleet.{k}"><value>{json.dumps(v)}</value></Data>' for k, v in fleet)
+    block = "".join(
+        f'<Data name="{part}.{k}"><value>{json.dumps(v)}</value></Data>'
+        for part in ("fleet", "map")
+        for k, v in mission["properties"].get(part, {}).items()
+    )
     head = '<?xml version="1.0" encoding="UTF-8"?><kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
     return f"{head}<ExtendedData>{block}</ExtendedData><Folder>{''.join(marks)}</Folder></Document></kml>"
 
@@ -123,6 +127,30 @@ def test_known_points_land_north_and_east_in_both_formats(tmp_path):
         assert np.allclose(xy[3], [1000, 0], atol=1e-3)  # east is +x
         assert len(inst.obstacles) >= 2 and inst.closed
     assert np.allclose(a.xy, b.xy, atol=1e-9) and a.content_hash() == b.content_hash()
+
+
+def test_temporary_no_fly_zones_in_both_formats(tmp_path):
+    """Polygon and LineString features with `active` (and `track`) are dynamic obstacles, the same from
+    GeoJSON and KML; dp solves the mission in time; a bad window names its feature."""
+    m = _mission(
+        [(1, "depot", LON0, LAT0), (2, None, *NORTH), (3, None, *EAST), (4, None, *_fwd(45, 1500))],
+        polygons=[_square(45, 700, 60)],
+        lines=[[list(_fwd(135, 400)), list(_fwd(160, 600))]],
+        map={"model": "grid", "resolution": 25.0},
+    )
+    m["features"][4]["properties"] = {"active": [[0, 60]], "track": [[0, 0, 0], [60, -100, 50]]}
+    m["features"][5]["properties"] = {"active": [10, 50], "name": "crane"}
+    a, b = read_instance(_small(tmp_path, "geojson", m=m)), read_instance(_small(tmp_path, "kml", m=m))
+    zone, *wall = a.dynamic  # the wall: one obstacle per segment of its projected line, all timed alike
+    assert zone.active == ((0.0, 60.0),) and zone.track == ((0.0, 0.0, 0.0), (60.0, -100.0, 50.0))
+    assert wall and {d.active for d in wall} == {((10.0, 50.0),)} and not a.obstacles
+    assert [(d.active, d.track) for d in a.dynamic] == [(d.active, d.track) for d in b.dynamic]
+    p = Problem.from_instance(a)
+    r = get_solver("dp").solve(p, 2, "max")
+    assert r.status == "optimal" and validate(p, r.routes, 2).valid
+    m["features"][4]["properties"]["active"] = [[5, 2]]
+    r = run_cli("check", _small(tmp_path, "geojson", m=m))
+    assert r.returncode == 2 and "features[4].active: window [5, 2] needs t_on < t_off" in r.stderr, r.stderr
 
 
 def _mutate(tmp_path, change):

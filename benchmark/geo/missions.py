@@ -3,7 +3,9 @@
 Both carry the same things (README, "Geographic missions"):
 - Point features / Placemarks: waypoints, with properties `id` (an integer, unique) and an optional `role`:
   `start`, `end` or `depot` (both); one start is required, no end means closed tours.
-- Polygon features: no-fly zones (one outer ring, closed); LineString features: walls.
+- Polygon features: no-fly zones (one outer ring, closed); LineString features: walls. Either may carry
+  the properties `active` (time windows, seconds from mission start: a temporary restriction) and `track`
+  ([t, dx, dy] offsets in metres east and north), as a TOML obstacle does (grid model only).
 - The mission block: `name`, `description`, `source`, `fleet` {sizes, speed, altitude, max_flight_time},
   `map` {model (visibility by default), resolution, clearance}. In GeoJSON the FeatureCollection's
   `properties` or the properties of one Feature without geometry; in KML the Document's ExtendedData,
@@ -19,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 from typing import Literal
 
@@ -216,6 +219,12 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
     proj = Projection(lat=start[1], lon=start[0], alt=start[2] if len(start) > 2 else 0.0)
     xy = proj.to_local(np.array([c[:2] for _, c in points]))
     geoms = [proj.geometry_to_local(_shape(kind, coords)) for _, kind, coords in obstacles]
+    specs, owners = [], []  # the TOML obstacle entries and the feature each comes from
+    for (f, _, _), g in zip(obstacles, geoms):
+        timed = {k: f.properties[k] for k in ("active", "track") if k in f.properties}
+        for entry in _obstacle_specs(g):
+            specs.append({**entry, **timed})
+            owners.append(f.where)
     spec = {
         "name": mission.name or stem,
         "description": mission.description,
@@ -223,10 +232,17 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
         "map": _map(mission.map, xy, geoms),
         "depots": {"start": roles["start"], "end": roles.get("end", roles["start"])},
         "waypoints": [{"id": i, "x": float(x), "y": float(y)} for i, (x, y) in zip(ids, xy)],
-        "obstacles": [o for g in geoms for o in _obstacle_specs(g)],
+        "obstacles": specs,
         "fleet": mission.fleet.model_dump(),
     }
-    return dataclasses.replace(instance_from_dict(spec, src), origin=proj.origin)
+    try:
+        inst = instance_from_dict(spec, src)
+    except InputError as e:  # name the feature, not the projected obstacle list
+        where = re.match(r"obstacles\[(\d+)\](.*)", e.field)
+        if where is None:
+            raise
+        raise InputError(src, owners[int(where[1])] + where[2], e.reason) from None
+    return dataclasses.replace(inst, origin=proj.origin)
 
 
 def _geometry(src: str, f: _Feature):
