@@ -113,7 +113,10 @@ def test_solve_json_stdout_is_exactly_one_json_document(solver, tmp_path):
         == 0
     )
     args = ["solve", mission, "--solver", solver, "--uavs", "2", "--objective", "max", "--json"]
-    r = run_cli(*args, *(["--iterations", "20"] if solver.startswith("aco") else ["--time-limit", "5"]))
+    # heuristics run their whole budget (5 s); the exact ones stop once proven (~0.1 s here), so their
+    # limit is only a guard against a loaded CI machine (a fresh-clone run once cut CBC short at 5 s)
+    limit = "60" if solver.startswith(("ilp-", "bnp", "dp")) else "5"
+    r = run_cli(*args, *(["--iterations", "20"] if solver.startswith("aco") else ["--time-limit", limit]))
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)  # the whole of stdout, banners and all
     assert out["solver"] == solver and out["valid"]
