@@ -16,6 +16,7 @@ SEED = ROOT / "instances" / "seed" / "aguiar16.toml"
 def _compile(names: tuple[str, ...]) -> None:
     from benchmark.library.readers import read_instance
     from solvers.costs.grid import astar_matrix
+    from solvers.interface import Budget
     from solvers.problem import Problem
     from solvers.registry import get_solver
 
@@ -24,6 +25,17 @@ def _compile(names: tuple[str, ...]) -> None:
             from solvers.bounds import lower_bound
 
             lower_bound(Problem.from_instance(read_instance(SEED), "grid", cache=False), 2, 30.0, 10.0)
+        elif name == "dynamic":  # SIPP, conflict intervals, the compiled legs, the colony in time
+            import tempfile
+
+            from benchmark.library.generate import generate
+
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "dynamic.toml"
+                path.write_text(generate(6, 2, 1, "uniform", 40.0, 30.0, False, (2,), 2))
+                problem = Problem.from_instance(read_instance(path), cache=False)
+            for solver in ("dp", "aco-ls"):
+                get_solver(solver).solve(problem, 2, "max", Budget(iterations=5))
         elif name == "grid":
             grid = Problem.from_instance(read_instance(SEED), "grid", cache=False).costs
             grid.path(0, 1)
@@ -39,7 +51,7 @@ def pytest_sessionstart(session):
     if hasattr(session.config, "workerinput"):  # an xdist worker: its controller has done this
         return
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid", "bounds")]))
+        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid", "bounds", "dynamic")]))
 
 
 @pytest.fixture(autouse=True, scope="session")
