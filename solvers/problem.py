@@ -112,6 +112,16 @@ class Problem:
             t, dist, hover = arrival, dist + d, hover + h
         return Flight(t, dist, hover, power(v) * dist / v + power(0.0) * hover, legs)
 
+    def timed_path(self, route: Route) -> np.ndarray:
+        """A dynamic mission's route flown from t = 0 as (m, 3) rows (x, y, t), leaving each waypoint on
+        arrival (`TimedLegs.path` leg after leg: every grid move a row, a hover a repeated point)."""
+        t, rows = 0.0, [np.array([[*self.instance.xy[route[0]], 0.0]])]
+        for a, b in zip(route, route[1:]):
+            leg = self.timed.path(a, b, t)
+            rows.append(leg[1:])
+            t = float(leg[-1, 2])
+        return np.vstack(rows)
+
     def route_value(self, route: Route) -> float:
         """A route's share of the objectives: its length (static) or its arrival time (dynamic)."""
         return self.fly(route).arrival if self.dynamic else self.route_length(route)

@@ -66,23 +66,13 @@ def flight_stops(problem: Problem, routes: list[Route], margin: float = 0.0) -> 
     out = []
     for route in routes:
         if problem.dynamic:
-            out.append(_stops(_timed_path(problem, route), {tuple(problem.instance.xy[k]) for k in route}))
+            out.append(_stops(problem.timed_path(route), {tuple(problem.instance.xy[k]) for k in route}))
             continue
         pts = [problem.instance.xy[route[0]]]
         for a, b in zip(route[:-1], route[1:]):
             pts.extend(problem.costs.path(a, b)[1:])
         out.append(np.c_[np.asarray(pts, dtype=float), np.zeros(len(pts))])
     return out
-
-
-def _timed_path(problem: Problem, route: Route) -> np.ndarray:
-    """(m, 3) rows (x, y, t) of the route flown from t = 0 (hovers are repeated points)."""
-    rows, t = [np.array([[*problem.instance.xy[route[0]], 0.0]])], 0.0
-    for a, b in zip(route[:-1], route[1:]):
-        leg = problem.timed.path(a, b, t)
-        rows.append(leg[1:])
-        t = leg[-1, 2]
-    return np.vstack(rows)
 
 
 def _stops(timed: np.ndarray, waypoints: set) -> np.ndarray:
@@ -340,7 +330,7 @@ def check_plans(problem: Problem, files: list[Path], origin=None, margin: float 
     inst = problem.instance
     grown = dataclasses.replace(inst, clearance=inst.clearance + margin)
     proj = Projection(*(origin or inst.origin))
-    obstacles = Obstacles(inst.obstacles, inst.clearance + margin) if inst.obstacles else None
+    obstacles = Obstacles(inst.obstacles, grown.clearance) if inst.obstacles else None
     visits, out = np.zeros(inst.n, dtype=int), []
     for f in files:
         mission = json.loads(Path(f).read_text())["mission"]

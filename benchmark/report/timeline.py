@@ -9,7 +9,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from solvers.problem import Problem  # noqa: E402
@@ -17,23 +16,10 @@ from solvers.problem import Problem  # noqa: E402
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
 
 
-def timed_paths(problem: Problem, routes) -> list[np.ndarray]:
-    """Per UAV, its (m, 3) rows (x, y, t) from t = 0 to its arrival, leaving each waypoint on arrival."""
-    out = []
-    for route in routes:
-        t, rows = 0.0, []
-        for a, b in zip(route, route[1:]):
-            p = problem.timed.path(a, b, t)
-            rows.append(p if not rows else p[1:])
-            t = float(p[-1, 2])
-        out.append(np.vstack(rows) if rows else np.array([[*problem.instance.xy[route[0]], 0.0]]))
-    return out
-
-
 def plot_timeline(problem: Problem, routes, path: str, title: str = "") -> None:
     """Per UAV a bar of flight (colour) and hover (grey) with its waypoint arrivals (ticks) and end (dot);
     below, every dynamic obstacle's active windows."""
-    inst, paths = problem.instance, timed_paths(problem, routes)
+    inst, paths = problem.instance, [problem.timed_path(r) for r in routes]
     rows = len(paths) + len(inst.dynamic)
     fig, ax = plt.subplots(figsize=(8, 0.45 * rows + 1.4), dpi=110)
     for u, (route, p) in enumerate(zip(routes, paths)):
@@ -69,7 +55,7 @@ def animate_svg(problem: Problem, routes, path: str, title: str = "", seconds: f
     """An SVG whose SMIL animations replay the mission in `seconds` (looping): UAVs as dots along their
     timed paths, static obstacles grey, dynamic ones red, shown during their windows and translated along
     their tracks."""
-    inst, paths = problem.instance, timed_paths(problem, routes)
+    inst, paths = problem.instance, [problem.timed_path(r) for r in routes]
     x0, y0, x1, y1 = inst.bounds
     horizon = max([p[-1, 2] for p in paths] + [d.events()[-1] for d in inst.dynamic if d.events()] + [1e-9])
     scale = 600.0 / max(x1 - x0, y1 - y0)
