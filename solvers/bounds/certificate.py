@@ -1,19 +1,20 @@
-"""Certificates of min-max lower bounds, and their check in exact arithmetic.
+"""Certificates of min-max lower bounds, as the bound writes them (`solvers.bounds.checker` judges them).
 
 Claim: every solution of the mission with N_v UAVs has a longest route f2 > T.
 
 Argument. A solution with f2 <= T flies N_v routes (an idle UAV flies start -> end) of length <= T' =
-min(T, flight-time limit) that cover every task, with total length f1 <= N_v T. Take any duals pi >= 0, one
-per task. For those N_v routes, f1 >= sum_r (c_r - pi a_r) + sum_i pi_i a_i(all) >= N_v min_r (c_r - pi a_r)
-+ sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
+min(T, flight-time limit) that cover every task once, with total length f1 <= N_v T. Take any duals pi, one
+per task. For those N_v routes, f1 = sum_r (c_r - pi a_r) + sum_i pi_i >= N_v min_r (c_r - pi a_r) +
+sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
 (c_r - pi a_r) > N_v T is a contradiction: no such solution exists.
 
 Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
 integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units), so every true
 route of length <= T' stays in a superset that the pricing minimises over exactly
-(`solvers.bounds.pricing`). All of it is integer arithmetic, and the last inequality is checked with
-Python integers and fractions. The matrix entries are trusted to a relative 1e-12 (the floors subtract
-that margin), which covers the rounding of a computed Euclidean or shortest-path length.
+(`solvers.bounds.pricing`). The floors are exact (`_floor`), the matrix entries trusted to a relative
+1e-12 (the floors subtract that margin), which covers the rounding of a computed Euclidean or
+shortest-path length. `IntegerData` is the fast pricing's view of that; `check` hands a certificate to the
+independent checker, which recomputes everything itself.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from .pricing import min_reduced_cost, ng_min_reduced_cost
+from . import checker
+from .pricing import INF, min_reduced_cost, ng_min_reduced_cost
 
 MARGIN = 1e-12  # relative trust in the matrix entries
 
@@ -50,17 +52,18 @@ class Certificate:
     def value(self) -> float:
         return float(Fraction(self.bound))
 
+    def fields(self) -> dict:
+        """The certificate as JSON fields (lists, not tuples)."""
+        return {**asdict(self), "pi": list(self.pi), "ng": [list(row) for row in self.ng]}
+
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(asdict(self)) + "\n")
+        Path(path).write_text(json.dumps(self.fields()) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Certificate:
-        try:
-            raw = json.loads(Path(path).read_text())
-            ng = tuple(tuple(int(t) for t in row) for row in raw.get("ng", ()))
-            return cls(**{**raw, "pi": tuple(int(p) for p in raw["pi"]), "ng": ng})
-        except (OSError, ValueError, TypeError, KeyError) as e:
-            raise InputError(path, "", f"not a bound certificate: {e}") from None
+        """Read and validate (the checker's own reader: InputError naming the field)."""
+        c = checker.read(path)
+        return cls(c.n_uavs, str(c.bound), c.unit, str(c.delta), c.pi, c.matrix, c.instance, c.model, c.ng)
 
 
 def matrix_hash(problem: Problem) -> str:
@@ -93,8 +96,8 @@ class IntegerData:
     def build(cls, problem: Problem, unit: int, delta: Fraction, limit_length: Fraction) -> IntegerData:
         c = np.asarray(problem.matrix, dtype=np.float64)
         t, s, e = np.asarray(problem.tasks), problem.start, problem.end
-        floor_cost = lambda x: np.floor(x * unit * (1 - MARGIN)).astype(np.int64)  # noqa: E731
-        floor_res = lambda x: np.floor(x / float(delta) * (1 - MARGIN)).astype(np.int64)  # noqa: E731
+        floor_cost = lambda x: _floor(x, Fraction(unit))  # noqa: E731
+        floor_res = lambda x: _floor(x, 1 / delta)  # noqa: E731
         sub = c[np.ix_(t, t)]
         return cls(
             cost=floor_cost(sub),
@@ -103,7 +106,7 @@ class IntegerData:
             rs=floor_res(c[s, t]),
             ce=floor_cost(c[t, e]),
             re=floor_res(c[t, e]),
-            idle=int(floor_cost(np.array(c[s, e]))),
+            idle=int(floor_cost(c[s, e])[0]),
             limit=math.floor(limit_length / delta),
             delta=delta,
             unit=unit,
@@ -139,6 +142,10 @@ class IntegerData:
         floored length if `exact`, else by the discretised resource), else q-routes."""
         args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
         width = math.floor(self.delta * self.unit)  # every task-to-task edge's floored cost is >= width
+        edges = max(self.limit, self.length_limit // max(width, 1)) + 2  # of any relaxed route
+        costs = np.concatenate([self.cost.ravel(), self.cs, self.ce, [self.idle]])
+        if edges * (int(np.abs(pi).max(initial=0)) + int(costs[costs < INF].max(initial=0))) >= INF // 2:
+            raise ValueError("duals or costs too large for the int64 pricing")  # no route value overflows
         if ng is None or (exact and width < 1):
             best, routes = min_reduced_cost(*args, n_routes)
         else:
@@ -150,24 +157,25 @@ class IntegerData:
         return int(pi.sum()) + n_uavs * best, routes
 
 
+def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
+    """floor(x (1 - MARGIN) scale) exactly, as int64: in floats, then in fractions wherever the float
+    result lies within a relative 1e-9 of an integer (where its rounding could matter)."""
+    x = np.atleast_1d(np.asarray(x, dtype=np.float64))
+    y = x * float(scale) * (1 - MARGIN)
+    out = np.floor(y)
+    near = np.isfinite(y) & (np.abs(y - np.round(y)) <= 1e-9 * np.maximum(1.0, np.abs(y)))
+    shrink = 1 - Fraction(MARGIN)
+    for k in zip(*np.nonzero(near)):
+        out[k] = math.floor(Fraction(float(x[k])) * shrink * scale)
+    if (np.abs(out[np.isfinite(out)]) >= INF).any():
+        raise ValueError("costs too large for the integer pricing (a finer unit than it can hold)")
+    return np.where(np.isfinite(out), out, INF).astype(np.int64)
+
+
 def check(problem: Problem, cert: Certificate) -> bool:
-    """True when the certificate proves f2 > T for this problem (recomputed from the matrix, exactly)."""
-    bound, delta = Fraction(cert.bound), Fraction(cert.delta)
-    pi = np.asarray(cert.pi, dtype=np.int64)
-    if cert.matrix != matrix_hash(problem) or len(pi) != len(problem.tasks) or (pi < 0).any():
+    """True when the independent checker (`solvers.bounds.checker`) accepts the certificate on this
+    problem; False when it rejects it or cannot take it."""
+    try:
+        return checker.verify(problem, checker.parse(cert.fields(), "certificate")).proved
+    except InputError:
         return False
-    if cert.unit < 1 or delta <= 0 or cert.n_uavs < 1:
-        return False
-    data = IntegerData.build(problem, cert.unit, delta, route_limit(problem, bound))
-    if not data.well_formed():
-        return False
-    ng = None
-    if cert.ng:
-        ng = np.asarray(cert.ng, dtype=np.int64)
-        m = len(pi)
-        if ng.ndim != 2 or len(ng) != m or ng.shape[1] > 16 or (ng < 0).any() or (ng >= m).any():
-            return False
-        if (ng[:, 0] != np.arange(m)).any() or any(len(set(row)) != len(row) for row in cert.ng):
-            return False  # N_j starts with j and names each task once
-    value, _ = data.lagrangian(pi, cert.n_uavs, ng=ng)
-    return value is not None and Fraction(value) > cert.n_uavs * bound * cert.unit

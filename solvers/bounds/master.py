@@ -25,7 +25,7 @@ import numpy as np
 
 from ..highs import new_highs
 from ..problem import Problem
-from .certificate import Certificate, IntegerData, matrix_hash, route_limit
+from .certificate import Certificate, IntegerData, check, matrix_hash, route_limit
 from .pricing import ng_neighbourhoods
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
@@ -42,7 +42,14 @@ class BoundResult:
     round_trip: float  # max_k c(s, k) + c(k, e), the cheap bound
     upper: float | None  # the value the bisection started below
     steps: list[dict] = field(default_factory=list)  # per tested T: certified?, pricing rounds, seconds
-    seconds: float = 0.0
+    seconds: float = 0.0  # the bisection's
+    check_seconds: float = 0.0  # the independent checker's, on the certificates it judged
+    rejected: int = 0  # certificates of the fast pricing that the checker did not accept (0 unless a bug)
+
+    @property
+    def strict(self) -> bool:
+        """f2 > value (a certificate); else f2 >= value (the round-trip bound)."""
+        return self.certificate is not None
 
 
 class _Pool:
@@ -284,27 +291,43 @@ def lower_bound(
     cap = problem.max_route_length
     top = upper if upper is not None else (cap if cap is not None else _one_route(problem))
     pool, unit = _Pool(problem), _unit(problem)
+    found: list[Certificate] = []  # by rising T
 
     def bisect(lo: float, hi: float, units: int, tol: float) -> float:
         while hi - lo > tol * lo and time.perf_counter() < deadline:
             mid = _fraction((lo + hi) / 2)
             start = time.perf_counter()
-            start_pi = None if result.certificate is None else np.asarray(result.certificate.pi) / unit
+            start_pi = None if not found else np.asarray(found[-1].pi) / unit
             cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size, start_pi)
             out_of_time = cert is None and time.perf_counter() >= deadline
             result.steps.append(dict(bound=float(mid), resolution=units, certified=cert is not None,
                                      rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
             if cert is not None:
-                lo, result.certificate, result.value = float(mid), cert, float(mid)
+                lo = float(mid)
+                found.append(cert)
             elif not out_of_time:
                 hi = float(mid)
         return hi
 
     hi = bisect(rt, top, resolution, max(tolerance, 1e-3))
     if refine > 1:
-        bisect(result.value, min(top, hi + 0.01 * result.value), resolution * refine, tolerance)
+        low = found[-1].value if found else rt
+        bisect(low, min(top, hi + 0.01 * low), resolution * refine, tolerance)
     result.seconds = time.perf_counter() - t0
+    _keep_checked(problem, found, result)
     return result
+
+
+def _keep_checked(problem: Problem, found: list[Certificate], result: BoundResult) -> None:
+    """The highest certificate that the independent checker accepts becomes the result; none is trusted
+    on the fast pricing's word alone."""
+    t0 = time.perf_counter()
+    for cert in sorted(found, key=lambda c: Fraction(c.bound), reverse=True):
+        if check(problem, cert):
+            result.certificate, result.value = cert, cert.value
+            break
+        result.rejected += 1
+    result.check_seconds = time.perf_counter() - t0
 
 
 def _one_route(problem: Problem) -> float:

@@ -20,6 +20,8 @@ import numpy as np
 from numba import njit
 
 INF = np.iinfo(np.int64).max // 4
+TO_END = -3  # a completion's first step when it goes straight to the end (a label's start is -1)
+FREE = -1  # the dominance code of a label whose predecessor it remembers anyway (or the start)
 CAPACITY = 8_000_000  # ng labels a pricing may store (24 bytes each); a fixed number, so a check is
 # reproducible on any machine
 
@@ -124,8 +126,9 @@ def ng_neighbourhoods(cost: np.ndarray, size: int) -> np.ndarray:
 @njit(cache=True)
 def completion_bounds(cost, res, cs, rs, ce, re, pi, limit):
     """For each remaining resource r and task j: the two least reduced costs of q-route completions
-    j -> ... -> end within r (pi_j included) whose first steps differ, with those first steps (-1: the end).
-    Computed by the labelling itself on the reversed graph, then as minima over r' <= r."""
+    j -> ... -> end within r (pi_j included) whose first steps differ, with those first steps (TO_END: the
+    end; the reversed labelling calls it -1, the start's code, which a label from the start must not
+    match). Computed by the labelling itself on the reversed graph, then as minima over r' <= r."""
     val, pred, _, _ = label(cost.T.copy(), res.T.copy(), ce, re, cs, rs, pi, limit)
     m = len(pi)
     out = np.full((limit + 1, m, 2), INF, dtype=np.int64)
@@ -137,7 +140,8 @@ def completion_bounds(cost, res, cs, rs, ce, re, pi, limit):
                 out[r, j], nxt[r, j] = out[r - 1, j], nxt[r - 1, j]
             for k in range(2):
                 if val[r, j, k] < INF:
-                    _insert(out, nxt, rank, r, j, val[r, j, k], pred[r, j, k], 0)
+                    first = pred[r, j, k] if pred[r, j, k] >= 0 else TO_END
+                    _insert(out, nxt, rank, r, j, val[r, j, k], first, 0)
     return out, nxt
 
 
@@ -147,6 +151,18 @@ def _completion(comp, comp_next, r, j, p):
     if comp_next[r, j, 0] != p:
         return comp[r, j, 0]
     return comp[r, j, 1]
+
+
+@njit(cache=True)
+def _dominated(best, code, j, mask, v, cd):
+    """Is a label at j (memory `mask`, value v, code `cd`) dominated by labels taken before it? A label's
+    code is FREE when its predecessor is the start or in N_j (then it is in the memory), else the
+    predecessor, the one task it may not step to beyond its memory. One label of no greater value whose
+    memory is a subset dominates when its code is FREE or the same; two of distinct codes always do (each
+    step one of them cannot take, the other can). `best`/`code` (m, 2^size, 2): per task and mask, the two
+    least values over labels with a submask memory, of distinct codes (`_insert`)."""
+    b0, c0 = best[j, mask, 0], code[j, mask, 0]
+    return b0 <= v and (c0 == FREE or c0 == cd or best[j, mask, 1] <= v)
 
 
 @njit(cache=True)
@@ -189,9 +205,10 @@ def ng_label(
     has left its memory (the memory of a label at j: the tasks of N_j it remembers, (memory at i) & N_j,
     plus j), and never right after leaving it. Labels are kept sparse in buckets of `width` key units
     (every edge is at least that long, so a bucket is complete when it is reached), sorted inside, and
-    popped in order of length. A label is dropped when a label at the same task with no
-    more length, no greater value and a memory that is a subset of its own exists (`best[j, mask]`: the
-    least value over submasks of mask), or when even its cheapest q-route completion
+    popped in order of length. A label is dropped when labels at the same task with no
+    more length, no greater value and a memory that is a subset of its own dominate it, its predecessor
+    counted (`_dominated`: 2-cycles are forbidden, so a label that may not step back to its predecessor
+    cannot stand for one that may), or when even its cheapest q-route completion
     (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
     far. Returns (minimum, status: -1 if `capacity` labels did not suffice, the best routes' label
     indices and values, and the label arrays to rebuild them)."""
@@ -211,7 +228,9 @@ def ng_label(
     nxt = np.empty(capacity, dtype=np.int32)
     n_buckets = length_limit // width + 1
     head = np.full(n_buckets, -1, dtype=np.int64)
-    best = np.full((m, full), INF, dtype=np.int64)
+    best = np.full((m, full, 2), INF, dtype=np.int64)  # the two least values with distinct codes
+    code = np.full((m, full, 2), -2, dtype=np.int32)
+    rank = np.zeros((m, full, 2), dtype=np.int8)  # unused here (`_insert` keeps it)
     top_val = np.full(n_routes, INF, dtype=np.int64)
     top_idx = np.full(n_routes, -1, dtype=np.int64)
     incumbent = idle
@@ -246,15 +265,16 @@ def ng_label(
             a = members[order[q]]
             j, v, mk, ln = node[a], value[a], mask[a], length[a]
             p = node[parent[a]] if parent[a] >= 0 else -1
+            cd = FREE if p < 0 or pos[j, p] >= 0 else p
             r = _units(length_limit - ln, width, per_unit)
-            if best[j, mk] <= v or v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
+            if _dominated(best, code, j, mk, v, cd):
+                continue
+            if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
             free = (full - 1) ^ mk  # the label now bounds every superset of its memory
             sub = free
             while True:
-                s = mk | sub
-                if v < best[j, s]:
-                    best[j, s] = v
+                _insert(best, code, rank, j, mk | sub, v, cd, 0)
                 if sub == 0:
                     break
                 sub = (sub - 1) & free
@@ -284,7 +304,7 @@ def ng_label(
                         t = pos[k, ng[j, b]]
                         if t >= 0:
                             new |= 1 << t
-                if best[k, new] <= v2:
+                if _dominated(best, code, k, new, v2, FREE if pos[k, j] >= 0 else j):
                     continue
                 if count == capacity:
                     return INF, -1, top_idx, top_val, node, parent

@@ -1,0 +1,354 @@
+"""The independent certificate checker: does a certificate prove that every solution has f2 > T?
+
+It reads the problem (matrix, depots, tasks, the flight-limit distance) and the certificate's JSON, and
+shares no code with what wrote the certificate (`solvers.bounds.pricing`, `.certificate`, `.master`):
+plain Python integers and fractions, no numpy arithmetic, no numba. Slow on purpose where it buys clarity.
+
+The claim. Take any solution with f2 <= T. Its N_v routes (an idle UAV flies start -> end) visit every task
+exactly once (eqs. 4, 5, 8), each no longer than T' = min(T, the flight-limit distance), so f1 <= N_v T.
+For any integer duals pi (one per task, of any sign): f1 = sum_r (c_r - pi a_r) + sum_i pi_i, as every task
+is covered exactly once; so f1 >= sum_i pi_i + N_v min_r (c_r - pi a_r), the minimum over any route set that
+holds the solution's routes. If that value L(pi) is > N_v T, no solution has f2 <= T.
+
+The route set (the relaxation the certificate declares). Costs are floored to integers of 1/`unit` m and
+lengths to resource units of `delta` m, both after shrinking each matrix entry by a relative 1e-12 (the
+trust put in the matrix: a computed Euclidean or shortest-path length is within that of the true one), so
+neither is ever above the truth: a route of true length <= T' takes at most R = floor(T' / delta) units and
+its floored cost is at most `unit` times its length. The set holds every start -> tasks -> end walk within
+R units that is an ng-route without 2-cycles for the neighbourhoods `ng` (N_j holds j; a walk may come
+back to task k only after k left its memory, the memory at j being (memory at i & N_j) | {j}, and never
+goes i -> j -> i), or a q-route (no 2-cycle, any revisit) when `ng` is empty, which is the ng-route with
+N_j = {j}; plus the idle route. Every elementary route is in it, so its minimum is at most the true one.
+
+The labelling (`least_reduced_cost`) is exact over that set. A label is a walk from the start: its last
+task j, resource used u, reduced cost v, memory M and predecessor p; its forbidden next steps are
+F = M | {p}. Every task-to-task step takes >= 1 unit (checked), so labels are taken in order of u and
+each one once. Two rules drop labels; each drops one that cannot hold a cheaper route than one kept:
+1. Dominance. A label A taken before B (so u_A <= u_B) at the same task with F_A <= F_B (subset) and
+   v_A <= v_B. Every continuation of B is one of A at no more cost and resource. Proof: a first step k of
+   B has k not in F_B, so not in F_A; after it both sit at k with predecessor j and memories (M & N_k) | {k},
+   where M_A <= M_B (an element of M_A is in F_B; were it p_B and not in M_B, p_B would be in N_j and
+   outside B's memory, but a predecessor in N_j is always remembered, as p is in its own memory); from
+   then on the same steps keep the memories nested and the predecessors equal, by induction. The costs
+   added are equal and u_A <= u_B, so every closing of B within R units is one of A.
+2. The bound. A label whose reduced cost plus a lower bound on every completion from j within the R - u
+   units left reaches the best closed value found (or the cutoff): no completion of it can be cheaper.
+   The completion bound is a Lagrangian relaxation of the resource: for lam = a / b >= 0, any walk j -> end
+   of resource <= rho has sum(c - pi) >= D_lam(j) - lam rho, where D_lam is the least walk cost from j to
+   the end with edge weights c + lam r - pi(head) (a shortest path with no constraint; it is used only
+   when Bellman-Ford converges, i.e. no negative cycle); and a walk that cannot reach the end within
+   rho units has no completion at all (the least resource to the end, by Dijkstra on r >= 0).
+The minimum also covers the idle route (start -> end), priced c(s, e).
+
+Judged: the claim holds iff L(pi) > N_v T, that is N_v (min reduced cost) > N_v T unit - sum(pi). It
+refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS resource units, MAX_TASKS tasks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+from ..errors import InputError
+
+SHRINK = 1 - Fraction(1, 10**12)  # relative trust in the matrix entries
+MAX_TASKS = 1000
+MAX_UNITS = 2_000_000  # resource units R per route
+MAX_LABELS = 4_000_000  # labels created
+MAX_HOOD = 16  # tasks in one ng neighbourhood
+MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
+INF = 2**62  # "no walk" in the completion tables
+
+REQUIRED = ("n_uavs", "bound", "unit", "delta", "pi", "matrix")
+OPTIONAL = ("instance", "model", "ng")
+_FRACTION = re.compile(r"(\d{1,60})(?:/(\d{1,60}))?")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A certificate's fields, validated: every solution with `n_uavs` UAVs has f2 > `bound`."""
+
+    n_uavs: int
+    bound: Fraction
+    unit: int
+    delta: Fraction
+    pi: tuple[int, ...]
+    matrix: str
+    ng: tuple[tuple[int, ...], ...]  # () = q-routes
+    instance: str = ""
+    model: str = ""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    proved: bool
+    reason: str  # what was shown, or what failed
+    witness: tuple[int, ...] | None = None  # a relaxed route (task positions) too cheap for the claim
+
+
+def read(path: str | Path) -> Claim:
+    """The certificate in the JSON file `path`, validated (InputError naming the field otherwise)."""
+    try:
+        raw = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(path, "", "not a bound certificate: not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise InputError(path, "", f"not a bound certificate: not JSON ({e.msg}, line {e.lineno})") from None
+    except RecursionError:
+        raise InputError(path, "", "not a bound certificate: nested too deep") from None
+    return parse(raw, path)
+
+
+def parse(raw, source) -> Claim:
+    """Validate the fields of a certificate (a JSON object): types, ranges, sizes."""
+
+    def bad(field, reason):
+        return InputError(source, field, reason)
+
+    if not isinstance(raw, dict):
+        raise bad("", f"not a bound certificate: a JSON object is needed, got {type(raw).__name__}")
+    for key in raw:
+        if key not in REQUIRED + OPTIONAL:
+            raise bad(key, f"unknown field (fields: {', '.join(REQUIRED + OPTIONAL)})")
+    for key in REQUIRED:
+        if key not in raw:
+            raise bad(key, "missing")
+    n_uavs = _integer(raw["n_uavs"], "n_uavs", source, 1, 1000)
+    bound = _fraction(raw["bound"], "bound", source)
+    delta = _fraction(raw["delta"], "delta", source)
+    if bound <= 0 or delta <= 0:
+        raise bad("bound" if bound <= 0 else "delta", "must be > 0")
+    unit = _integer(raw["unit"], "unit", source, 1, 10**12)
+    pi = raw["pi"]
+    if not isinstance(pi, list) or not pi:
+        raise bad("pi", "a non-empty list of integer duals is needed")
+    limit = 10**MAX_DIGITS
+    pi = tuple(_integer(p, f"pi[{k}]", source, -limit, limit) for k, p in enumerate(pi))
+    matrix = raw["matrix"]
+    if not isinstance(matrix, str) or not re.fullmatch(r"[0-9a-f]{64}", matrix):
+        raise bad("matrix", "a sha256 hex digest (64 characters 0-9a-f) is needed")
+    hoods = raw.get("ng", [])
+    if not isinstance(hoods, list) or (hoods and len(hoods) != len(pi)):
+        raise bad("ng", f"a list of one neighbourhood per task ({len(pi)}) is needed, or []")
+    ng = []
+    for j, row in enumerate(hoods):
+        field = f"ng[{j}]"
+        if not isinstance(row, list) or not 1 <= len(row) <= MAX_HOOD:
+            raise bad(field, f"a list of 1 to {MAX_HOOD} task positions is needed")
+        row = tuple(_integer(t, field, source, 0, len(pi) - 1) for t in row)
+        if row[0] != j or len(set(row)) != len(row):
+            raise bad(field, f"must start with its own task {j} and name each task once")
+        ng.append(row)
+    for key in ("instance", "model"):
+        if not isinstance(raw.get(key, ""), str):
+            raise bad(key, "a string is needed")
+    return Claim(n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""), raw.get("model", ""))
+
+
+def _integer(x, field, source, lo, hi) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise InputError(source, field, f"an integer is needed, got {json.dumps(x)[:40]}")
+    if not lo <= x <= hi:
+        raise InputError(source, field, f"must lie in [{lo:g}, {hi:g}], got {x:.6g}")
+    return x
+
+
+def _fraction(x, field, source) -> Fraction:
+    """An exact non-negative fraction written "p/q" or "p" (digits only), or a JSON integer."""
+    if isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 10**MAX_DIGITS:
+        return Fraction(x)
+    match = _FRACTION.fullmatch(x) if isinstance(x, str) else None
+    if match is None or match.group(2) is not None and int(match.group(2)) == 0:
+        got = json.dumps(x)[:40]
+        raise InputError(source, field, f'an exact fraction "p/q" (digits, q > 0) is needed, got {got}')
+    return Fraction(int(match.group(1)), int(match.group(2) or 1))
+
+
+def matrix_digest(matrix) -> str:
+    """sha256 of the matrix as little-endian float64, row after row (the certificate's `matrix`)."""
+    import numpy as np  # only to lay the matrix out as bytes
+
+    return hashlib.sha256(np.ascontiguousarray(matrix, dtype="<f8").tobytes()).hexdigest()
+
+
+def verify(problem, claim: Claim, source="certificate", n_uavs: int | None = None) -> Verdict:
+    """Judge the claim on this problem. InputError when it does not fit the problem (another matrix,
+    fleet or task count) or is beyond this checker; a Verdict otherwise."""
+    if n_uavs is not None and claim.n_uavs != n_uavs:
+        raise InputError(source, "n_uavs", f"the certificate is for N_v = {claim.n_uavs}, not {n_uavs}")
+    if getattr(problem, "dynamic", False):
+        raise InputError(source, "", "bound certificates are for static missions (f2 in metres)")
+    if claim.matrix != matrix_digest(problem.matrix):
+        raise InputError(source, "matrix", "computed on another cost matrix (another instance or model)")
+    tasks = list(problem.tasks)
+    if len(claim.pi) != len(tasks):
+        raise InputError(source, "pi", f"{len(claim.pi)} duals for a mission of {len(tasks)} tasks")
+    if len(tasks) > MAX_TASKS:
+        raise InputError(source, "pi", f"{len(tasks)} tasks: this checker takes at most {MAX_TASKS}")
+    cap = problem.max_route_length
+    limit = claim.bound if cap is None else min(claim.bound, Fraction(cap))
+    units = math.floor(limit / claim.delta)
+    if units > MAX_UNITS:
+        raise InputError(source, "delta", f"{units} resource units per route: this checker takes at most "
+                         f"{MAX_UNITS} (a coarser delta)")  # fmt: skip
+    d = _Floored(problem.matrix.tolist(), problem.start, problem.end, tasks, claim.unit, claim.delta, units)
+    if d.zero_step is not None:
+        a, b = d.zero_step
+        return Verdict(False, f"delta is too coarse: task {a} -> task {b} takes 0 resource units")
+    hoods = claim.ng or tuple((j,) for j in range(len(tasks)))
+    target = claim.n_uavs * claim.bound * claim.unit - sum(claim.pi)  # claim: N_v min > target
+    cutoff = math.floor(target / claim.n_uavs)  # a route of reduced cost <= cutoff refutes the claim
+    best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source)
+    kind = "ng-routes" if claim.ng else "q-routes"
+    if best <= cutoff:
+        value = sum(claim.pi) + claim.n_uavs * best
+        return Verdict(False, f"L(pi) = {value} <= N_v T unit = {claim.n_uavs * claim.bound * claim.unit}"
+                       f" (a {kind[:-1]} of reduced cost {best})", witness)  # fmt: skip
+    return Verdict(True, f"L(pi) > N_v T over the {kind} within {units} units of {claim.delta} m")
+
+
+class _Floored:
+    """The matrix floored for one (unit, delta): costs c and resources r between task positions
+    0..m-1, from the start (cs, rs) and to the end (ce, re); None where the matrix has no finite entry."""
+
+    def __init__(self, c, s, e, tasks, unit, delta, units):
+        def floors(x):
+            if not math.isfinite(x) or x < 0:
+                return None, None
+            y = Fraction(x) * SHRINK
+            return math.floor(y * unit), math.floor(y / delta)
+
+        self.m, self.units = len(tasks), units
+        self.c, self.r, self.zero_step = [], [], None
+        for a in tasks:
+            row = [floors(c[a][b]) for b in tasks]
+            self.c.append([x[0] for x in row])
+            self.r.append([x[1] for x in row])
+        for j in range(self.m):
+            for k in range(self.m):
+                if j != k and self.r[j][k] is not None and self.r[j][k] < 1 and self.zero_step is None:
+                    self.zero_step = (j, k)
+        self.cs, self.rs = zip(*(floors(c[s][b]) for b in tasks))
+        self.ce, self.re = zip(*(floors(c[a][e]) for a in tasks))
+        self.idle = floors(c[s][e])[0]
+
+
+def _completion_bounds(d: _Floored, pi):
+    """(b1, s1, b2): for every resource rho <= R and task j, the least reduced cost b1 of a walk
+    j -> ... -> end without 2-cycles within rho units (pi_j not counted), its first step s1 (a task, or m for
+    the end), and the least b2 of those whose first step is not s1 (INF: none). Then the least
+    completion of a label at j whose predecessor is p is b1 if s1 != p, else b2. By the recurrence
+    b(rho, j | not q) = min(c(j, end) if r(j, end) <= rho, min over k != j, q of
+    c(j, k) - pi_k + b(rho - r(j, k), k | not j)), layer after layer (every step takes >= 1 unit). numpy
+    int64 tables: the only place numpy computes, on integers bounded beforehand (every entry lies within
+    (R + 2) (max |c| + max |pi|) < INF / 4 in absolute value, checked with Python integers)."""
+    import numpy as np
+
+    m, units = d.m, d.units
+    big = max([abs(p) for p in pi] + [abs(x) for row in d.c for x in row if x is not None]
+              + [abs(x) for x in d.ce if x is not None])  # fmt: skip
+    if (units + 2) * 2 * big >= INF // 4:
+        return None
+    absent = np.array([[x is None for x in row] for row in d.r]) | np.eye(m, dtype=bool)
+    r = np.array([[0 if x is None else x for x in row] for row in d.r], dtype=np.int64)
+    w = np.array([[0 if x is None else x for x in row] for row in d.c], dtype=np.int64)
+    w = w - np.array(pi, dtype=np.int64)[None, :]  # step j -> k: c(j, k) - pi_k
+    ce = np.array([INF if x is None else x for x in d.ce], dtype=np.int64)
+    re = np.array([units + 1 if x is None else x for x in d.re], dtype=np.int64)
+    b1 = np.full((units + 1, m), INF, dtype=np.int64)
+    s1 = np.full((units + 1, m), -2, dtype=np.int64)
+    b2 = np.full((units + 1, m), INF, dtype=np.int64)
+    cols = np.broadcast_to(np.arange(m), (m, m))
+    rows = cols.T
+    for rho in range(units + 1):
+        back = rho - r
+        ok = ~absent & (back >= 0)
+        back = np.where(ok, back, 0)
+        nb1, ns1, nb2 = b1[back, cols], s1[back, cols], b2[back, cols]  # at k, within rho - r(j, k)
+        after = np.where(ns1 != rows, nb1, nb2)  # ... not stepping back to j
+        cand = np.where(ok & (after < INF), w + after, INF)
+        cand = np.concatenate([cand, np.where(re <= rho, ce, INF)[:, None]], axis=1)  # column m: the end
+        first = np.argmin(cand, axis=1)
+        b1[rho] = cand[np.arange(m), first]
+        s1[rho] = np.where(b1[rho] < INF, first, -2)
+        cand[np.arange(m), first] = INF
+        b2[rho] = cand.min(axis=1)
+    return b1, s1, b2
+
+
+def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate"):
+    """(the least reduced cost c_r - sum pi a_r over the relaxed routes and the idle route, exact when it
+    is <= `cutoff` (None: always), else some value > `cutoff`; the cheapest route found as task positions,
+    None for the idle route). Raises InputError past MAX_LABELS labels."""
+    m, units = d.m, d.units
+    tables = _completion_bounds(d, pi)
+    hood = [0] * m  # N_j as a bit mask of task positions
+    for j, row in enumerate(hoods):
+        for t in row:
+            hood[j] |= 1 << t
+    bar = d.idle if d.idle is not None else math.inf  # the best closed value so far
+    best_route = None
+    if cutoff is not None:
+        bar = min(bar, cutoff + 1)
+
+    def hopeless(j, pred, u, v):
+        """No completion from task j after `pred` within the units left brings v below `bar` (rule 2)."""
+        if tables is None:
+            return False
+        b1, s1, b2 = tables
+        rho = units - u
+        least = int(b1[rho, j]) if int(s1[rho, j]) != pred else int(b2[rho, j])
+        return least >= INF or v + least >= bar
+
+    buckets = [[] for _ in range(units + 1)]  # labels (v, j, memory, predecessor, parent) by resource
+    created = 0
+    for j in range(m):
+        if d.rs[j] is not None and d.rs[j] <= units:
+            buckets[d.rs[j]].append((d.cs[j] - pi[j], j, 1 << j, -1, None))
+            created += 1
+    kept = [{} for _ in range(m)]  # at task j: forbidden set -> least reduced cost taken (rule 1)
+    for u in range(units + 1):
+        for label in buckets[u]:
+            v, j, memory, pred, _ = label
+            forbidden = memory | (1 << pred if pred >= 0 else 0)
+            if _dominated(kept[j], forbidden, v):
+                continue
+            kept[j][forbidden] = v
+            if hopeless(j, pred, u, v):
+                continue
+            if u + d.re[j] <= units and v + d.ce[j] < bar:
+                bar, best_route = v + d.ce[j], label
+            for k in range(m):
+                if (forbidden >> k) & 1 or d.r[j][k] is None or u + d.r[j][k] > units:
+                    continue
+                u2, v2, memory2 = u + d.r[j][k], v + d.c[j][k] - pi[k], (memory & hood[k]) | (1 << k)
+                if hopeless(k, j, u2, v2) or _dominated(kept[k], memory2 | 1 << j, v2):
+                    continue  # the same two rules, applied early
+                created += 1
+                if created > MAX_LABELS:
+                    raise InputError(source, "", f"too big for the checker: more than {MAX_LABELS} labels")
+                buckets[u2].append((v2, k, memory2, j, label))
+        buckets[u] = None
+    route = []
+    while best_route is not None:
+        route.append(best_route[1])
+        best_route = best_route[4]
+    return bar, tuple(route[::-1]) or None
+
+
+def _dominated(seen: dict, forbidden: int, v: int) -> bool:
+    """Rule 1: a label taken before at this task with a subset of `forbidden` and no greater cost."""
+    if len(seen) < 1 << forbidden.bit_count():
+        return any(s & ~forbidden == 0 and w <= v for s, w in seen.items())
+    sub = forbidden
+    while True:
+        if seen.get(sub, math.inf) <= v:
+            return True
+        if sub == 0:
+            return False
+        sub = (sub - 1) & forbidden

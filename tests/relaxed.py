@@ -1,0 +1,56 @@
+"""Brute force over the relaxed route sets of a certificate, for tests: every ng-route (or q-route)
+within the resource limit, by depth-first enumeration with no pruning at all. Floors computed here too,
+from the matrix, in exact fractions (the definitions of `solvers.bounds.check`'s docstring)."""
+
+import math
+from fractions import Fraction
+
+SHRINK = 1 - Fraction(1, 10**12)
+
+
+def floored(problem, unit: int, delta: Fraction, bound: Fraction):
+    """(cost, res) as functions of waypoint indices, and the resource limit R."""
+    cap = problem.max_route_length
+    limit = bound if cap is None else min(bound, Fraction(cap))
+    c = problem.matrix.tolist()
+
+    def cost(a, b):
+        return math.floor(Fraction(c[a][b]) * SHRINK * unit)
+
+    def res(a, b):
+        return math.floor(Fraction(c[a][b]) * SHRINK / delta)
+
+    return cost, res, math.floor(limit / delta)
+
+
+def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), max_routes=2_000_000) -> int:
+    """min over relaxed routes and the idle route of c_r - sum pi a_r (pi in problem.tasks order; ng as
+    in a certificate, () = q-routes)."""
+    cost, res, R = floored(problem, unit, Fraction(delta), Fraction(bound))
+    tasks, s, e = problem.tasks, problem.start, problem.end
+    m = len(tasks)
+    hoods = [set(row) for row in ng] if ng else [{j} for j in range(m)]
+    best = cost(s, e)
+    count = 0
+    stack = [(j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1) for j in range(m)]
+    while stack:
+        j, u, v, memory, pred = stack.pop()
+        if u > R:
+            continue
+        count += 1
+        assert count <= max_routes, "brute force: too many relaxed routes"
+        if u + res(tasks[j], e) <= R:
+            best = min(best, v + cost(tasks[j], e))
+        for k in range(m):
+            if k == j or k == pred or k in memory:
+                continue
+            stack.append(
+                (
+                    k,
+                    u + res(tasks[j], tasks[k]),
+                    v + cost(tasks[j], tasks[k]) - pi[k],
+                    frozenset((memory & hoods[k]) | {k}),
+                    j,
+                )
+            )
+    return best
