@@ -162,15 +162,18 @@ def cmd_solve(args) -> int:
         inst = read_instance(args.file)
         solver = get_solver(args.solver, **dict(args.param or []))
         problem = Problem.from_instance(inst, args.model, balance=args.balance)
+        if args.bound:
+            _static_for_bounds(problem, args.file)
         budget = Budget(time_limit=args.time_limit, iterations=args.iterations)
         result = solver.solve(problem, args.uavs, args.objective, budget, args.seed)
         report = validate(problem, result.routes, args.uavs, result.f1, result.f2)
-        certified = None
+        certified = strict = None
         if args.bound:
             from solvers.bounds import lower_bound
 
             upper = report.f2 if report.valid else None
-            certified = lower_bound(problem, args.uavs, upper, args.bound).value
+            bound = lower_bound(problem, args.uavs, upper, args.bound)
+            certified, strict = bound.value, bound.strict
     out = {
         "instance": inst.name,
         "solver": args.solver,
@@ -193,7 +196,8 @@ def cmd_solve(args) -> int:
         "setup_time": result.setup_time,
         "valid": report.valid,
         "violations": report.violations,
-        "certified_bound": certified,  # --bound: every solution has f2 above it
+        "certified_bound": certified,  # --bound: every solution has f2 above it (>= unless strict)
+        "certified_strict": strict,
         "certified_gap": None
         if certified is None or not report.valid
         else (report.f2 - certified) / certified,
@@ -214,7 +218,7 @@ def cmd_solve(args) -> int:
                 if out["certified_gap"] is None
                 else f": at most {100 * out['certified_gap']:.2f} % above it"
             )
-            print(f"certified: every solution has f2 > {certified:.4f} m{gap}")
+            print(f"certified: every solution has f2 {'>' if strict else '>='} {certified:.4f} m{gap}")
         for u, route in enumerate(out["routes"], 1):
             k = u - 1
             flown = f"{report.route_lengths[k]:.4f} m" if k < len(report.route_lengths) else ""
@@ -248,16 +252,34 @@ def _export(problem: Problem, routes, args, quiet: bool) -> None:
         print(f"exported {len(files)} files to {args.export} (plans read back: {clear})")
 
 
+def _static_for_bounds(problem: Problem, source) -> None:
+    if problem.dynamic:
+        raise InputError(source, "obstacles", "certified bounds are for static missions (f2 in metres); "
+                         "this one has dynamic obstacles (f2 in seconds)")  # fmt: skip
+
+
 def cmd_bound(args) -> int:
-    from solvers.bounds import Certificate, check, lower_bound
+    from solvers.bounds import checker, lower_bound
 
     inst = read_instance(args.file)
     problem = Problem.from_instance(inst, args.model)
+    _static_for_bounds(problem, args.file)
     if args.check:
-        cert = Certificate.load(args.check)
-        ok = cert.n_uavs == args.uavs and check(problem, cert)
-        print(f"{args.check}: {'valid' if ok else 'INVALID'}: f2 > {cert.value:.6f} for N_v = {cert.n_uavs}")
-        return 0 if ok else 1
+        claim = checker.read(args.check)
+        verdict = checker.verify(problem, claim, args.check, args.uavs)
+        if verdict.proved:
+            bound = float(claim.bound)
+            print(f"{args.check}: valid: every solution with N_v = {args.uavs} has f2 > {bound:.6f} m "
+                  f"({verdict.reason})")  # fmt: skip
+            return 0
+        witness = ""
+        if verdict.witness:
+            ids = [problem.ids[problem.tasks[k]] for k in verdict.witness]
+            witness = (
+                f"; route {' '.join(map(str, [problem.ids[problem.start], *ids, problem.ids[problem.end]]))}"
+            )
+        print(f"{args.check}: INVALID: {verdict.reason}{witness}")
+        return 1
     with _library_output_to_stderr():
         upper, solver = args.upper, None
         if upper is None:
@@ -265,14 +287,14 @@ def cmd_bound(args) -> int:
             found = get_solver(solver).solve(problem, args.uavs, "max", Budget(time_limit=args.solver_time))
             report = validate(problem, found.routes, args.uavs)
             upper = report.f2 if report.valid else None
+        if upper is not None and upper < problem.round_trip * (1 - 1e-9):
+            raise InputError(  # only --upper can be below it: a solver's valid f2 never is
+                "--upper",
+                "upper",
+                f"{upper:g} is below the round-trip bound {problem.round_trip:.6g}: no solution has so short "
+                "a longest route (pass the f2 of a real solution)",
+            )
         result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
-    if upper is not None and upper < result.round_trip * (1 - 1e-9):
-        raise InputError(
-            "--upper",
-            "upper",
-            f"{upper:g} is below the round-trip bound {result.round_trip:.6g}: no solution has so short a "
-            "longest route (pass the f2 of a real solution)",
-        )
     if args.certificate and result.certificate:
         provenance = {"instance": str(args.file), "model": problem.costs.name}
         dataclasses.replace(result.certificate, **provenance).save(args.certificate)
@@ -283,20 +305,30 @@ def cmd_bound(args) -> int:
         "n_uavs": args.uavs,
         "bound": result.value,
         "certified": result.certificate is not None,
+        "strict": result.strict,  # f2 > bound (a certificate); else f2 >= bound (the round-trip bound)
         "round_trip": result.round_trip,
         "upper": upper,
         "upper_from": solver or "--upper",
         "certified_gap_pct": gap,
         "seconds": result.seconds,
+        "check_seconds": result.check_seconds,
+        "rejected": result.rejected,
         "steps": len(result.steps),
     }
     if args.json:
         print(json.dumps(out))
         return 0
-    kind = "certificate (column generation)" if result.certificate else "round-trip bound max_k c(s,k)+c(k,e)"
+    kind = (
+        f"certificate (column generation), accepted by the checker in {result.check_seconds:.1f} s"
+        if result.certificate
+        else "round-trip bound max_k c(s,k)+c(k,e)"
+    )
     print(f"{inst.name} · {problem.costs.name} model · N_v = {args.uavs}")
-    sign = ">" if result.certificate else ">="
+    sign = ">" if result.strict else ">="
     print(f"f2 {sign} {result.value:.4f} m  ({kind}; {len(result.steps)} steps, {result.seconds:.1f} s)")
+    if result.rejected:
+        print(f"warning: the checker rejected {result.rejected} higher certificate(s) of the fast pricing "
+              "(a bug worth reporting)")  # fmt: skip
     if upper is not None:
         print(f"f2 of {out['upper_from']}: {upper:.4f} m  -> at most {gap:.2f} % above the optimum")
     if args.certificate and result.certificate:
@@ -558,7 +590,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="resource units per T (4000; x4 to refine)",
     )
     c.add_argument("--certificate", type=_output_file(".json"), metavar="FILE.json", help="write it here")
-    c.add_argument("--check", metavar="FILE.json", help="re-check a certificate (exact arithmetic)")
+    c.add_argument(
+        "--check", metavar="FILE.json", help="judge a certificate (the independent checker; exit 0 / 1 / 2)"
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(run=cmd_bound)
 

@@ -108,4 +108,5 @@ def certify(problem: Problem, n_uavs: int, out: dict, seconds: float) -> None:
     below this run's f2), stored apart from the solver's own claimed `bound`."""
     from solvers.bounds import lower_bound
 
-    out["certified_bound"] = lower_bound(problem, n_uavs, out["f2"], seconds).value
+    if not problem.dynamic:  # f2 in seconds there: no bound in metres applies
+        out["certified_bound"] = lower_bound(problem, n_uavs, out["f2"], seconds).value

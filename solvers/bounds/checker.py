@@ -147,7 +147,9 @@ def parse(raw, source) -> Claim:
     for key in ("instance", "model"):
         if not isinstance(raw.get(key, ""), str):
             raise bad(key, "a string is needed")
-    return Claim(n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""), raw.get("model", ""))
+    return Claim(
+        n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""), raw.get("model", "")
+    )
 
 
 def _integer(x, field, source, lo, hi) -> int:
