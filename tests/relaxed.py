@@ -3,9 +3,14 @@ within the resource limit, by depth-first enumeration with no pruning at all. Fl
 from the matrix, in exact fractions (the definitions of `solvers.bounds.check`'s docstring)."""
 
 import math
+from functools import cache
 from fractions import Fraction
 
 SHRINK = 1 - Fraction(1, 10**12)
+
+
+class TooMany(Exception):
+    """More relaxed walks than the brute force was asked to enumerate."""
 
 
 def floored(problem, unit: int, delta: Fraction, bound: Fraction):
@@ -14,19 +19,26 @@ def floored(problem, unit: int, delta: Fraction, bound: Fraction):
     limit = bound if cap is None else min(bound, Fraction(cap))
     c = problem.matrix.tolist()
 
+    @cache
     def cost(a, b):
         return math.floor(Fraction(c[a][b]) * SHRINK * unit)
 
+    @cache
     def res(a, b):
         return math.floor(Fraction(c[a][b]) * SHRINK / delta)
 
     return cost, res, math.floor(limit / delta)
 
 
-def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), max_routes=2_000_000) -> int:
+def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), by_length=False, max_routes=20_000) -> int:
     """min over relaxed routes and the idle route of c_r - sum pi a_r (pi in problem.tasks order; ng as
-    in a certificate, () = q-routes)."""
+    in a certificate, () = q-routes), within R resource units, or (`by_length`) within floor(T' unit) of
+    floored cost (the branch-and-price's exact lengths). Raises TooMany past `max_routes` walks."""
     cost, res, R = floored(problem, unit, Fraction(delta), Fraction(bound))
+    if by_length:
+        cap = problem.max_route_length
+        limit = Fraction(bound) if cap is None else min(Fraction(bound), Fraction(cap))
+        res, R = cost, math.floor(limit * unit)
     tasks, s, e = problem.tasks, problem.start, problem.end
     m = len(tasks)
     hoods = [set(row) for row in ng] if ng else [{j} for j in range(m)]
@@ -38,7 +50,8 @@ def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), max_routes=2_000_
         if u > R:
             continue
         count += 1
-        assert count <= max_routes, "brute force: too many relaxed routes"
+        if count > max_routes:
+            raise TooMany
         if u + res(tasks[j], e) <= R:
             best = min(best, v + cost(tasks[j], e))
         for k in range(m):

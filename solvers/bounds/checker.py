@@ -265,21 +265,24 @@ def _completion_bounds(d: _Floored, pi):
     b1 = np.full((units + 1, m), INF, dtype=np.int64)
     s1 = np.full((units + 1, m), -2, dtype=np.int64)
     b2 = np.full((units + 1, m), INF, dtype=np.int64)
-    cols = np.broadcast_to(np.arange(m), (m, m))
-    rows = cols.T
-    for rho in range(units + 1):
-        back = rho - r
-        ok = ~absent & (back >= 0)
+    step = int(r[~absent].min(initial=units + 1))  # every layer needs only layers >= step below it
+    size = max(1, min(step, 2_000_000 // (m * m + 1)))  # layers computed at once
+    cols = np.arange(m)[None, None, :]
+    rows = np.arange(m)[None, :, None]
+    for lo in range(0, units + 1, size):
+        rho = np.arange(lo, min(lo + size, units + 1))[:, None, None]
+        back = rho - r[None]  # (layers, j, k): below lo, so already final
+        ok = ~absent[None] & (back >= 0)
         back = np.where(ok, back, 0)
-        nb1, ns1, nb2 = b1[back, cols], s1[back, cols], b2[back, cols]  # at k, within rho - r(j, k)
-        after = np.where(ns1 != rows, nb1, nb2)  # ... not stepping back to j
-        cand = np.where(ok & (after < INF), w + after, INF)
-        cand = np.concatenate([cand, np.where(re <= rho, ce, INF)[:, None]], axis=1)  # column m: the end
-        first = np.argmin(cand, axis=1)
-        b1[rho] = cand[np.arange(m), first]
-        s1[rho] = np.where(b1[rho] < INF, first, -2)
-        cand[np.arange(m), first] = INF
-        b2[rho] = cand.min(axis=1)
+        after = np.where(s1[back, cols] != rows, b1[back, cols], b2[back, cols])  # at k, not back to j
+        cand = np.where(ok & (after < INF), w[None] + after, INF)
+        end = np.where(re[None, :] <= rho[:, :, 0], ce[None, :], INF)  # column m: the end
+        cand = np.concatenate([cand, end[:, :, None]], axis=2)
+        first = np.argmin(cand, axis=2)
+        best = np.take_along_axis(cand, first[:, :, None], axis=2)[:, :, 0]
+        np.put_along_axis(cand, first[:, :, None], INF, axis=2)
+        layers = slice(lo, lo + len(rho))
+        b1[layers], s1[layers], b2[layers] = best, np.where(best < INF, first, -2), cand.min(axis=2)
     return b1, s1, b2
 
 
