@@ -1,10 +1,10 @@
 """Brute force over the relaxed route sets of a certificate, for tests: every ng-route (or q-route)
 within the resource limit, by depth-first enumeration with no pruning at all. Floors computed here too,
-from the matrix, in exact fractions (the definitions of `solvers.bounds.check`'s docstring)."""
+from the matrix, in exact fractions (the definitions of `solvers.bounds.checker`'s docstring)."""
 
 import math
-from functools import cache
 from fractions import Fraction
+from functools import cache
 
 SHRINK = 1 - Fraction(1, 10**12)
 

@@ -22,7 +22,7 @@ from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
 from solvers.bounds import check, checker, lower_bound
 from solvers.bounds.certificate import Certificate, IntegerData, matrix_hash, route_limit
-from solvers.bounds.master import certify_at, _Pool, _unit
+from solvers.bounds.master import _Pool, _unit, certify_at
 from solvers.bounds.pricing import ng_neighbourhoods
 from solvers.instance import Fleet
 from solvers.problem import Problem
@@ -308,8 +308,8 @@ def test_wrong_certificates_exit_1_with_what_failed(tmp_path, capsys, seed_certi
         {"bound": "26486/1000"},  # above the optimum 26.4853
         {"ng": [list(range(j, min(j + 2, len(pi)))) for j in range(len(pi))], "bound": "27"},  # ragged ng
     ):
-        assert main(["bound", str(SEED), "--uavs", "2", "--check", _write(tmp_path, {**seed_certificate,
-                                                                                      **change})]) == 1  # fmt: skip
+        path = _write(tmp_path, {**seed_certificate, **change})
+        assert main(["bound", str(SEED), "--uavs", "2", "--check", path]) == 1
         out = capsys.readouterr().out
         assert "INVALID: L(pi) =" in out and "route" in out
 
