@@ -198,18 +198,19 @@ def limits_suite(solver: str, params: dict, seconds: float, seeds: int = 10) -> 
 
 
 def bound_job(file: str, m: int, upper: float, seconds: float) -> dict:
-    from solvers.bounds import check, lower_bound
+    from solvers.bounds import lower_bound
 
     inst = read_instance(file)
     problem = Problem.from_instance(inst)
-    b = lower_bound(problem, m, upper, seconds)
-    ok = b.certificate is None or check(problem, b.certificate)
-    return {"instance": inst.name, "m": m, "bound": b.value, "checked": ok, "time": b.seconds}
+    b = lower_bound(problem, m, upper, seconds)  # its certificate is the independent checker's choice
+    return {"instance": inst.name, "m": m, "bound": b.value, "rejected": b.rejected, "time": b.seconds,
+            "check": b.check_seconds}  # fmt: skip
 
 
 def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
     print(f"certified min-max lower bounds · {seconds:g} s a case · {n_jobs} parallel · {machine()}")
-    print(f"{'instance':<12} {'m':>3} {'best known':>12} {'bound':>12} {'gap %':>7} {'time s':>7}")
+    head = ("instance", "m", "best known", "bound", "gap %", "time s", "check s")
+    print(f"{head[0]:<12} {head[1]:>3} {head[2]:>12} {head[3]:>12}" + "".join(f" {h:>7}" for h in head[4:]))
     gaps = []
     with ProcessPoolExecutor(n_jobs) as pool:
         futures = [
@@ -223,7 +224,8 @@ def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
             gaps.append(gap)
             print(
                 f"{r['instance']:<12} {r['m']:>3} {ref.value:>12.4f} {r['bound']:>12.4f} {gap:>7.2f} "
-                f"{r['time']:>7.1f}" + ("" if r["checked"] else "  CERTIFICATE REJECTED"),
+                f"{r['time']:>7.1f} {r['check']:>7.1f}"
+                + (f"  {r['rejected']} CERTIFICATE(S) REJECTED" if r["rejected"] else ""),
                 flush=True,
             )
     print(f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} cases")
