@@ -430,13 +430,15 @@ def cmd_plan(args) -> int:
         inst = read_instance(args.file)
         Problem.from_instance(inst)  # the same checks as `uavbench check`, before the page opens
         mission, origin = from_instance(inst), inst.origin
-    planner = Planner(mission, origin)
+    folder = Path(args.workdir or (Path(args.file).resolve().parent if args.file else Path.cwd()))
+    folder.mkdir(exist_ok=True)
+    planner = Planner(mission, origin, folder)
     planner.warm()
     url = f"http://127.0.0.1:{args.port}/"
-    print(f"uavbench planner on {url} (Ctrl-C stops it)", flush=True)
+    print(f"uavbench planner on {url} (writes only inside {folder}; Ctrl-C stops it)", flush=True)
     if not args.no_browser:
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
-    uvicorn.run(create_app(planner), host="127.0.0.1", port=args.port, log_level="warning")
+    uvicorn.run(create_app(planner, args.port), host="127.0.0.1", port=args.port, log_level="warning")
     return 0
 
 
@@ -678,6 +680,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", metavar="FILE", nargs="?", help="a mission to start from (any instance format)")
     c.add_argument("--port", type=_positive(int, 65535), default=8765)
     c.add_argument("--no-browser", action="store_true", help="do not open the page")
+    c.add_argument(
+        "--workdir",
+        type=_folder,
+        metavar="DIR",
+        help="the one folder the page may write into (default: the mission's folder, or here)",
+    )
     c.set_defaults(run=cmd_plan)
 
     c = sub.add_parser("generate", help="write a seeded random mission (TOML) with every waypoint reachable")

@@ -37,10 +37,16 @@ def _wait(client, job, timeout=60.0):
     raise AssertionError("job did not end")
 
 
+def _client(planner) -> TestClient:
+    """The app's test client as the planner's page: a local Host and the page's token."""
+    app = create_app(planner)
+    return TestClient(app, base_url="http://127.0.0.1", headers={"X-Uavbench-Token": planner.token})
+
+
 @pytest.fixture
 def seed_client(tmp_path):
     planner = Planner(from_instance(read_instance(SEED)), folder=tmp_path)
-    with TestClient(create_app(planner)) as client:
+    with _client(planner) as client:
         yield client, planner
 
 
@@ -149,13 +155,18 @@ def test_export_and_add_to_an_experiment(seed_client, tmp_path):
     routes = _wait(client, job)["result"]["runs"][0]["routes"]
     r = client.post("/api/export", json={"routes": routes})
     assert r.status_code == 422 and "--origin" in r.json()["error"]["message"]
-    r = client.post(
-        "/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": str(tmp_path / "p")}
-    )
+    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p"})
     assert r.status_code == 200 and (tmp_path / "p" / "AutoLoad2.plan").is_file()
-    r = client.post("/api/experiment", json={"name": "drawn", "root": str(tmp_path)}).json()
-    assert run_cli("check", r["instance"]).returncode == 0
-    assert "instances/planner/drawn.toml" in Path(r["experiment"]).read_text()
+    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p"})
+    assert r.status_code == 422 and r.json()["error"]["field"] == "overwrite"  # not without the page's yes
+    body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "overwrite": True}
+    assert client.post("/api/export", json=body).status_code == 200
+    r = client.post("/api/experiment", json={"name": "drawn"}).json()
+    assert Path(r["instance"]) == tmp_path / "drawn.toml" and run_cli("check", r["instance"]).returncode == 0
+    assert str(tmp_path / "drawn.toml") in Path(r["experiment"]).read_text()
+    from benchmark.runner.experiment import load_experiment
+
+    assert load_experiment(r["experiment"])[1]  # `uavbench bench FILE` runs it
 
 
 # ---------------------------------------------------------------- the page in a real browser
@@ -172,7 +183,7 @@ def _serve(planner):
     import uvicorn
 
     port = _free_port()
-    config = uvicorn.Config(create_app(planner), host="127.0.0.1", port=port, log_level="warning")
+    config = uvicorn.Config(create_app(planner, port), host="127.0.0.1", port=port, log_level="warning")
     srv = uvicorn.Server(config)
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
@@ -298,12 +309,12 @@ def test_a_running_colony_streams_its_progress(seed_client):
 
 def test_project_endpoint_round_trips(tmp_path):
     inst = read_instance(ROOT / "instances" / "geo" / "powerline.geojson")
-    with TestClient(create_app(Planner(from_instance(inst), inst.origin, tmp_path))) as client:
+    with _client(Planner(from_instance(inst), inst.origin, tmp_path)) as client:
         geo = client.post("/api/project", json={"to": "geo", "points": inst.xy.tolist()}).json()["points"]
         back = client.post("/api/project", json={"to": "local", "points": geo}).json()["points"]
         assert np.allclose(back, inst.xy, atol=1e-6)
         assert client.post("/api/project", json={"to": "geo", "points": [["a", 1]]}).status_code == 422
-    with TestClient(create_app(Planner(from_instance(read_instance(SEED)), folder=tmp_path))) as client:
+    with _client(Planner(from_instance(read_instance(SEED)), folder=tmp_path)) as client:
         assert client.post("/api/project", json={"to": "geo", "points": []}).status_code == 422
 
 
@@ -356,6 +367,67 @@ def test_a_dynamic_mission_shows_its_dynamic_obstacles(tmp_path):
             assert dashed.count() == len(inst.dynamic) and not errors
             assert page.locator("path.obstacle").count() == len(inst.obstacles) + len(inst.dynamic)
             browser.close()
+    finally:
+        srv.should_exit = True
+        thread.join(10)
+
+
+# ---------------------------------------------------------------- the server as an attack surface
+
+
+def _raw(url: str, method: str, path: str, body: bytes | None = None, headers: dict | None = None):
+    """One request to the real server, every header as given (httpx sets none of its own but these)."""
+    import httpx
+
+    with httpx.Client(base_url=url, timeout=30) as c:
+        return c.request(method, path, content=body, headers=headers or {})
+
+
+def test_the_server_takes_orders_only_from_its_own_page(tmp_path):
+    """The real server on loopback, attacked as a foreign page would: a rebound Host, a foreign Origin,
+    no or a wrong token, text/plain, traversal and absolute paths, oversize bodies. Each is refused with
+    a 4xx and nothing is written; the page's own requests still work."""
+    planner = Planner(from_instance(read_instance(SEED)), folder=tmp_path / "work")
+    planner.folder.mkdir()
+    srv, thread, url = _serve(planner)
+    host = url.split("//")[1].rstrip("/")
+    own = {"Host": host, "Origin": f"http://{host}", "X-Uavbench-Token": planner.token,
+           "Content-Type": "application/json"}  # fmt: skip
+    body = json.dumps({"path": "ok.toml"}).encode()
+    try:
+        page = _raw(url, "GET", "/", headers={"Host": host}).text
+        assert planner.token in page  # the page carries the token; nothing else hands it out
+        attacks = [
+            ({**own, "Host": "evil.example:80"}, body, 403),  # DNS rebinding
+            ({**own, "Host": "127.0.0.1:1"}, body, 403),  # another port
+            ({**own, "Origin": "http://evil.example"}, body, 403),
+            ({**own, "Origin": "null"}, body, 403),
+            ({k: v for k, v in own.items() if k != "X-Uavbench-Token"}, body, 403),
+            ({**own, "X-Uavbench-Token": "guess"}, body, 403),
+            ({**own, "Content-Type": "text/plain"}, body, 415),  # a "simple" cross-site POST
+            ({**own, "Content-Type": "application/x-www-form-urlencoded"}, b"path=ok.toml", 415),
+            (own, json.dumps({"path": "../escape.toml"}).encode(), 422),
+            (own, json.dumps({"path": str(tmp_path / "abs.toml")}).encode(), 422),
+            (own, json.dumps({"path": "sub/../../escape.toml"}).encode(), 422),
+            (own, json.dumps({"path": "x.sh"}).encode(), 422),
+            (own, b'{"path": "big.toml", "pad": "' + b"x" * (9 * 2**20) + b'"}', 413),
+        ]
+        for headers, data, status in attacks:
+            r = _raw(url, "POST", "/api/save", data, headers)
+            assert r.status_code == status, (headers, data[:60], r.status_code, r.text[:200])
+        assert _raw(url, "GET", "/api/mission", headers={"Host": host}).status_code == 403  # no token
+        assert _raw(url, "GET", "/api/mission", headers={**own, "Host": "localhost.evil:1"}).status_code == 403
+        export = json.dumps({"routes": [], "origin": [47, 8, 0], "folder": "/tmp/AutoLoad"}).encode()
+        assert _raw(url, "POST", "/api/export", export, own).status_code == 422
+        experiment = json.dumps({"name": "../x"}).encode()
+        assert _raw(url, "POST", "/api/experiment", experiment, own).status_code == 422
+        assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == []  # nothing written anywhere
+        r = _raw(url, "POST", "/api/save", body, own)  # the page's own request
+        assert r.status_code == 200 and (planner.folder / "ok.toml").is_file()
+        assert _raw(url, "POST", "/api/save", body, own).json()["error"]["field"] == "overwrite"
+        r = _raw(url, "POST", "/api/save", json.dumps({"path": "ok.toml", "overwrite": True}).encode(), own)
+        assert r.status_code == 200
+        assert _raw(url, "GET", "/favicon.ico", headers={"Host": host}).status_code == 200
     finally:
         srv.should_exit = True
         thread.join(10)

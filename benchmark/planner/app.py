@@ -9,12 +9,22 @@ real obstacle-avoiding path of every leg.
 API (JSON): GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
 /api/jobs/{id}/cancel, POST /api/front, POST /api/fleet, POST /api/save, POST /api/export, POST
 /api/experiment. Errors are {"error": {"field", "reason"}} with status 422, the CLI's one-line errors.
+
+Threat model: any page the user visits can send requests to 127.0.0.1. `Guard` answers only the
+planner's own page: the Host must be this server (127.0.0.1, localhost or [::1] at its port: a DNS
+rebinding name is refused), an Origin header must be that too, every /api/ request carries the per-run
+token that only the served page holds (a foreign page cannot read it, nor set the header without a CORS
+preflight, which is never granted), bodies are JSON (application/json: no "simple" cross-site POST) of
+at most MAX_BODY bytes with a Content-Length. Writes stay inside the planner's folder (`--workdir`),
+named by relative paths without "..", and never replace a file unless the page confirmed it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import json
+import secrets
 import tempfile
 import threading
 import time
@@ -22,15 +32,15 @@ import uuid
 from pathlib import Path
 
 from fastapi import FastAPI, Request
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import run_in_threadpool
 
 from solvers.errors import InputError
 from solvers.interface import OBJECTIVES
 from solvers.problem import Problem
 from solvers.registry import SOLVERS
 
-from .. import ROOT
 from ..geo.plans import export_plans, flown_paths
 from ..library.readers import read_instance
 from ..runner.worker import WorkerProcess
@@ -40,6 +50,75 @@ STATIC = Path(__file__).parent / "static"
 FRONT_TASKS = 16  # the exact dp front up to this many tasks (well under a second), else the aco-ls archive
 MAX_BUDGET = 600.0
 GRACE = 10.0  # seconds past a job's budget before its worker is killed
+MAX_BODY = 8 * 2**20  # bytes of one request body (a 100,000-waypoint mission is ~5 MB)
+TOKEN_HEADER = "x-uavbench-token"
+LOCAL = ("127.0.0.1", "localhost", "[::1]")
+
+
+class Guard:
+    """ASGI middleware: refuse every request that is not from the planner's own page (the module's
+    threat model), before the app sees it: 403 (Host, Origin, token), 415 (not JSON), 411 (no
+    Content-Length), 413 (too large)."""
+
+    def __init__(self, app, token: str, port: int | None):
+        self.app, self.token = app, token
+        self.hosts = {f"{h}:{port}" if port else h for h in LOCAL}
+
+    def refusal(self, scope) -> tuple[int, str] | None:
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        if headers.get("host", "").lower() not in self.hosts:
+            return 403, "this server answers only as " + " or ".join(sorted(self.hosts))
+        origin = headers.get("origin")
+        if origin is not None and origin.lower() not in {f"http://{h}" for h in self.hosts}:
+            return 403, f"requests from {origin[:80]} are refused"
+        if scope["path"].startswith("/api/") and not secrets.compare_digest(
+            headers.get(TOKEN_HEADER, "").encode(), self.token.encode()
+        ):
+            return 403, "the planner's token is missing or wrong (open the page the server printed)"
+        if scope["method"] in ("POST", "PUT", "PATCH", "DELETE"):
+            kind = headers.get("content-type", "").split(";")[0].strip().lower()
+            if kind != "application/json" and (headers.get("content-length", "0") != "0" or kind):
+                return 415, "request bodies are application/json"
+            length = headers.get("content-length")
+            if length is None or not length.isdigit():
+                return 411, "a Content-Length is needed"
+            if int(length) > MAX_BODY:
+                return 413, f"bodies of at most {MAX_BODY} bytes"
+        return None
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and (refused := self.refusal(scope)) is not None:
+            status, reason = refused
+            body = json.dumps({"error": {"source": "request", "field": "", "reason": reason,
+                                         "message": f"request: {reason}"}}).encode()  # fmt: skip
+            await send({"type": "http.response.start", "status": status,
+                        "headers": [(b"content-type", b"application/json"),
+                                    (b"content-length", str(len(body)).encode())]})  # fmt: skip
+            await send({"type": "http.response.body", "body": body})
+            return
+        await self.app(scope, receive, send)
+
+
+def inside(folder: Path, name, field: str, suffix: str | None = None) -> Path:
+    """`name` (from the page) as a path inside `folder`: relative, no "..", optionally with `suffix`."""
+    if not isinstance(name, str) or not name.strip():
+        raise InputError("request", field, "a relative path inside the planner's folder is needed")
+    path = Path(name)
+    if path.is_absolute() or name.startswith(("/", "\\")) or ".." in path.parts or ":" in name:
+        raise InputError("request", field, f"{name!r}: only relative paths inside {folder}, without ..")
+    if suffix is not None and path.suffix != suffix:
+        raise InputError("request", field, f"{name!r}: a {suffix} file is needed")
+    full = (folder / path).resolve()
+    if not full.is_relative_to(folder.resolve()):
+        raise InputError("request", field, f"{name!r} leads outside {folder}")
+    return full
+
+
+def _fresh(path: Path, body: dict) -> Path:
+    """Refuse to replace an existing file (or fill a non-empty folder) unless the page confirmed it."""
+    if body.get("overwrite") is not True and path.exists() and (path.is_file() or any(path.iterdir())):
+        raise InputError("request", "overwrite", f"{path} exists: confirm to replace it")
+    return path
 
 
 class _Job:
@@ -62,6 +141,7 @@ class Planner:
         self.jobs: dict[str, _Job] = {}
         self.current: _Job | None = None
         self.tmp = tempfile.TemporaryDirectory(prefix="uavbench-plan-")
+        self.token = secrets.token_urlsafe(32)  # only the served page holds it
 
     # ------------------------------------------------------------ jobs in the worker
 
@@ -223,7 +303,9 @@ def _solver_spec(body: dict, mission: dict) -> dict:
     }
 
 
-def create_app(planner: Planner | None = None) -> FastAPI:
+def create_app(planner: Planner | None = None, port: int | None = None) -> FastAPI:
+    """The app behind `Guard`: Host must be 127.0.0.1, localhost or [::1] at `port` (None: without a
+    port, as a test client sends it)."""
     planner = planner or Planner()
 
     @contextlib.asynccontextmanager
@@ -233,6 +315,7 @@ def create_app(planner: Planner | None = None) -> FastAPI:
 
     app = FastAPI(title="uavbench planner", lifespan=lifespan)
     app.state.planner = planner
+    app.add_middleware(Guard, token=planner.token, port=port)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.exception_handler(InputError)
@@ -250,9 +333,15 @@ def create_app(planner: Planner | None = None) -> FastAPI:
             status_code=422,
         )
 
+    page = (STATIC / "index.html").read_text().replace("@TOKEN@", planner.token)
+
     @app.get("/")
     def index():
-        return FileResponse(STATIC / "index.html")
+        return HTMLResponse(page, headers={"Cache-Control": "no-store"})
+
+    @app.get("/favicon.ico")
+    def favicon():
+        return FileResponse(STATIC / "favicon.svg", media_type="image/svg+xml")
 
     @app.get("/api/mission")
     def get_mission():
@@ -264,7 +353,7 @@ def create_app(planner: Planner | None = None) -> FastAPI:
         if not isinstance(body, dict):
             raise InputError("request", "mission", "expected a JSON object")
         planner.mission = copy.deepcopy(body)  # kept even when invalid: nothing the user drew is lost
-        problem = missions.check(planner.mission)
+        problem = await run_in_threadpool(missions.check, planner.mission)  # off the event loop
         return {
             "ok": True,
             "summary": f"{problem.n} waypoints, {len(problem.instance.obstacles)} obstacles, "
@@ -274,25 +363,27 @@ def create_app(planner: Planner | None = None) -> FastAPI:
     @app.post("/api/solve")
     async def solve(request: Request):
         spec = _solver_spec(await _json(request), planner.mission)
-        return {"job": planner.start("solve", [spec]).id}
+        return {"job": (await run_in_threadpool(planner.start, "solve", [spec])).id}
 
     @app.post("/api/front")
     async def front(request: Request):
         body = await _json(request)
-        problem = missions.check(planner.mission)
+        problem = await run_in_threadpool(missions.check, planner.mission)
         n_uavs = _solver_spec(body, planner.mission)["n_uavs"]
         if len(problem.tasks) <= FRONT_TASKS:
             spec = {"solver": "dp", "objective": "pareto", "n_uavs": n_uavs, "time_limit": 30.0}
         else:
             spec = {"solver": "aco-ls", "objective": "max", "n_uavs": n_uavs, "time_limit": 5.0}
-        return {"job": planner.start("front", [spec]).id, "exact": spec["solver"] == "dp"}
+        job = await run_in_threadpool(planner.start, "front", [spec])
+        return {"job": job.id, "exact": spec["solver"] == "dp"}
 
     @app.post("/api/fleet")
     async def fleet(request: Request):
         body = await _json(request)
         spec = _solver_spec(body, planner.mission)
         top = _number(body, "max_uavs", 6, int, 1, 50)
-        return {"job": planner.start("fleet", [{**spec, "n_uavs": k} for k in range(1, top + 1)]).id}
+        specs = [{**spec, "n_uavs": k} for k in range(1, top + 1)]
+        return {"job": (await run_in_threadpool(planner.start, "fleet", specs)).id}
 
     @app.get("/api/jobs/{job_id}")
     def job(job_id: str):
@@ -339,41 +430,38 @@ def create_app(planner: Planner | None = None) -> FastAPI:
     @app.post("/api/save")
     async def save(request: Request):
         body = await _json(request)
-        path = Path(body.get("path") or f"{planner.mission.get('name', 'mission')}.toml")
-        path = path if path.is_absolute() else planner.folder / path
-        return {"path": str(missions.save(planner.mission, path)), "toml": missions.to_toml(planner.mission)}
+        name = body.get("path") or f"{planner.mission.get('name') or 'mission'}.toml"
+        path = _fresh(inside(planner.folder, name, "path", ".toml"), body)
+        saved = await run_in_threadpool(missions.save, planner.mission, path)
+        return {"path": str(saved), "toml": missions.to_toml(planner.mission)}
 
     @app.post("/api/export")
     async def export(request: Request):
         body = await _json(request)
-        problem = missions.check(planner.mission)
+        problem = await run_in_threadpool(missions.check, planner.mission)
         try:
             routes = problem.from_ids(body.get("routes") or [])
         except (KeyError, TypeError):
             raise InputError("request", "routes", "routes of the mission's waypoint ids expected") from None
-        folder = Path(body.get("folder") or "plans")
-        folder = folder if folder.is_absolute() else planner.folder / folder
+        folder = _fresh(inside(planner.folder, body.get("folder") or "plans", "folder"), body)
         origin = tuple(body["origin"]) if body.get("origin") else planner.origin
-        files = export_plans(problem, routes, folder, origin)
+        files = await run_in_threadpool(export_plans, problem, routes, folder, origin)
         return {"files": [str(f) for f in files]}
 
     @app.post("/api/experiment")
     async def experiment(request: Request):
         body = await _json(request)
         name = body.get("name") or planner.mission.get("name") or "mission"
-        if not name.replace("-", "").replace("_", "").isalnum():
+        if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
             raise InputError("request", "name", f"{name!r}: letters, digits, - and _ only")
-        root = Path(body.get("root") or ROOT)
-        folder = root / "instances" / "planner"
-        folder.mkdir(parents=True, exist_ok=True)
-        inst = missions.save(planner.mission, folder / f"{name}.toml")
-        exp = root / "benchmark" / "experiments" / f"{name}.toml"
-        exp.parent.mkdir(parents=True, exist_ok=True)
+        inst = _fresh(inside(planner.folder, f"{name}.toml", "name"), body)
+        exp = _fresh(inside(planner.folder, f"{name}-experiment.toml", "name"), body)
+        await run_in_threadpool(missions.save, planner.mission, inst)
         exp.write_text(
-            f'name = "{name}"\n[[group]]\ninstances = ["instances/planner/{name}.toml"]\n'
+            f'name = "{name}"\n[[group]]\ninstances = [{json.dumps(str(inst))}]\n'
             'solvers = [{ name = "aco" }, { name = "aco-ls" }, { name = "ortools", time_limit = 5.0 }]\n'
         )
-        return {"instance": str(inst), "experiment": str(exp), "run": f"uavbench bench {name}"}
+        return {"instance": str(inst), "experiment": str(exp), "run": f"uavbench bench {exp}"}
 
     return app
 
@@ -381,5 +469,5 @@ def create_app(planner: Planner | None = None) -> FastAPI:
 async def _json(request: Request):
     try:
         return await request.json()
-    except ValueError:
-        raise InputError("request", "body", "not JSON") from None
+    except (ValueError, RecursionError):
+        raise InputError("request", "body", "not JSON (or nested too deep)") from None

@@ -42,8 +42,12 @@ function missionPoints() {
 }
 const tool = () => document.querySelector("input[name=tool]:checked").value;
 
+// the per-run token the server put in this page: every API request carries it (README, "The planner")
+const HEADERS = { "Content-Type": "application/json",
+                  "X-Uavbench-Token": document.querySelector("meta[name=uavbench-token]").content };
+
 async function api(method, path, body) {
-  const res = await fetch(path, { method, headers: { "Content-Type": "application/json" },
+  const res = await fetch(path, { method, headers: HEADERS,
                                   body: body === undefined ? undefined : JSON.stringify(body) });
   const data = await res.json();
   if (!res.ok) throw data.error || { message: res.statusText };
@@ -273,7 +277,11 @@ async function keep(path, body) {
   try {
     const r = await api("POST", path, body);
     $("keep").textContent = r.path ? `saved ${r.path}` : r.files ? `exported ${r.files.length} files` : `wrote ${r.instance}; run: ${r.run}`;
-  } catch (err) { $("keep-error").textContent = (err.field ? err.field + ": " : "") + (err.reason || err.message); }
+  } catch (err) {
+    // the server replaces nothing unless asked: ask the user, then send the same request with overwrite
+    if (err.field === "overwrite" && !body.overwrite && window.confirm(err.reason)) return keep(path, { ...body, overwrite: true });
+    $("keep-error").textContent = (err.field ? err.field + ": " : "") + (err.reason || err.message);
+  }
 }
 $("save").onclick = () => keep("/api/save", { path: $("save-path").value || undefined });
 $("export").onclick = () => {
@@ -282,7 +290,9 @@ $("export").onclick = () => {
 };
 $("experiment").onclick = () => keep("/api/experiment", { name: mission.name });
 for (const id of ["name", "sizes", "speed", "model", "resolution", "clearance", "bounds"]) $(id).onchange = () => { edited(); fit(); };
-window.addEventListener("beforeunload", () => { if (currentJob) navigator.sendBeacon(`/api/jobs/${currentJob}/cancel`); });
+window.addEventListener("beforeunload", () => {
+  if (currentJob) fetch(`/api/jobs/${currentJob}/cancel`, { method: "POST", headers: HEADERS, body: "{}", keepalive: true });
+});
 
 (async () => {
   const r = await api("GET", "/api/mission");
