@@ -416,7 +416,8 @@ def test_the_server_takes_orders_only_from_its_own_page(tmp_path):
             r = _raw(url, "POST", "/api/save", data, headers)
             assert r.status_code == status, (headers, data[:60], r.status_code, r.text[:200])
         assert _raw(url, "GET", "/api/mission", headers={"Host": host}).status_code == 403  # no token
-        assert _raw(url, "GET", "/api/mission", headers={**own, "Host": "localhost.evil:1"}).status_code == 403
+        rebound = {**own, "Host": "localhost.evil:1"}
+        assert _raw(url, "GET", "/api/mission", headers=rebound).status_code == 403
         export = json.dumps({"routes": [], "origin": [47, 8, 0], "folder": "/tmp/AutoLoad"}).encode()
         assert _raw(url, "POST", "/api/export", export, own).status_code == 422
         experiment = json.dumps({"name": "../x"}).encode()
