@@ -287,7 +287,7 @@ def cmd_bound(args) -> int:
             found = get_solver(solver).solve(problem, args.uavs, "max", Budget(time_limit=args.solver_time))
             report = validate(problem, found.routes, args.uavs)
             upper = report.f2 if report.valid else None
-        if upper is not None and upper < problem.round_trip * (1 - 1e-9):
+        if upper is not None and upper < problem.round_trip * (1 - 1e-6):  # 1e-6: a printed value's rounding
             raise InputError(  # only --upper can be below it: a solver's valid f2 never is
                 "--upper",
                 "upper",
