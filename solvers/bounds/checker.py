@@ -2,7 +2,8 @@
 
 It reads the problem (matrix, depots, tasks, the flight-limit distance) and the certificate's JSON, and
 shares no code with what wrote the certificate (`solvers.bounds.pricing`, `.certificate`, `.master`):
-plain Python integers and fractions, no numpy arithmetic, no numba. Slow on purpose where it buys clarity.
+plain Python integers and fractions, no numba, numpy only for one table of integer minima whose range it
+checks first (rule 2). Slow on purpose where it buys clarity.
 
 The claim. Take any solution with f2 <= T. Its N_v routes (an idle UAV flies start -> end) visit every task
 exactly once (eqs. 4, 5, 8), each no longer than T' = min(T, the flight-limit distance), so f1 <= N_v T.
@@ -33,11 +34,10 @@ each one once. Two rules drop labels; each drops one that cannot hold a cheaper 
    added are equal and u_A <= u_B, so every closing of B within R units is one of A.
 2. The bound. A label whose reduced cost plus a lower bound on every completion from j within the R - u
    units left reaches the best closed value found (or the cutoff): no completion of it can be cheaper.
-   The completion bound is a Lagrangian relaxation of the resource: for lam = a / b >= 0, any walk j -> end
-   of resource <= rho has sum(c - pi) >= D_lam(j) - lam rho, where D_lam is the least walk cost from j to
-   the end with edge weights c + lam r - pi(head) (a shortest path with no constraint; it is used only
-   when Bellman-Ford converges, i.e. no negative cycle); and a walk that cannot reach the end within
-   rho units has no completion at all (the least resource to the end, by Dijkstra on r >= 0).
+   The bound (`_completion_bounds`) is the least reduced cost of a walk j -> ... -> end without 2-cycles,
+   within those units, whose first step is not p (the end counts as a step): every completion of the
+   label is such a walk (it avoids F, which holds p, and never goes back where it just came from), its
+   own closing j -> end included. Both rules are also applied to a label as it is made.
 The minimum also covers the idle route (start -> end), priced c(s, e).
 
 Judged: the claim holds iff L(pi) > N_v T, that is N_v (min reduced cost) > N_v T unit - sum(pi). It
