@@ -94,6 +94,16 @@ def _folder(text: str) -> str:
     return text
 
 
+def _scheduler(text: str) -> str:
+    """A Dask scheduler address: [tcp:// or tls://]HOST:PORT."""
+    import re
+
+    match = re.fullmatch(r"(?:(?:tcp|tls)://)?([A-Za-z0-9.\-]+|\[[0-9A-Fa-f:]+\]):(\d{1,5})", text)
+    if match is None or not 0 < int(match.group(2)) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r}: a scheduler address tcp://HOST:PORT is needed")
+    return text
+
+
 def _output_file(*suffixes: str):
     """A file to write: its folder must exist (checked before any work), its suffix one of `suffixes`."""
 
@@ -351,6 +361,9 @@ def cmd_quality(args) -> int:
 def cmd_bench(args) -> int:
     from .runner.run import run
     from .runner.summary import print_summary
+
+    if args.scheduler is not None and args.executor != "dask":
+        raise InputError("--scheduler", "", "a Dask scheduler is used only with --executor dask")
 
     name, db = run(
         args.experiment,
@@ -641,7 +654,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-j", "--jobs", type=_positive(int), help="jobs at a time (default: all cores)")
     c.add_argument("--executor", choices=("local", "dask"), default="local")
     c.add_argument(
-        "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (with --executor dask)"
+        "--scheduler",
+        type=_scheduler,
+        metavar="tcp://HOST:PORT",
+        help="an existing Dask scheduler (with --executor dask)",
     )
     c.add_argument("--force", action="store_true", help="rerun jobs already stored")
     c.add_argument("--results", metavar="DIR", help="results folder (default: results/ or $UAVBENCH_RESULTS)")

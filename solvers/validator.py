@@ -102,11 +102,15 @@ def validate(
         rep.violations.append(f"eq. 9: f1 = {rep.f1:.6g} < lambda f2 = {n_uavs / 2 * rep.f2:.6g}")
     limit = problem.max_route_length
     if limit is not None:
+        fleet = problem.instance.fleet
+        limits = (
+            [f"max_flight_time {fleet.max_flight_time:g} s"] if fleet.max_flight_time is not None else []
+        ) + ([f"the battery ({fleet.battery:g} Wh)"] if fleet.battery is not None else [])
         for u, length in enumerate(rep.route_lengths, 1):
             if length > limit * (1 + REL_TOL):
                 rep.violations.append(
-                    f"UAV {u}: flight time {length / problem.speed:.6g} s exceeds "
-                    f"max_flight_time {problem.instance.fleet.max_flight_time:g} s"
+                    f"UAV {u}: flight time {length / problem.speed:.6g} s ({length:.6g} m) exceeds "
+                    f"{' or '.join(limits)}: at most {limit:.6g} m"
                 )
     _claims(rep, claimed_f1, claimed_f2)
     return rep

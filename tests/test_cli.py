@@ -153,3 +153,22 @@ def test_a_mission_with_nothing_to_visit_is_solved_trivially(solver, tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["status"] == "optimal" and out["f1"] == 0 and out["routes"] == [[7, 7]] * 3
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["bench", "quick", "--scheduler", "tcp://127.0.0.1:8786"], "only with --executor dask"),
+        (["bench", "quick", "--executor", "dask", "--scheduler", "not an address"], "tcp://HOST:PORT"),
+        (["bench", "quick", "--executor", "dask", "--scheduler", "tcp://host:99999"], "tcp://HOST:PORT"),
+    ],
+)
+def test_a_scheduler_option_that_cannot_work_is_one_line_and_exit_2(argv, says, capsys):
+    from benchmark.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as e:  # argparse's own error for an option of the wrong form
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and says in err and "Traceback" not in err

@@ -156,3 +156,14 @@ def test_statuses_under_a_limit_no_solver_can_meet(problem, name):
     unreachable = _limited(problem, 0.9 * trip / problem.speed)
     r = get_solver(name).solve(unreachable, 2, "max", Budget(time_limit=2, iterations=20), seed=1)
     assert r.status == "infeasible" and "round trip alone" in r.info["reason"] and not r.routes
+
+
+def test_a_battery_only_limit_is_named_in_the_violation(problem):
+    """No max_flight_time, only a battery: the violation names the battery and the distance it allows."""
+    inst = problem.instance
+    lazy = [[problem.start, *problem.tasks, problem.end]] + [[problem.start, problem.end]] * 3
+    length = problem.route_length(lazy[0])
+    battery = inst.fleet.airframe.power(inst.fleet.speed) * length / inst.fleet.speed / 3600 * 0.9
+    limited = Problem(replace(inst, fleet=replace(inst.fleet, battery=battery)), problem.costs)
+    violations = validate(limited, lazy, 4).violations
+    assert any("exceeds the battery" in v and "at most" in v for v in violations), violations
