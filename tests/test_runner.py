@@ -12,6 +12,7 @@ from conftest import ROOT, SEED, run_cli
 
 FAULTY = "test-crash=tests.faulty_solvers:Crash,test-hang=tests.faulty_solvers:Hang"
 
+GRID = "[" + ", ".join(f"{k / 1000:g}" for k in range(1000)) + "]"
 SMALL_EXPERIMENT = """
 name = "{name}"
 seed = 5
@@ -205,6 +206,16 @@ solvers = [{{ name = "greedy" }}]
             "expands to over 100000 jobs",
         ),
         (lambda t: t.replace("grace = 60.0", "grace = inf"), "grace: input should be a finite number"),
+        (  # a grid of 10^6 points: refused before a solver is built per point
+            lambda t: t.replace(
+                "iterations = 100", f"iterations = 100, params = {{ q0 = {GRID}, q1 = {GRID} }}"
+            ),
+            "group[0].solvers[0]: the experiment expands to over 100000 jobs",
+        ),
+        (  # the error names the solver whose jobs cross the cap (aco-ls after aco's), not the group's last
+            lambda t: t.replace('{ name = "aco", repetitions = 2,', '{ name = "aco", repetitions = 99999,'),
+            "group[0].solvers[1]: the experiment expands to over 100000 jobs",
+        ),
     ],
 )
 def test_bad_experiment_files_fail_before_any_job(tmp_path, edit, expected):

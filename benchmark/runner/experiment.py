@@ -12,6 +12,7 @@ import glob
 import hashlib
 import itertools
 import json
+import math
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -144,6 +145,10 @@ def derive_seed(*parts) -> int:
     return int.from_bytes(hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).digest()[:4], "little")
 
 
+def _grid_size(params: dict) -> int:
+    return math.prod(len(v) if isinstance(v, list) else 1 for v in params.values())
+
+
 def _grid(params: dict) -> list[dict]:
     keys = sorted(params)
     values = [v if isinstance(v, list) else [v] for v in (params[k] for k in keys)]
@@ -174,6 +179,9 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                 raise InputError(src, f"group[{g}].instances[{i}]", f"{pattern!r} matches no file")
             files += hits
         for s, sol in enumerate(group.solvers):
+            if _grid_size(sol.params) * sol.repetitions > MAX_JOBS:  # before a solver is built per point
+                too_many = f"the experiment expands to over {MAX_JOBS} jobs"
+                raise InputError(src, f"group[{g}].solvers[{s}]", too_many)
             for grid in _grid(sol.params):
                 try:
                     get_solver(sol.name, **grid)
@@ -196,7 +204,8 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
             for model in group.models or [inst.model]:
                 if model not in MODELS:
                     raise InputError(src, f"group[{g}].models", f"unknown model {model!r}")
-                for m, sol in itertools.product(group.fleet or inst.fleet.sizes, group.solvers):
+                fleets = group.fleet or inst.fleet.sizes
+                for m, (s, sol) in itertools.product(fleets, enumerate(group.solvers)):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:
                         continue
                     for objective, grid in itertools.product(
