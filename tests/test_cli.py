@@ -172,3 +172,16 @@ def test_a_scheduler_option_that_cannot_work_is_one_line_and_exit_2(argv, says, 
         code = e.code
     err = capsys.readouterr().err
     assert code == 2 and says in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("command", [["solve", "--solver", "greedy"], ["costs"], ["bound"]])
+def test_a_dynamic_mission_under_another_model_is_refused_the_same_way_everywhere(command, capsys):
+    """`--model visibility` on a dynamic mission: the reader's "dynamic needs grid" rule, one line, exit 2."""
+    from benchmark.cli import main
+
+    argv = [command[0], "instances/dynamic/dyn-n10-s2.toml", *command[1:], "--model", "visibility"]
+    if command[0] in ("solve", "bound"):
+        argv += ["--uavs", "2"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "map.model: dynamic obstacles need the grid model" in err, err

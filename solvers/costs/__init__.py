@@ -76,6 +76,8 @@ def cache_dir() -> Path:
 def load_costs(instance: Instance, model: str | None = None, cache: bool = True, **params) -> CostModel:
     """The cost model `model` (default: the instance's own) for `instance`, cached on disk."""
     cls = model_class(model or instance.model)
+    if instance.is_dynamic and cls.name != "grid":  # the reader's rule, whichever way the model is chosen
+        raise InputError(instance.path, "map.model", f"dynamic obstacles need the grid model, not {cls.name}")
     check_memory(
         cls.memory(instance, **params),
         instance.path,
