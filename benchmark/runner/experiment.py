@@ -204,6 +204,8 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
             for model in group.models or [inst.model]:
                 if model not in MODELS:
                     raise InputError(src, f"group[{g}].models", f"unknown model {model!r}")
+                if inst.is_dynamic and model != "grid":
+                    raise InputError(src, f"group[{g}].models", f"{rel} has dynamic obstacles: grid only")
                 fleets = group.fleet or inst.fleet.sizes
                 for m, (s, sol) in itertools.product(fleets, enumerate(group.solvers)):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:
