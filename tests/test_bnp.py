@@ -39,7 +39,7 @@ def test_obstacle_maps_from_a_greedy_start(n_waypoints, seed, closed):
     p = generated_problem(n_waypoints, seed, closed)
     for n_uavs in (2, 3):
         optimum = get_solver("dp").solve(p, n_uavs, "max").f2
-        # 180 s: it stops once proven (~35 s alone for 14-2-True since the pricing fix; 60 s ran out under load)
+        # 180 s: it stops once proven (14-2-True: ~35 s alone since the pricing fix; 60 s ran out under load)
         r = get_solver("bnp", warm_start="greedy").solve(p, n_uavs, "max", Budget(time_limit=180))
         check_proven(p, n_uavs, r, optimum)
 

@@ -185,3 +185,16 @@ def test_a_dynamic_mission_under_another_model_is_refused_the_same_way_everywher
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "map.model: dynamic obstacles need the grid model" in err, err
+
+
+def test_another_origin_for_a_geographic_mission_is_refused_and_nothing_is_written(tmp_path, capsys):
+    """`--origin 0,0` on a mission that has its own home would move every waypoint: one line, exit 2."""
+    from benchmark.cli import main
+
+    out = tmp_path / "plans"
+    argv = ["solve", "instances/geo/powerline.geojson", "--solver", "greedy", "--uavs", "2"]
+    assert main([*argv, "--export", str(out), "--origin", "0,0", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--origin: origin: the mission is geographic" in err
+    assert not out.exists() or not any(out.iterdir())
+    assert main([*argv, "--export", str(out), "--json"]) == 0  # its own home: fine

@@ -118,6 +118,10 @@ def export_plans(
     """Write every file of the module docstring into `folder` (made if missing), read the plans back with
     `check_plans` (a failure is an InputError) and return the files' paths."""
     inst = problem.instance
+    if origin is not None and inst.origin is not None and tuple(origin[:2]) != tuple(inst.origin[:2]):
+        raise InputError("--origin", "origin", f"the mission is geographic, with its home at "
+                         f"{inst.origin[0]:.7f}, {inst.origin[1]:.7f}: another origin would move every "
+                         "waypoint (leave --origin out)")  # fmt: skip
     origin = origin or inst.origin
     if origin is None:
         raise InputError(
