@@ -432,3 +432,16 @@ def test_planner_keeps_dynamic_obstacles_battery_and_airframe(tmp_path):
     back = read_instance(saved)
     assert back.content_hash() == inst.content_hash() and len(back.dynamic) == len(inst.dynamic)
     assert back.fleet.battery == 3.0 and back.fleet.airframe == Airframe(W=25.0)
+
+
+@pytest.mark.parametrize("text, field", [("track = [[0, 0, 0], [5, 1, 0]]", "obstacles[0].track"),
+                                         ("active = [[0, 5]]", "obstacles[0].active")])  # fmt: skip
+def test_a_dynamic_obstacle_off_the_grid_model_is_named_by_what_makes_it_dynamic(tmp_path, text, field):
+    from solvers.errors import InputError
+
+    f = tmp_path / "bad.toml"
+    body = _three_waypoints(f"{{ points = [[9, 4], [11, 4], [11, 6], [9, 6]], {text} }}")
+    f.write_text(body.replace('model = "grid"', 'model = "visibility"'))
+    with pytest.raises(InputError) as e:
+        read_instance(f)
+    assert e.value.field == field and "need the grid model" in str(e.value)

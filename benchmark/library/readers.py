@@ -271,7 +271,9 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
     timed = {i: _schedule(o, g, i, src) for i, (o, g) in enumerate(zip(spec.obstacles, geoms))}
     timed = {i: d for i, d in timed.items() if d is not None}
     if timed and m.model != "grid":
-        _fail(src, f"obstacles[{min(timed)}].active", "dynamic obstacles need the grid model (map.model)")
+        first = min(timed)
+        field = "active" if spec.obstacles[first].active is not None else "track"  # what made it dynamic
+        _fail(src, f"obstacles[{first}].{field}", "dynamic obstacles need the grid model (map.model)")
     geoms_static = [g for i, g in enumerate(geoms) if i not in timed]
     _check_waypoints(src, ids, xy, m.bounds, geoms_static, m.clearance)
     for i, d in timed.items():  # a waypoint must be clear at all times: a UAV can always hover there
