@@ -19,7 +19,6 @@ independent checker, which recomputes everything itself.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, replace
@@ -67,7 +66,8 @@ class Certificate:
 
 
 def matrix_hash(problem: Problem) -> str:
-    return hashlib.sha256(np.ascontiguousarray(problem.matrix, dtype=np.float64).tobytes()).hexdigest()
+    """The certificate's `matrix` field: the checker's own digest of the cost matrix."""
+    return checker.matrix_digest(problem.matrix)
 
 
 def route_limit(problem: Problem, bound: Fraction) -> Fraction:

@@ -326,7 +326,7 @@ def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate"
             kept[j][forbidden] = v
             if hopeless(j, pred, u, v):
                 continue
-            if u + d.re[j] <= units and v + d.ce[j] < bar:
+            if d.re[j] is not None and u + d.re[j] <= units and v + d.ce[j] < bar:
                 bar, best_route = v + d.ce[j], label
             for k in range(m):
                 if (forbidden >> k) & 1 or d.r[j][k] is None or u + d.r[j][k] > units:
