@@ -43,6 +43,8 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
     """Earliest arrival at node `goal` from node `s` at time t0, and the goal's state (-1: none)."""
     nx = free.shape[1]
     n = nx * ny
+    if not (0 <= s < n and 0 <= goal < n):  # never index with a node the caller did not check
+        return INF, -1
     gi, gj = goal // ny, goal % ny
     start = -1
     for k in range(node_ptr[s], node_ptr[s + 1]):
