@@ -34,39 +34,30 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _positive(kind, most: float = float("inf")):
+def _number(kind, least: float, most: float, open_below: bool = False):
+    """An option's value of `kind` in [least, most] ((least, most] if `open_below`): every numeric option
+    is bounded on both sides, so no typo reaches arithmetic that overflows or work that never ends."""
+    noun = "an integer" if kind is int else "a number"
+
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-        if value > most:
-            raise argparse.ArgumentTypeError(f"must be at most {most:g}, got {text}")
+            raise argparse.ArgumentTypeError(f"not {noun}: {text!r}") from None
+        if value != value or (value <= least if open_below else value < least) or value > most:
+            side = "(" if open_below else "["
+            raise argparse.ArgumentTypeError(f"must lie in {side}{least:g}, {most:g}], got {text}")
         return value
 
     return parse
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
-    return value
+def _positive(kind, most: float):
+    return _number(kind, 0, most, open_below=True)
 
 
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
+def _nonnegative(kind, most: float):
+    return _number(kind, 0, most)
 
 
 def _origin(text: str) -> tuple[float, float, float]:
@@ -540,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)"
     )
     c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
-    c.add_argument("--seed", type=_nonnegative_int, default=0)
+    c.add_argument("--seed", type=_nonnegative(int, 2**63 - 1), default=0)
     c.add_argument(
         "--time-limit", type=_positive(float, MAX_SECONDS), metavar="T", help="wall-clock budget in seconds"
     )
@@ -573,7 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument(
         "--margin",
-        type=_nonnegative_float,
+        type=_nonnegative(float, 1e5),
         default=0.0,
         metavar="M",
         help="--export: paths M m off obstacles",
@@ -594,7 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-limit", type=_positive(float, MAX_SECONDS), default=120.0, metavar="T", help="seconds (120)"
     )
     c.add_argument(
-        "--upper", type=_positive(float), metavar="F2", help="a known solution's f2 (else --solver's)"
+        "--upper", type=_positive(float, 1e12), metavar="F2", help="a known solution's f2 (else --solver's)"
     )
     c.add_argument("--solver", default="aco-ls", help="heuristic for the upper value (default: aco-ls)")
     c.add_argument("--solver-time", type=_positive(float, MAX_SECONDS), default=5.0, metavar="T")
@@ -612,17 +603,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(run=cmd_bound)
 
     c = sub.add_parser("perf", help="performance benchmarks (what `make perf` runs)")
-    c.add_argument("--repeats", type=_positive(int), default=5, help="runs per figure; medians are reported")
+    c.add_argument(
+        "--repeats", type=_positive(int, 1000), default=5, help="runs per figure; medians are reported"
+    )
     c.add_argument(
         "--exact-limit",
-        type=_positive(float),
+        type=_positive(float, MAX_SECONDS),
         default=60.0,
         metavar="T",
         help="seconds per solve in the exact-frontier table (default 60)",
     )
     c.add_argument(
         "--exact-instances",
-        type=_positive(int),
+        type=_positive(int, 1000),
         default=5,
         metavar="K",
         help="random instances per size in the exact-frontier table; medians are reported (default 5)",
@@ -640,7 +633,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--time-limit", type=_positive(float, MAX_SECONDS), default=10.0, metavar="T", help="seconds a run"
     )
-    c.add_argument("-j", "--jobs", type=_positive(int), default=2, help="parallel processes (default 2)")
+    c.add_argument(
+        "-j", "--jobs", type=_positive(int, 1024), default=2, help="parallel processes (default 2)"
+    )
     c.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE", help="solver parameter")
     c.set_defaults(run=cmd_quality)
 
@@ -651,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="default",
         help="experiment name in benchmark/experiments/ or a TOML file (default: default)",
     )
-    c.add_argument("-j", "--jobs", type=_positive(int), help="jobs at a time (default: all cores)")
+    c.add_argument("-j", "--jobs", type=_positive(int, 1024), help="jobs at a time (default: all cores)")
     c.add_argument("--executor", choices=("local", "dask"), default="local")
     c.add_argument(
         "--scheduler",
@@ -688,7 +683,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--objective", choices=OBJECTIVES, help="also the order: the least f2 (max) or f1 (sum)")
     c.add_argument("--origin", type=_origin, metavar="LAT,LON[,ALT]", help="origin of a metric mission")
     c.add_argument(
-        "--margin", type=_nonnegative_float, default=0.0, metavar="M", help="paths M m off obstacles"
+        "--margin", type=_nonnegative(float, 1e5), default=0.0, metavar="M", help="paths M m off obstacles"
     )
     c.set_defaults(run=cmd_export_plan)
 
@@ -705,21 +700,29 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(run=cmd_plan)
 
     c = sub.add_parser("generate", help="write a seeded random mission (TOML) with every waypoint reachable")
-    c.add_argument("--waypoints", type=_positive(int), required=True, metavar="N")
+    c.add_argument("--waypoints", type=_positive(int, 20_000), required=True, metavar="N")
     c.add_argument(
-        "--obstacles", type=_nonnegative_int, default=0, metavar="K", help="walls and polygons, alternating"
+        "--obstacles",
+        type=_nonnegative(int, 1000),
+        default=0,
+        metavar="K",
+        help="walls and polygons, alternating",
     )
-    c.add_argument("--seed", type=_nonnegative_int, default=0)
+    c.add_argument("--seed", type=_nonnegative(int, 2**63 - 1), default=0)
     c.add_argument("--layout", choices=("uniform", "clustered"), default="uniform")
     c.add_argument("--map", type=_map_size, default=(100.0, 100.0), metavar="WxH", help="map size in metres")
     c.add_argument("--closed", action="store_true", help="end depot = start depot")
     c.add_argument("--fleet", type=_positive(int, MAX_UAVS), nargs="+", default=[2, 4], metavar="N_V")
     c.add_argument(
-        "--dynamic", type=_nonnegative_int, default=0, metavar="K", help="dynamic obstacles: blinking, moving"
+        "--dynamic",
+        type=_nonnegative(int, 1000),
+        default=0,
+        metavar="K",
+        help="dynamic obstacles: blinking, moving",
     )
     c.add_argument(
         "--gates",
-        type=_nonnegative_int,
+        type=_nonnegative(int, 1000),
         default=0,
         metavar="G",
         help="walls across the map, each with a door a dynamic obstacle shuts twice",
@@ -737,7 +740,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("scenario", help="the kit's scenario (.scen, its patch file beside it)")
     c.add_argument(
-        "--queries", type=_positive(int), default=None, metavar="N", help="only the first N queries"
+        "--queries", type=_positive(int, 10**9), default=None, metavar="N", help="only the first N queries"
     )
     c.set_defaults(run=cmd_gppc)
 

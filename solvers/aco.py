@@ -63,7 +63,7 @@ from numba import njit, objmode
 
 from .errors import InputError
 from .greedy import greedy_routes
-from .interface import Budget, Solver, SolveResult
+from .interface import Budget, Solver, SolveResult, check_param
 from .problem import Problem
 from .timed_search import descend
 
@@ -781,22 +781,14 @@ class AcoSolver(Solver):
         archive_size: int = 1000,
     ):
         self.params = {k: v for k, v in locals().items() if k != "self"}  # the arguments, by name
-        checks = [
-            ("n_groups", isinstance(n_groups, int) and n_groups >= 1, "must be an integer >= 1"),
-            ("q0", 0 <= q0 <= 1, "must lie in [0, 1]"),
-            ("q1", 0 <= q1 <= 1, "must lie in [0, 1]"),
-            ("q0", q0 + q1 <= 1, f"q0 + q1 must not exceed 1 (got {q0 + q1:g})"),
-            ("alpha1", alpha1 >= 0, "must not be negative"),
-            ("alpha2", alpha2 >= 0, "must not be negative"),
-            ("beta", beta >= 0, "must not be negative"),
-            ("p0", 0 <= p0 <= 1, "must lie in [0, 1]"),
-            ("rho", 0 <= rho <= 1, "must lie in [0, 1]"),
-            ("deposit_probability", 0 <= deposit_probability <= 1, "must lie in [0, 1]"),
-            ("archive_size", isinstance(archive_size, int) and archive_size >= 1, "must be an integer >= 1"),
-        ]
-        for field, ok, reason in checks:
-            if not ok:
-                raise InputError(self.name, field, f"{reason}, got {self.params[field]!r}")
+        check_param(self.name, "n_groups", n_groups, 1, 10_000, integer=True)
+        for field in ("q0", "q1", "p0", "rho", "deposit_probability"):
+            check_param(self.name, field, self.params[field], 0.0, 1.0)
+        if q0 + q1 > 1:
+            raise InputError(self.name, "q0", f"q0 + q1 must not exceed 1 (got {q0 + q1:g})")
+        for field in ("alpha1", "alpha2", "beta"):  # exponents of pheromone and heuristic
+            check_param(self.name, field, self.params[field], 0.0, 100.0)
+        check_param(self.name, "archive_size", archive_size, 1, 10**6, integer=True)
 
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator

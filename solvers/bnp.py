@@ -15,7 +15,7 @@ import numpy as np
 from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
 from .errors import InputError
 from .greedy import greedy_routes
-from .interface import Budget, Solver, SolveResult
+from .interface import Budget, Solver, SolveResult, check_param
 from .problem import Problem
 from .starts import start_routes
 
@@ -34,12 +34,9 @@ class BnpSolver(Solver):
             raise InputError(
                 self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
             )
-        if not 0 < gap < 1:
-            raise InputError(self.name, "gap", f"must lie in (0, 1), got {gap}")
-        if not isinstance(resolution, int) or resolution < 10:
-            raise InputError(self.name, "resolution", f"must be an integer >= 10, got {resolution!r}")
-        if not isinstance(ng_size, int) or not 1 <= ng_size <= 16:
-            raise InputError(self.name, "ng_size", f"must be an integer in [1, 16], got {ng_size!r}")
+        check_param(self.name, "gap", gap, 1e-12, 0.5)
+        check_param(self.name, "resolution", resolution, 10, 100_000, integer=True)
+        check_param(self.name, "ng_size", ng_size, 1, 16, integer=True)
         self.warm, self.gap, self.resolution, self.ng_size = warm_start, gap, resolution, ng_size
 
     def _solve(

@@ -47,7 +47,7 @@ from numba import njit
 from .costs import check_memory
 from .costs.sipp import leg_time
 from .errors import InputError
-from .interface import Budget, Solver, SolveResult, idle_routes
+from .interface import Budget, Solver, SolveResult, check_param, idle_routes
 from .problem import Problem
 
 MAX_TASKS = 20
@@ -262,10 +262,8 @@ class DpSolver(Solver):
     time_dependent = True
 
     def __init__(self, max_tasks: int = MAX_TASKS, max_tasks_dynamic: int = MAX_TASKS_DYNAMIC):
-        if not 1 <= max_tasks <= 30:
-            raise InputError(self.name, "max_tasks", f"must lie in [1, 30], got {max_tasks}")
-        if not 1 <= max_tasks_dynamic <= 20:
-            raise InputError(self.name, "max_tasks_dynamic", f"must lie in [1, 20], got {max_tasks_dynamic}")
+        check_param(self.name, "max_tasks", max_tasks, 1, 30, integer=True)
+        check_param(self.name, "max_tasks_dynamic", max_tasks_dynamic, 1, 20, integer=True)
         self.max_tasks, self.max_tasks_dynamic = max_tasks, max_tasks_dynamic
 
     @staticmethod

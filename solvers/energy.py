@@ -52,7 +52,8 @@ class Airframe:
     def power(self, v: float) -> float:
         """P(V) in watts at forward speed v m/s (eq. 12 of Zeng et al.); P(0) is the hover power."""
         p0, pi, u, v0 = self.blade_power, self.induced_power, self.tip_speed, self.induced_velocity
-        induced = math.sqrt(math.sqrt(1 + v**4 / (4 * v0**4)) - v**2 / (2 * v0**2))
+        a = v**2 / (2 * v0**2)
+        induced = math.sqrt(1 / (math.hypot(1, a) + a))  # = (sqrt(1 + a^2) - a)^(1/2), without cancellation
         return p0 * (1 + 3 * v**2 / u**2) + pi * induced + 0.5 * self.d0 * self.rho * self.s * self.A * v**3
 
     def energy(self, distance: float, hover: float, v: float) -> float:

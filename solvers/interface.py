@@ -18,10 +18,22 @@ from .errors import InputError
 from .instance import MAX_UAVS
 from .problem import Problem, Route
 
+MAX_SECONDS = 7 * 86400.0  # a week: longer budgets are typos (and overflow timers)
 OBJECTIVES = ("sum", "max")  # f1 (eq. 2) or f2 (eq. 3)
 STATUSES = ("optimal", "feasible", "timeout", "infeasible", "no_solution", "error")
 # infeasible: proved that no solution exists (an exact solver, or a waypoint whose round trip alone breaks
 # the flight-time limit); no_solution: a heuristic found none within its budget, which proves nothing
+
+
+def check_param(solver: str, field: str, value, lo: float, hi: float, integer: bool = False) -> None:
+    """A solver parameter within [lo, hi] (an int if `integer`), else one line naming it: bounded above as
+    well as below, so that no value reaches arithmetic that overflows or work that never ends."""
+    kind = (
+        isinstance(value, int) and not isinstance(value, bool) if integer else isinstance(value, int | float)
+    )
+    if not kind or isinstance(value, bool) or not lo <= value <= hi:
+        what = "an integer" if integer else "a number"
+        raise InputError(solver, field, f"must be {what} in [{lo:g}, {hi:g}], got {value!r}")
 
 
 @dataclass(frozen=True)

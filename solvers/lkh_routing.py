@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .interface import Budget, Solver, SolveResult
+from .interface import MAX_SECONDS, Budget, Solver, SolveResult, check_param
 from .problem import Problem
 
 FORBIDDEN = 20_000_000  # an edge no tour takes; times LKH's PRECISION (100) it still fits an int32
@@ -57,14 +57,11 @@ class LkhSolver(Solver):
         special: bool = True,
         default_time_limit: float = 10.0,
     ):
-        if not scale > 0:
-            raise InputError(self.name, "scale", f"must be positive, got {scale}")
-        if runs < 1:
-            raise InputError(self.name, "runs", f"must be at least 1, got {runs}")
-        if max_trials is not None and max_trials < 1:
-            raise InputError(self.name, "max_trials", f"must be at least 1, got {max_trials}")
-        if not default_time_limit > 0:
-            raise InputError(self.name, "default_time_limit", f"must be positive, got {default_time_limit}")
+        check_param(self.name, "scale", scale, 1e-3, 1e9)
+        check_param(self.name, "runs", runs, 1, 10**6, integer=True)
+        if max_trials is not None:
+            check_param(self.name, "max_trials", max_trials, 1, 10**9, integer=True)
+        check_param(self.name, "default_time_limit", default_time_limit, 1e-3, MAX_SECONDS)
         self.scale, self.runs, self.max_trials, self.special = float(scale), runs, max_trials, special
         self.default_time_limit = float(default_time_limit)
 

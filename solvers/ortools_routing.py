@@ -31,7 +31,7 @@ from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from .errors import InputError
 from .greedy import balanced_routes
-from .interface import Budget, Solver, SolveResult
+from .interface import MAX_SECONDS, Budget, Solver, SolveResult, check_param
 from .problem import Problem
 
 STRATEGIES = (
@@ -78,8 +78,12 @@ class OrToolsSolver(Solver):
                 )
         if metaheuristic not in _META.Value.keys():
             raise InputError("ortools", "metaheuristic", f"unknown metaheuristic {metaheuristic!r}")
-        if weight is not None and not 0.0 <= weight <= 1.0:
-            raise InputError("ortools", "weight", f"must lie in [0, 1], got {weight}")
+        if weight is not None:
+            check_param(self.name, "weight", weight, 0.0, 1.0)
+        if solution_limit is not None:
+            check_param(self.name, "solution_limit", solution_limit, 1, 10**9, integer=True)
+        check_param(self.name, "span_coefficient", span_coefficient, 0, 10**6, integer=True)
+        check_param(self.name, "default_time_limit", default_time_limit, 1e-3, MAX_SECONDS)
         if self.strategies == []:
             raise InputError("ortools", "first_solution", "needs at least one strategy")
         self.metaheuristic, self.solution_limit, self.weight = metaheuristic, solution_limit, weight

@@ -24,8 +24,7 @@ import warnings
 
 import numpy as np
 
-from .errors import InputError
-from .interface import Budget, Solver, SolveResult
+from .interface import MAX_SECONDS, Budget, Solver, SolveResult, check_param
 from .problem import Problem
 
 UNLIMITED = 2**62
@@ -35,12 +34,9 @@ class PyVrpSolver(Solver):
     name = "pyvrp"
 
     def __init__(self, scale: float = 1000.0, probes: int = 8, default_time_limit: float = 10.0):
-        if not scale > 0:
-            raise InputError(self.name, "scale", f"must be positive, got {scale}")
-        if probes < 1:
-            raise InputError(self.name, "probes", f"must be at least 1, got {probes}")
-        if not default_time_limit > 0:
-            raise InputError(self.name, "default_time_limit", f"must be positive, got {default_time_limit}")
+        check_param(self.name, "scale", scale, 1e-3, 1e9)
+        check_param(self.name, "probes", probes, 1, 1000, integer=True)
+        check_param(self.name, "default_time_limit", default_time_limit, 1e-3, MAX_SECONDS)
         self.scale, self.probes, self.default_time_limit = float(scale), probes, float(default_time_limit)
 
     def _run(
@@ -50,7 +46,8 @@ class PyVrpSolver(Solver):
         from pyvrp import Model
         from pyvrp.stop import MaxRuntime
 
-        xy, c = problem.instance.xy, np.rint(problem.matrix * self.scale).astype(np.int64)
+        unit = min(self.scale, 2.0**60 / max(float(problem.matrix.sum()), 1.0))  # `big` below fits int64
+        xy, c = problem.instance.xy, np.rint(problem.matrix * unit).astype(np.int64)
         s, e = problem.start, problem.end
         ends = [s] if s == e else [s, e]  # PyVRP numbers depots first, then clients
         node = [*ends, *problem.tasks] + [-1] * (n_uavs if s != e else 0)  # -1: a dummy at the start depot
@@ -61,7 +58,7 @@ class PyVrpSolver(Solver):
         depots = [model.add_depot(where[i]) for i in range(len(ends))]
         for i in range(len(ends), len(node)):
             model.add_client(where[i], delivery=[int(node[i] < 0)])
-        limit = UNLIMITED if not np.isfinite(cap) else int(np.floor(cap * self.scale + 1e-6))
+        limit = UNLIMITED if not np.isfinite(cap) else int(np.floor(cap * unit + 1e-6))
         model.add_vehicle_type(
             num_available=n_uavs,
             capacity=[1],

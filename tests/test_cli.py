@@ -1,3 +1,4 @@
+import argparse
 import json
 import math
 
@@ -57,7 +58,7 @@ def test_solve_json_and_plot(tmp_path):
     "args, expected",
     [
         (["solve", SEED, "--solver", "nope", "--uavs", "2"], "--solver: solver: unknown solver 'nope'"),
-        (["solve", SEED, "--solver", "greedy", "--uavs", "0"], "--uavs: must be positive"),
+        (["solve", SEED, "--solver", "greedy", "--uavs", "0"], "--uavs: must lie in (0, 1000], got 0"),
         (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--model", "hex"], "invalid choice: 'hex'"),
         (["solve", SEED, "--solver", "greedy", "--uavs", "2", "--time-limit", "abc"], "not a number"),
         (["costs", "does/not/exist.toml"], "does/not/exist.toml: no such file"),
@@ -81,7 +82,7 @@ def test_check_reports_each_bad_file_on_one_line(tmp_path):
     r = run_cli("check", good, bad, typo)
     assert r.returncode == 2
     assert r.stderr.splitlines() == [
-        f"{bad}: fleet.speed: must be positive, got 0",
+        f"{bad}: fleet.speed: 0 is outside the physical range [0.01, 300] m/s",
         f"{typo}: fleet.sizse: unknown field",
     ]
     assert "good.toml: ok" in r.stdout
@@ -131,7 +132,7 @@ def test_solve_json_stdout_is_exactly_one_json_document(solver, tmp_path):
         (["--param", "foo=1"], "aco: foo: unknown parameter (known: n_groups,"),
         (["--param", 'q0="high"'], "aco: q0: expected a number, got 'high'"),
         (["--param", "n_groups=2.5"], "aco: n_groups: expected an integer, got 2.5"),
-        (["--seed", "-1"], "--seed: must not be negative"),
+        (["--seed", "-1"], "--seed: must lie in [0, "),
         (["--plot", "no/such/folder/x.png"], "no such folder 'no/such/folder'"),
         (["--plot", "routes.txt"], "must end in .png or .pdf or .svg"),
     ],
@@ -198,3 +199,22 @@ def test_another_origin_for_a_geographic_mission_is_refused_and_nothing_is_writt
     assert err.count("\n") == 1 and "--origin: origin: the mission is geographic" in err
     assert not out.exists() or not any(out.iterdir())
     assert main([*argv, "--export", str(out), "--json"]) == 0  # its own home: fine
+
+
+def _numeric_options():
+    from benchmark.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for command, parser in sub.choices.items():
+        for action in parser._actions:
+            if action.type is not None and getattr(action.type, "__qualname__", "").startswith("_number"):
+                yield command, action.option_strings[0] if action.option_strings else action.dest, action.type
+            else:  # no bare int/float option: each is bounded on both sides
+                assert action.type not in (int, float), (command, action.dest)
+
+
+@pytest.mark.parametrize("command, option, parse", list(_numeric_options()), ids=lambda v: str(v)[:20])
+def test_every_numeric_option_is_bounded_on_both_sides(command, option, parse):
+    for text in ("1e308", "-1e308", "inf", "nan", "1e30", "x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)

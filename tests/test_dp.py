@@ -67,7 +67,7 @@ def test_refusals_are_one_line_errors():
         get_solver("dp", max_tasks=5).solve(p, 2, "sum")
     with pytest.raises(InputError, match="dp: balance: eq. 9"):
         get_solver("dp").solve(Problem(p.instance, p.costs, balance=True), 2, "sum")
-    with pytest.raises(InputError, match="max_tasks: must lie in"):
+    with pytest.raises(InputError, match="max_tasks: must be an integer in"):
         get_solver("dp", max_tasks=40)
 
 

@@ -224,3 +224,27 @@ def test_an_omitted_key_still_means_the_default():
     exp = ROOT / "benchmark" / "experiments" / "quick.toml"
     _, jobs = load_experiment(exp)
     assert jobs
+
+
+def _numeric_parameters():
+    import inspect
+
+    from solvers.registry import SOLVERS, get_solver
+
+    for name in sorted(SOLVERS):
+        cls = type(get_solver(name))
+        for p in inspect.signature(cls.__init__).parameters.values():
+            if type(p.default) in (int, float) or any(t in str(p.annotation) for t in ("int", "float")):
+                yield name, p.name
+
+
+@pytest.mark.parametrize("solver, field", list(_numeric_parameters()))
+def test_every_numeric_solver_parameter_is_bounded_on_both_sides(solver, field):
+    """A parameter that passes "> 0" must not reach arithmetic that overflows or work that never ends:
+    huge, negative and non-numbers are refused when the solver is made, in one line naming it."""
+    from solvers.registry import get_solver
+
+    for value in (1e300, -1e300, 10**15, "3", True):
+        with pytest.raises(InputError) as err:
+            get_solver(solver, **{field: value})
+        assert err.value.field == field and "\n" not in str(err.value), (value, str(err.value))

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from conftest import DATA, SEED, SMALL
 
-from benchmark.library.readers import read_instance
+from benchmark.library.readers import RANGES, read_instance
 from solvers.errors import InputError
 from solvers.problem import Problem
 
@@ -93,8 +93,20 @@ BAD = [
         "waypoints[id=3]",
         "within clearance 3.5 m",
     ),
-    ("zero resolution", "resolution = 1.0", "resolution = 0.0", "map.resolution", "must be positive"),
-    ("negative speed", "speed = 10.0", "speed = -1.0", "fleet.speed", "must be positive"),
+    (
+        "zero resolution",
+        "resolution = 1.0",
+        "resolution = 0.0",
+        "map.resolution",
+        "outside the physical range [0.001, 100000] m",
+    ),
+    (
+        "negative speed",
+        "speed = 10.0",
+        "speed = -1.0",
+        "fleet.speed",
+        "-1 is outside the physical range [0.01, 300] m/s",
+    ),
     ("fleet size 0", "sizes = [1, 2]", "sizes = [0, 2]", "fleet.sizes", "at least 1"),
     (
         "degenerate polygon",
@@ -192,3 +204,46 @@ def test_waypoint_off_the_lattice_gets_a_straight_connector(write_toml):
     path = p.costs.path(2, 3)
     assert np.allclose(path[0], [5.3, 5.2]) and np.allclose(path[1], [5, 5])
     assert np.isclose(p.matrix[2, 3], np.hypot(0.3, 0.2) + 5 * np.sqrt(2))
+
+
+def _with(field: str, value: float) -> str:
+    """SMALL with one physical field set (a battery, so that the power model is used too)."""
+    text = SMALL.replace("speed = 10.0", "speed = 10.0\nbattery_wh = 50.0")
+    section, key = field.rsplit(".", 1)
+    line = f"{key} = {value!r}"
+    if section == "map" or section == "fleet":
+        keys = {"resolution": "resolution = 1.0", "speed": "speed = 10.0", "battery_wh": "battery_wh = 50.0"}
+        if key in keys:
+            return text.replace(keys[key], line)
+        return text.replace(f"[{section}]\n", f"[{section}]\n{line}\n")
+    return text + f"[fleet.airframe]\n{line}\n"
+
+
+@pytest.mark.parametrize("field", sorted(RANGES))
+def test_every_physical_number_has_a_range_with_its_unit_and_its_extremes_solve(write_toml, field):
+    """Values that pass "> 0" but break arithmetic later (1e-300, 1e300, 1e308) are refused with the unit;
+    the ends of each range read, cost, solve and validate to finite numbers (or refuse with one line)."""
+    from solvers.interface import Budget
+    from solvers.registry import get_solver
+    from solvers.validator import validate
+
+    lo, hi, unit = RANGES[field]
+    for value in (1e-300, 1e300, 1e308, -1e308, lo * 0.5 - 1, hi * 2 + 1):
+        if lo <= value <= hi:
+            continue
+        with pytest.raises(InputError) as err:
+            read_instance(write_toml(_with(field, value)))
+        assert err.value.field == field and f"physical range [{lo:g}, {hi:g}] {unit}" in str(err.value)
+    for value in (lo, hi):
+        try:
+            problem = Problem.from_instance(read_instance(write_toml(_with(field, value))), cache=False)
+            result = get_solver("greedy").solve(problem, 2, "max", Budget(iterations=1))
+        except InputError as e:  # refused on one line
+            assert "\n" not in str(e)
+            continue
+        if not result.routes:  # e.g. a battery too small for any route
+            assert result.status == "infeasible", (field, value, result.status)
+            continue
+        check = validate(problem, result.routes, 2)
+        assert np.isfinite(problem.matrix[np.isfinite(problem.matrix)]).all()
+        assert check.f1 is None or np.isfinite(check.f1), (field, value, check)

@@ -115,7 +115,7 @@ def test_unsupported_options_and_lkh_failures_are_one_line_answers():
         get_solver("lkh").solve(limited, 2, "max")
     with pytest.raises(InputError, match="lkh: balance"):
         get_solver("lkh").solve(Problem(p.instance, p.costs, balance=True), 2, "max")
-    with pytest.raises(InputError, match="runs: must be at least 1"):
+    with pytest.raises(InputError, match=r"runs: must be an integer in \[1, "):
         get_solver("lkh", runs=0)
     # LKH's exit() on input it rejects ends the child, not the caller
     tour, why = run_lkh(np.zeros((2, 2), dtype=np.int64), [], {"RUNS": 1}, hard_limit=10.0)

@@ -178,7 +178,7 @@ solvers = [{{ name = "greedy" }}]
         (lambda t: t.replace("instances/seed/aguiar16.toml", "instances/nope/*.toml"), "matches no file"),
         (
             lambda t: t.replace("iterations = 100", "iterations = 100, params = { q0 = 2.0 }"),
-            "q0: must lie in [0, 1]",
+            "q0: must be a number in [0, 1]",
         ),
         (lambda t: t.replace("seed = 5", "seed = 5\nseeed = 3"), "seeed: unknown field"),
         (

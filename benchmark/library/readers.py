@@ -227,6 +227,37 @@ def _fail(src: str, field: str, reason: str):
     raise InputError(src, field, reason)
 
 
+# Physical ranges (inclusive; None: may be left out): wide enough for any aircraft, narrow enough that the
+# arithmetic downstream (grids, exact fractions, the power model, int64 scalings) stays finite and exact.
+RANGES = {
+    "map.resolution": (1e-3, 1e5, "m"),
+    "map.clearance": (0.0, 1e5, "m"),
+    "fleet.speed": (0.01, 300.0, "m/s"),
+    "fleet.altitude": (-1e3, 1e5, "m"),
+    "fleet.max_flight_time": (1e-3, 1e7, "s"),
+    "fleet.battery_wh": (1e-3, 1e7, "Wh"),
+    "fleet.airframe.delta": (1e-6, 1.0, "(profile drag coefficient)"),
+    "fleet.airframe.rho": (1e-3, 10.0, "kg/m^3"),
+    "fleet.airframe.s": (1e-4, 1.0, "(rotor solidity)"),
+    "fleet.airframe.A": (1e-4, 1e4, "m^2"),
+    "fleet.airframe.omega": (1e-2, 1e5, "rad/s"),
+    "fleet.airframe.R": (1e-3, 100.0, "m"),
+    "fleet.airframe.k": (0.0, 10.0, "(induced power correction)"),
+    "fleet.airframe.W": (1e-2, 1e7, "N"),
+    "fleet.airframe.d0": (0.0, 100.0, "(fuselage drag ratio)"),
+}
+
+
+def _check_ranges(src: str, spec: _InstanceFile) -> None:
+    """Every physical number of the file within its range, named with its unit."""
+    for field, (lo, hi, unit) in RANGES.items():
+        value = spec
+        for part in field.split("."):
+            value = getattr(value, part)
+        if value is not None and not lo <= value <= hi:
+            _fail(src, field, f"{value:g} is outside the physical range [{lo:g}, {hi:g}] {unit}")
+
+
 def _build(spec: _InstanceFile, src: str) -> Instance:
     m, f = spec.map, spec.fleet
     if not spec.waypoints:
@@ -240,29 +271,17 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
     for key in ("start", "end"):
         if getattr(spec.depots, key) not in seen:
             _fail(src, f"depots.{key}", f"waypoint {getattr(spec.depots, key)} is not among the waypoints")
-    if m.resolution <= 0:
-        _fail(src, "map.resolution", f"must be positive, got {m.resolution:g}")
-    if m.clearance < 0:
-        _fail(src, "map.clearance", f"must not be negative, got {m.clearance:g}")
+    _check_ranges(src, spec)
     if m.model == "grid" and m.bounds is None:
         _fail(src, "map.bounds", "required by the grid model")
     if m.bounds is not None and not (m.bounds[0] < m.bounds[2] and m.bounds[1] < m.bounds[3]):
         _fail(src, "map.bounds", "need xmin < xmax and ymin < ymax")
-    if f.speed <= 0:
-        _fail(src, "fleet.speed", f"must be positive, got {f.speed:g}")
     if not f.sizes:
         _fail(src, "fleet.sizes", "empty list")
     if min(f.sizes) < 1:
         _fail(src, "fleet.sizes", f"fleet size must be at least 1, got {min(f.sizes)}")
     if max(f.sizes) > MAX_UAVS:
         _fail(src, "fleet.sizes", f"fleet size must be at most {MAX_UAVS}, got {max(f.sizes)}")
-    if f.max_flight_time is not None and f.max_flight_time <= 0:
-        _fail(src, "fleet.max_flight_time", f"must be positive, got {f.max_flight_time:g}")
-    if f.battery_wh is not None and f.battery_wh <= 0:
-        _fail(src, "fleet.battery_wh", f"must be positive, got {f.battery_wh:g}")
-    for key, value in f.airframe.model_dump().items():
-        if not value > 0 and not (key == "d0" and value == 0):
-            _fail(src, f"fleet.airframe.{key}", f"must be positive, got {value:g}")
     for i, r in enumerate(spec.reference):
         if not 1 <= r.n_uavs <= MAX_UAVS:
             _fail(src, f"reference[{i}].n_uavs", f"fleet size must lie in [1, {MAX_UAVS}], got {r.n_uavs}")

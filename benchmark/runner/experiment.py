@@ -22,13 +22,13 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
+from solvers.interface import MAX_SECONDS
 from solvers.registry import front_solvers, get_solver
 
 from .. import ROOT, __version__
 from ..library.readers import load_toml, read_instance
 
 EXPERIMENTS = ROOT / "benchmark" / "experiments"
-MAX_SECONDS = 7 * 86400.0  # a week: longer budgets are typos (and overflow timers)
 MAX_ITERATIONS = 10**9
 MAX_JOBS = 100_000  # a typo such as repetitions = 10**9 fails before it fills the memory
 OBJECTIVES = ("sum", "max", "pareto")  # pareto: the exact front (solvers with a `pareto` method: dp, ilp-*)

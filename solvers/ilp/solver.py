@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ..errors import InputError
-from ..interface import Budget, Solver, SolveResult, idle_routes
+from ..interface import Budget, Solver, SolveResult, check_param, idle_routes
 from ..problem import Problem
 from ..starts import start_routes
 from . import backends
@@ -44,10 +44,8 @@ class IlpSolver(Solver):
     ):
         if model not in MODELS:
             raise InputError(self.name, "model", f"unknown ILP model {model!r} (known: {', '.join(MODELS)})")
-        if not 0 <= gap < 1:
-            raise InputError(self.name, "gap", f"must lie in [0, 1), got {gap}")
-        if not isinstance(threads, int) or threads < 1:
-            raise InputError(self.name, "threads", f"must be an integer >= 1, got {threads!r}")
+        check_param(self.name, "gap", gap, 0.0, 0.5)
+        check_param(self.name, "threads", threads, 1, 1024, integer=True)
         if isinstance(warm_start, str) and warm_start not in STARTS:
             raise InputError(
                 self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
