@@ -131,7 +131,8 @@ def cmd_check(args) -> int:
     for file in args.files:
         try:
             inst = read_instance(file)
-            Problem.from_instance(inst)  # builds the cost model: reachability of every waypoint
+            problem = Problem.from_instance(inst)  # builds the cost model: reachability of every waypoint
+            _ = problem.timed  # and in time: what `solve` builds on a dynamic mission (waypoints' grid nodes)
         except InputError as e:
             print(e, file=sys.stderr)
             failed += 1

@@ -445,3 +445,71 @@ def test_a_dynamic_obstacle_off_the_grid_model_is_named_by_what_makes_it_dynamic
     with pytest.raises(InputError) as e:
         read_instance(f)
     assert e.value.field == field and "need the grid model" in str(e.value)
+
+
+PLUG = """\
+name = "plug"
+waypoints = [{id = 1, x = 0, y = 0}, {id = 2, x = 10, y = 0}, {id = 3, x = 0, y = 2}]
+obstacles = [
+  {from = [5, -3], to = [5, -1]}, {from = [5, 1], to = [5, 5]},
+  {points = [[4.5, -1.5], [5.5, -1.5], [5.5, 1.5], [4.5, 1.5]], OBSTACLE},
+]
+[map]
+model = "grid"
+bounds = [-1, -3, 11, 5]
+resolution = 1.0
+[depots]
+start = 1
+end = 3
+[fleet]
+sizes = [1, 2]
+speed = 1.0
+"""
+REFUSED = {  # a dynamic mission that `check` must refuse as `solve` does -> (obstacle, what the message says)
+    # a track-only obstacle that slides into the only gap of a wall before any UAV can pass, and stays
+    "plugged for good": ("track = [[0, 0, 6], [2, 0, 0]]", "waypoints[id=2]: unreachable from start depot 1"),
+    # away until t = 14 (time to get there), in the gap from t = 16 on: no way back to the end
+    "closed behind": (
+        "track = [[0, 0, 6], [14, 0, 6], [16, 0, 0]]",
+        "waypoints[id=2]: end depot 3 unreachable",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", REFUSED)
+def test_check_refuses_what_solve_refuses_on_dynamic_missions(write_toml, capsys, case):
+    """`check` builds what `solve` builds (the legs in time, each waypoint's grid node), so a mission that
+    no fleet can fly is refused by both, on one line, instead of `check` saying ok and `solve` then
+    reporting f1 = nan."""
+    from benchmark.cli import main
+
+    obstacle, says = REFUSED[case]
+    path = write_toml(PLUG.replace("OBSTACLE", obstacle))
+    said = []
+    for argv in (["check", str(path)], ["solve", str(path), "--solver", "aco", "--uavs", "1"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert says in err and "\n" not in err, err
+        said.append(err)
+    assert said[0] == said[1]
+
+
+def test_a_waypoints_grid_node_under_a_dynamic_obstacle_is_refused_by_check_too(write_toml, capsys):
+    from benchmark.cli import main
+
+    # waypoint 2 at (9.6, 0) is clear, but its grid node (10, 0) lies inside a blinking box
+    text = PLUG.replace("OBSTACLE", "active = [[100, 200]]").replace(
+        "{from = [5, 1], to = [5, 5]},", "{from = [5, 1], to = [5, 5]}, {points = [[9.8, -0.5], [10.5, -0.5], "
+        "[10.5, 0.5], [9.8, 0.5]], active = [[1, 2]]},"
+    ).replace("x = 10, y = 0", "x = 9.6, y = 0")  # fmt: skip
+    path = write_toml(text)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "waypoints[id=2]: its grid node or the way to it lies in the path of a dynamic obstacle" in err
+
+
+def test_a_mission_that_waits_for_its_gap_is_accepted(write_toml):
+    """The refusal is no stricter than the truth: a gap closed only for a while is waited out."""
+    path = write_toml(PLUG.replace("OBSTACLE", "active = [[0, 50]]"))
+    problem = Problem.from_instance(read_instance(path), cache=False)
+    assert problem.timed.leg(0, 1, 0.0)[0] >= 50

@@ -304,6 +304,30 @@ class TimedLegs:
         self._gen = 0
         self._cache: dict = {}
         self._free_paths: dict = {}
+        self._check_reachable()
+
+    def _check_reachable(self) -> None:
+        """Every task can be flown start -> task -> end at some time (waiting at waypoints is always
+        allowed): else no solution exists, whatever the fleet, and the mission is refused here, where
+        `check` and `solve` both see it (the static matrix alone cannot tell: an obstacle on a track may
+        plug a gap that the static grid leaves open)."""
+        inst = self.instance
+        s, e, ids = inst.start, inst.end, inst.ids
+        closed = "at any time: dynamic obstacles close every way"
+        for k in range(inst.n):
+            if k in (s, e):
+                continue
+            there = self.leg(s, k, 0.0)[0]
+            if not there < INF:
+                raise InputError(
+                    inst.path, f"waypoints[id={ids[k]}]", f"unreachable from start depot {ids[s]} {closed}"
+                )
+            if not self.leg(k, e, there)[0] < INF:
+                raise InputError(
+                    inst.path, f"waypoints[id={ids[k]}]", f"end depot {ids[e]} unreachable from it {closed}"
+                )
+        if s != e and inst.n == 2 and not self.leg(s, e, 0.0)[0] < INF:
+            raise InputError(inst.path, "depots.end", f"unreachable from start depot {ids[s]} {closed}")
 
     def free_path(self, a: int, b: int) -> np.ndarray:
         """A shortest node path of the static grid from a's node to b's (memoised; reversed for b -> a)."""
