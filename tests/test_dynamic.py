@@ -15,6 +15,7 @@ from tiny import enumerated
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
 from solvers.energy import Airframe
+from solvers.errors import InputError
 from solvers.instance import Fleet, Instance, Schedule
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -513,3 +514,62 @@ def test_a_mission_that_waits_for_its_gap_is_accepted(write_toml):
     path = write_toml(PLUG.replace("OBSTACLE", "active = [[0, 50]]"))
     problem = Problem.from_instance(read_instance(path), cache=False)
     assert problem.timed.leg(0, 1, 0.0)[0] >= 50
+
+
+def _box_mission(bounds, resolution, windows):
+    active = ", ".join(f"[{10 * i + 1}, {10 * i + 5}]" for i in range(windows))
+    x1, y1 = bounds
+    return f"""\
+name = "box"
+waypoints = [{{id = 1, x = 0, y = 0}}, {{id = 2, x = {x1 / 2}, y = {y1 / 2}}}, {{id = 3, x = {x1}, y = {y1}}}]
+obstacles = [{{points = [[10, 20], [20, 20], [20, 30], [10, 30]], active = [{active}]}}]
+[map]
+model = "grid"
+bounds = [0, 0, {x1}, {y1}]
+resolution = {resolution}
+[depots]
+start = 1
+end = 3
+[fleet]
+sizes = [1]
+speed = 10.0
+"""
+
+
+def test_a_sipp_state_space_too_large_to_build_is_refused_before_any_work(write_toml):
+    """Windows by the ten thousand over an obstacle: its passes over nearby nodes are counted from the
+    file (no grid built) and refused on one line naming what to change."""
+    import time
+
+    from solvers.costs.sipp import MAX_PASSES, state_estimate
+
+    path = write_toml(_box_mission((100, 100), 0.5, 40_000))
+    inst = read_instance(path)
+    nodes, passes = state_estimate(inst)
+    assert nodes == 201 * 201 and passes > MAX_PASSES
+    t0 = time.perf_counter()
+    with pytest.raises(InputError, match=r"obstacles: the time-dependent grid .* fewer windows") as err:
+        Problem.from_instance(inst, cache=False)
+    assert time.perf_counter() - t0 < 5 and "\n" not in str(err.value)
+    # the estimate bounds what `intervals` builds: states of a mission small enough to build
+    small = read_instance(write_toml(_box_mission((60, 60), 1.0, 30)))
+    problem = Problem.from_instance(small, cache=False)
+    built = int(problem.timed.node_ptr[-1])
+    assert built <= sum(state_estimate(small))
+
+
+def test_the_memory_check_honours_the_process_limit(write_toml):
+    """`ulimit -v` (RLIMIT_AS) is a limit too: a grid that fits the machine but not the process is refused
+    on one line, in a child process limited to 6 GiB of address space."""
+    import subprocess
+    import sys
+
+    path = write_toml(_box_mission((2000, 2000), 0.5, 1))
+    code = (
+        "import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (6 << 30, 6 << 30)); "
+        "from benchmark.cli import main; sys.exit(main(['check', sys.argv[1]]))"
+    )
+    r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "obstacles: the time-dependent grid of 16,008,001 nodes" in r.stderr and "Traceback" not in r.stderr
+    assert "GiB available" in r.stderr

@@ -12,6 +12,7 @@ import hashlib
 import importlib
 import json
 import os
+import resource
 from pathlib import Path
 
 import numpy as np
@@ -107,8 +108,22 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
 
 
 def available_memory() -> int:
-    """Bytes of memory the system can give without swapping."""
-    return psutil.virtual_memory().available
+    """Bytes this process can still get: what the system can give without swapping, within the process's
+    own limits (`ulimit -v` / RLIMIT_AS and RLIMIT_DATA, over what it already holds) and its cgroup's
+    memory limit (containers, systemd slices)."""
+    room = [psutil.virtual_memory().available]
+    me = psutil.Process().memory_info()
+    for limit, used in ((resource.RLIMIT_AS, me.vms), (resource.RLIMIT_DATA, me.rss)):
+        soft = resource.getrlimit(limit)[0]
+        if soft != resource.RLIM_INFINITY:
+            room.append(max(0, soft - used))
+    try:
+        cap = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if cap != "max":
+            room.append(max(0, int(cap) - int(Path("/sys/fs/cgroup/memory.current").read_text())))
+    except (OSError, ValueError):
+        pass  # no cgroup v2 limit visible
+    return min(room)
 
 
 def check_memory(need: int, source: str, field: str, what: str, hint: str = "") -> None:

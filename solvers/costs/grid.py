@@ -286,7 +286,12 @@ class GridCosts(CostModel):
     def memory(cls, instance, method: str = "dijkstra") -> int:
         check_grid_memory(instance.bounds, instance.resolution, instance.n, instance.path)
         nx, ny = grid_shape(instance.bounds, instance.resolution)
-        return nx * ny * BYTES_PER_NODE + 8 * instance.n**2
+        timed = 0
+        if instance.is_dynamic:  # the legs in time: SIPP's states, checked before the grid is built
+            from .sipp import check_state_space
+
+            timed = check_state_space(instance)
+        return nx * ny * BYTES_PER_NODE + 8 * instance.n**2 + timed
 
     @classmethod
     def compute(cls, instance, method: str = "dijkstra") -> dict:

@@ -24,7 +24,8 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
-from .grid import DI, DJ, SQRT2, _pop, _push, astar_path
+from . import check_memory
+from .grid import DI, DJ, SQRT2, _pop, _push, astar_path, grid_shape
 from .moving import Moving
 
 INF = np.inf
@@ -280,6 +281,45 @@ def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
             np.empty(states, np.int64), np.empty(states))  # fmt: skip
     cap = 8 * states + 8
     return work, (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
+
+
+# Bytes a SIPP state costs: its safe interval (16), the search labels g, stamp, shut, parent, pdep (32) and
+# 8 heap entries of 24; per grid node also its 4 moves' conflict pointers (32) and its own pointer (8).
+BYTES_PER_STATE, BYTES_PER_NODE = 16 + 32 + 8 * 24, 40
+MAX_PASSES = 20_000_000  # (node, window) pairs near the obstacles: each costs conflict tests (~1 s per 1M)
+
+
+def state_estimate(instance) -> tuple[int, int]:
+    """(nodes, passes) of a dynamic grid instance, estimated before anything is built: SIPP has a state per
+    node and one more per pass, a window (or a track leg within one) of an obstacle at a node near it."""
+    nx, ny = grid_shape(instance.bounds, instance.resolution)
+    r, c = instance.resolution, instance.clearance
+    passes = 0
+    for d in instance.dynamic:
+        gx0, gy0, gx1, gy1 = d.geometry.bounds
+        legs = list(zip(d.track, d.track[1:])) or [((0, 0.0, 0.0), (0, 0.0, 0.0))]
+        for (_, ax, ay), (_, bx, by) in legs:  # the nodes near each track leg's sweep (+-2 as `intervals`)
+            w, h = gx1 - gx0 + abs(bx - ax) + 2 * c, gy1 - gy0 + abs(by - ay) + 2 * c
+            passes += int(min(nx, w / r + 5) * min(ny, h / r + 5)) * max(1, len(d.active))
+    return nx * ny, passes
+
+
+def check_state_space(instance) -> int:
+    """Refuse, before the grid is built, a dynamic mission whose SIPP state space would not fit in memory
+    or would take minutes to build; its bytes otherwise."""
+    nodes, passes = state_estimate(instance)
+    what = (f"the time-dependent grid of {nodes:,} nodes with {len(instance.dynamic):,} dynamic obstacles "
+            f"(~{nodes + passes:,} node-interval states)")  # fmt: skip
+    if passes > MAX_PASSES:
+        why = f"~{passes:,} obstacle passes over nodes exceed {MAX_PASSES:,} (minutes of conflict tests)"
+        raise InputError(
+            instance.path, "obstacles", f"{what}: {why}; fewer windows or a coarser map.resolution"
+        )
+    need = (nodes + passes) * BYTES_PER_STATE + nodes * BYTES_PER_NODE + MEMO * 24
+    check_memory(
+        need, instance.path, "obstacles", what, "a coarser map.resolution or a smaller map would fit"
+    )
+    return need
 
 
 class TimedLegs:
