@@ -499,10 +499,9 @@ def test_a_waypoints_grid_node_under_a_dynamic_obstacle_is_refused_by_check_too(
     from benchmark.cli import main
 
     # waypoint 2 at (9.6, 0) is clear, but its grid node (10, 0) lies inside a blinking box
-    text = PLUG.replace("OBSTACLE", "active = [[100, 200]]").replace(
-        "{from = [5, 1], to = [5, 5]},", "{from = [5, 1], to = [5, 5]}, {points = [[9.8, -0.5], [10.5, -0.5], "
-        "[10.5, 0.5], [9.8, 0.5]], active = [[1, 2]]},"
-    ).replace("x = 10, y = 0", "x = 9.6, y = 0")  # fmt: skip
+    box = "{points = [[9.8, -0.5], [10.5, -0.5], [10.5, 0.5], [9.8, 0.5]], active = [[1, 2]]},"
+    text = PLUG.replace("OBSTACLE", "active = [[100, 200]]").replace("{from = [5, 1], to = [5, 5]},", box)
+    text = text.replace("x = 10, y = 0", "x = 9.6, y = 0")
     path = write_toml(text)
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
@@ -571,5 +570,7 @@ def test_the_memory_check_honours_the_process_limit(write_toml):
     )
     r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
-    assert "obstacles: the time-dependent grid of 16,008,001 nodes" in r.stderr and "Traceback" not in r.stderr
+    assert (
+        "obstacles: the time-dependent grid of 16,008,001 nodes" in r.stderr and "Traceback" not in r.stderr
+    )
     assert "GiB available" in r.stderr
