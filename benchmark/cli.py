@@ -141,6 +141,7 @@ def cmd_check(args) -> int:
             f"{file}: ok ({inst.n} waypoints, {len(inst.obstacles)} obstacles"
             + (f" and {len(inst.dynamic)} dynamic" if inst.dynamic else "")
             + f", {inst.model} model, fleet sizes {list(inst.fleet.sizes)})"
+            + "".join(f"\n  assumed: {d}" for d in inst.defaults)
         )
     return 2 if failed else 0
 
@@ -152,10 +153,11 @@ def cmd_costs(args) -> int:
     if args.json:
         print(json.dumps({"ids": list(inst.ids), "matrix": np.round(m, 9).tolist()}))
     else:
-        width = max(9, max(len(str(i)) for i in inst.ids) + 1)
-        print(" " * width + "".join(f"{i:>{width}}" for i in inst.ids))
-        for i, row in zip(inst.ids, m):
-            print(f"{i:>{width}}" + "".join(f"{v:>{width}.4f}" for v in row))
+        cells = [[f"{v:.4f}" for v in row] for row in m]
+        width = 1 + max(len(c) for c in [*map(str, inst.ids), *(c for row in cells for c in row)])
+        print(" " * width + "".join(f"{i:>{width}}" for i in inst.ids))  # at least one space between columns
+        for i, row in zip(inst.ids, cells):
+            print(f"{i:>{width}}" + "".join(f"{c:>{width}}" for c in row))
     return 0
 
 

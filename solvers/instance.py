@@ -98,6 +98,8 @@ class Instance:
     path: str = "<memory>"  # where it was read from, for error messages
     origin: tuple[float, float, float] | None = None  # (lat, lon, alt) of the local plane's (0, 0): a
     # geographic mission's start depot (`benchmark.geo.projection`); None for a metric-only mission
+    defaults: tuple[str, ...] = ()  # what the reader assumed where the file is silent ("fleet.altitude =
+    # 30 m"), for `check` and the exports to show
 
     @property
     def n(self) -> int:

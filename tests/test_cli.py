@@ -2,8 +2,9 @@ import argparse
 import json
 import math
 
+import numpy as np
 import pytest
-from conftest import DATA, SEED, SMALL, run_cli
+from conftest import DATA, ROOT, SEED, SMALL, run_cli
 
 from solvers.registry import SOLVERS
 
@@ -218,3 +219,19 @@ def test_every_numeric_option_is_bounded_on_both_sides(command, option, parse):
     for text in ("1e308", "-1e308", "inf", "nan", "1e30", "x"):
         with pytest.raises(argparse.ArgumentTypeError):
             parse(text)
+
+
+def test_the_costs_table_keeps_large_numbers_apart(capsys):
+    """Every cell is a number of its own, also for costs of 1000 m and more (a geographic mission)."""
+    from benchmark.cli import main
+    from benchmark.library.readers import read_instance
+    from solvers.problem import Problem
+
+    mission = ROOT / "instances" / "geo" / "powerline.geojson"
+    assert main(["costs", str(mission)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    matrix = Problem.from_instance(read_instance(mission)).matrix
+    assert matrix.max() >= 1000
+    rows = [line.split() for line in lines[1:]]
+    assert all(len(r) == len(matrix) + 1 for r in rows)
+    assert np.allclose([[float(v) for v in r[1:]] for r in rows], matrix, atol=1e-4)

@@ -191,7 +191,6 @@ BAD = {
     "holes": lambda m: m["features"][3]["geometry"]["coordinates"].append(_square(45, 700, 10)),
     "is not read": lambda m: m["features"][3]["geometry"].update(type="MultiPoint"),
     "duplicate waypoint id": lambda m: m["features"][2]["properties"].update(id=2),
-    "fleet": lambda m: m["properties"].pop("fleet"),
     "lies on an obstacle": lambda m: m["features"][1]["geometry"].update(coordinates=list(_fwd(45, 700))),
 }
 
@@ -457,3 +456,99 @@ def _stored_f2(db: Path):
 
     with sqlite3.connect(db) as c:
         return [row[0] for row in c.execute("SELECT f2 FROM results WHERE valid = 1")]
+
+
+# ---------------------------------------------------------------- missions a pilot must never fly
+
+
+def _write(tmp_path, m, name="m.geojson"):
+    f = tmp_path / name
+    f.write_text(json.dumps(m) if name.endswith(".geojson") else m)
+    return f
+
+
+PILOT_REFUSALS = {  # change -> what the one line says
+    "a point 5,000 km away": (
+        lambda m: m["features"][1]["geometry"].update(coordinates=list(_fwd(10, 5_000_000))),
+        "features[1]: lies 5,000 km from the start depot",
+    ),
+    "a polygon 2,000 km away": (
+        lambda m: m["features"][3]["geometry"]["coordinates"].__setitem__(0, _square(80, 2_000_000, 50)),
+        "features[3]: lies 2,000 km from the start depot",
+    ),
+    "an altitude that would be dropped": (
+        lambda m: m["features"][1]["geometry"]["coordinates"].append(45.0),
+        "features[1].geometry.coordinates: altitude 45 m differs from the start's 0 m",
+    ),
+    "a waypoint on a no-fly zone, in lon/lat": (
+        lambda m: m["features"][1]["geometry"].update(coordinates=list(_fwd(45, 700))),
+        "features[1] (id 2): (lon 8.3",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", PILOT_REFUSALS)
+def test_missions_no_uav_should_fly_are_refused_naming_the_feature(tmp_path, capsys, case):
+    from benchmark.cli import main
+
+    change, says = PILOT_REFUSALS[case]
+    f = _mutate(tmp_path, change)
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert says in err and "\n" not in err, err
+
+
+def test_equal_third_coordinates_are_fine_and_a_kml_network_link_is_refused(tmp_path, capsys):
+    from benchmark.cli import main
+
+    def flat(m):  # every position at 0 m, as Google Earth writes KML coordinates
+        for feat in m["features"]:
+            g = feat["geometry"]
+            if g["type"] == "Point":
+                g["coordinates"].append(0.0)
+
+    assert main(["check", str(_mutate(tmp_path, flat))]) == 0
+    link = _write(tmp_path, '<?xml version="1.0"?><kml xmlns="http://www.opengis.net/kml/2.2"><Document>'
+                  "<NetworkLink><name>feed</name><Link><href>http://example.com/m.kml</href></Link></NetworkLink>"
+                  "</Document></kml>", "link.kml")  # fmt: skip
+    capsys.readouterr()
+    assert main(["check", str(link)]) == 2
+    assert "NetworkLink 'feed': linked KML is not followed" in capsys.readouterr().err
+
+
+def test_a_mission_without_a_fleet_block_flies_the_defaults_it_shows(tmp_path, capsys):
+    """GIS tools write no mission block: the fleet defaults are taken and said; --uavs sets the fleet."""
+    from benchmark.cli import main
+
+    f = _mutate(tmp_path, lambda m: m["properties"].pop("fleet"))
+    assert main(["check", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert "assumed: fleet.altitude = 30.0 m above home" in out and "assumed: fleet.speed = 10.0 m/s" in out
+    plans = tmp_path / "plans"
+    assert main(["solve", str(f), "--solver", "greedy", "--uavs", "2", "--export", str(plans)]) == 0
+    plan = json.loads((plans / "AutoLoad1.plan").read_text())
+    assert {i["Altitude"] for i in plan["mission"]["items"][:-1]} == {30.0}  # all but the landing
+
+
+def test_a_plan_at_ground_level_is_refused_and_a_failed_export_leaves_nothing(tmp_path, capsys, monkeypatch):
+    from benchmark.cli import main
+    from benchmark.geo import plans as plans_module
+
+    low = _mutate(tmp_path, lambda m: m["properties"]["fleet"].update(altitude=0.0))
+    out = tmp_path / "plans"
+    assert main(["solve", str(low), "--solver", "greedy", "--uavs", "2", "--export", str(out)]) == 2
+    assert "fleet.altitude: 0 m above home" in capsys.readouterr().err
+    assert not list(out.glob("*")) if out.exists() else True
+    ok = _mutate(tmp_path, lambda m: None)
+    monkeypatch.setattr(plans_module, "check_plans", lambda *a, **k: ["UAV 1: mutated read-back"])
+    assert main(["solve", str(ok), "--solver", "greedy", "--uavs", "2", "--export", str(out)]) == 2
+    assert "mutated read-back" in capsys.readouterr().err
+    assert list(out.iterdir()) == []  # no AutoLoad<k>.plan for a ground station to pick up, no staging left
+
+
+def test_the_grid_model_on_a_geographic_mission_gets_the_readers_resolution():
+    """`--model grid` on a visibility mission: the grid the reader would choose, not 1 m over kilometres."""
+    inst = read_instance(MISSION)
+    x0, y0, x1, y1 = inst.bounds
+    nodes = ((x1 - x0) / inst.resolution + 1) * ((y1 - y0) / inst.resolution + 1)
+    assert inst.model == "visibility" and nodes <= 401 * 401

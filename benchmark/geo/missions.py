@@ -32,7 +32,7 @@ from pydantic import ValidationError
 from solvers.errors import InputError
 from solvers.instance import Instance
 
-from ..library.readers import _Fleet, _Strict, instance_from_dict, schema_error
+from ..library.readers import _Strict, instance_from_dict, schema_error
 from .projection import Projection
 
 ROLES = ("start", "end", "depot")
@@ -43,6 +43,10 @@ WGS84 = {
     "urn:ogc:def:crs:EPSG::4326",
 }
 GRID_NODES = 400  # a grid model without a resolution gets about this many nodes along the longer side
+MAX_REACH = 1000e3  # metres from home: farther points are a typo (and the local plane is no longer true)
+# a mission block without a fleet (as GIS tools write it), or a fleet without an altitude: what is flown,
+# said by `check` and the exports; sizes are what --uavs overrides
+FLEET_DEFAULTS = {"sizes": [1, 2, 3], "speed": 10.0, "altitude": 30.0}
 
 
 class _GeoMap(_Strict):
@@ -55,7 +59,7 @@ class _Mission(_Strict):
     name: str | None = None
     description: str = ""
     source: str = ""
-    fleet: _Fleet
+    fleet: dict | None = None  # checked as a TOML fleet once the defaults are filled in
     map: _GeoMap = _GeoMap()
 
 
@@ -101,6 +105,10 @@ def read_kml(path: Path) -> Instance:
     except Exception as e:  # lxml and fastkml raise many kinds on malformed XML
         raise InputError(src, "", f"not a readable KML file: {str(e).splitlines()[0]}") from None
     block, features = {}, []
+    linked = next((f for f in _all_features(doc) if type(f).__name__ == "NetworkLink"), None)
+    if linked is not None:
+        raise InputError(src, f"NetworkLink {linked.name or ''!r}".replace(" ''", ""),
+                         "linked KML is not followed: save the linked file and read it instead")  # fmt: skip
     for container in doc.features:
         block.update(_extended(getattr(container, "extended_data", None)))
     for k, placemark in enumerate(_placemarks(doc)):
@@ -113,6 +121,12 @@ def read_kml(path: Path) -> Instance:
         geometry = placemark.geometry.__geo_interface__
         features.append(_Feature(f"Placemark {label!r}", _plain(geometry), props))
     return _mission(src, path.stem, features, _nested(block))
+
+
+def _all_features(node):
+    for f in getattr(node, "features", None) or ():
+        yield f
+        yield from _all_features(f)
 
 
 def _placemarks(node):
@@ -216,9 +230,31 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
     if "start" not in roles:
         raise InputError(src, "features", "no start depot: give one waypoint the role start (or depot)")
     start = points[ids.index(roles["start"])][1]
-    proj = Projection(lat=start[1], lon=start[0], alt=start[2] if len(start) > 2 else 0.0)
+    home = start[2] if len(start) > 2 else 0.0
+    for f, c in points:  # one altitude is flown (fleet.altitude above home): a third coordinate must agree
+        if len(c) > 2 and c[2] != home:
+            why = (
+                "waypoints are flown at fleet.altitude above home, so per-waypoint altitudes would be dropped"
+            )
+            differs = f"altitude {c[2]:g} m differs from the start's {home:g} m"
+            raise InputError(src, f"{f.where}.geometry.coordinates", f"{differs}: {why}; remove it")
+    proj = Projection(lat=start[1], lon=start[0], alt=home)
     xy = proj.to_local(np.array([c[:2] for _, c in points]))
     geoms = [proj.geometry_to_local(_shape(kind, coords)) for _, kind, coords in obstacles]
+    far = [(float(np.hypot(*p)), f.where, c) for (f, c), p in zip(points, xy)]
+    far += [(float(np.hypot(*shapely.get_coordinates(g).T).max()), f.where, None)
+            for (f, _, _), g in zip(obstacles, geoms)]  # fmt: skip
+    reach, where, c = max(far, key=lambda x: x[0])
+    if reach > MAX_REACH:
+        at = f" ({c[0]:.6f}, {c[1]:.6f})" if c else ""
+        why = f"more than {MAX_REACH / 1e3:,.0f} km: no mission flies that (a typo in a coordinate?)"
+        raise InputError(src, where, f"lies {reach / 1e3:,.0f} km from the start depot{at}, {why}")
+    fleet, defaults = dict(mission.fleet or {}), []
+    for key, value in FLEET_DEFAULTS.items():
+        if key not in fleet:
+            fleet[key] = value
+            unit = {"speed": " m/s", "altitude": " m above home"}.get(key, "")
+            defaults.append(f"fleet.{key} = {value}{unit}")
     specs, owners = [], []  # the TOML obstacle entries and the feature each comes from
     for (f, _, _), g in zip(obstacles, geoms):
         timed = {k: f.properties[k] for k in ("active", "track") if k in f.properties}
@@ -233,16 +269,19 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
         "depots": {"start": roles["start"], "end": roles.get("end", roles["start"])},
         "waypoints": [{"id": i, "x": float(x), "y": float(y)} for i, (x, y) in zip(ids, xy)],
         "obstacles": specs,
-        "fleet": mission.fleet.model_dump(),
+        "fleet": fleet,
     }
     try:
         inst = instance_from_dict(spec, src)
-    except InputError as e:  # name the feature, not the projected obstacle list
-        where = re.match(r"obstacles\[(\d+)\](.*)", e.field)
-        if where is None:
-            raise
-        raise InputError(src, owners[int(where[1])] + where[2], e.reason) from None
-    return dataclasses.replace(inst, origin=proj.origin)
+    except InputError as e:  # name the feature and lon/lat, not the projected lists and local metres
+        if where := re.match(r"obstacles\[(\d+)\](.*)", e.field):
+            raise InputError(src, owners[int(where[1])] + where[2], e.reason) from None
+        if where := re.fullmatch(r"waypoints\[id=(-?\d+)\]", e.field):
+            f, c = points[ids.index(int(where[1]))]
+            reason = re.sub(r"^\([^)]*\) ", f"(lon {c[0]:.7f}, lat {c[1]:.7f}) ", e.reason)
+            raise InputError(src, f"{f.where} (id {where[1]})", reason) from None
+        raise
+    return dataclasses.replace(inst, origin=proj.origin, defaults=tuple(defaults))
 
 
 def _geometry(src: str, f: _Feature):
@@ -321,8 +360,8 @@ def _map(m: _GeoMap, xy: np.ndarray, geoms: list) -> dict:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = max(50.0, 0.05 * float((hi - lo).max()), 2 * m.clearance)
     lo, hi = lo - pad, hi + pad
-    resolution = m.resolution
+    resolution = m.resolution  # the grid's, also when another model is the mission's (--model grid)
     if resolution is None:
-        resolution = float(max(1, math.ceil((hi - lo).max() / GRID_NODES))) if m.model == "grid" else 1.0
+        resolution = float(max(1, math.ceil((hi - lo).max() / GRID_NODES)))
     bounds = [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]
     return {"model": m.model, "bounds": bounds, "resolution": resolution, "clearance": m.clearance}

@@ -25,6 +25,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import shutil
+import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -42,6 +45,10 @@ from .projection import Projection
 TAKEOFF, WAYPOINT, LAND = 22, 16, 21  # MAV_CMD
 RELATIVE_ALT = 3  # MAV_FRAME_GLOBAL_RELATIVE_ALT
 PX4, QUADROTOR = 12, 2  # MAV_AUTOPILOT, MAV_TYPE
+MIN_ALTITUDE = 2.0  # metres above home: lower is flying into the ground, trees, people
+# metres: paths that graze a corner exactly (a visibility graph at clearance 0) are flown this far off it,
+# or the plan's lon/lat, projected back, may cut the corner by nanometres and fail its read-back
+GRAZE_MARGIN = 0.01
 MATCH = 1e-3  # metres: a plan point this close to a waypoint visits it
 KML_NS = "http://www.opengis.net/kml/2.2"
 
@@ -129,29 +136,46 @@ def export_plans(
         )
     if not routes:
         raise InputError("--export", "export", "no routes to export (the solver found no solution)")
+    if inst.fleet.altitude < MIN_ALTITUDE:  # takeoff to ground level: no plan a pilot should get
+        raise InputError(inst.path, "fleet.altitude", f"{inst.fleet.altitude:g} m above home: plans fly at "
+                         f"this altitude, so give one of at least {MIN_ALTITUDE:g} m")  # fmt: skip
     proj = Projection(*origin)
     folder = Path(folder)
     try:
         folder.mkdir(exist_ok=True)
     except OSError as e:
         raise InputError(folder, "", f"cannot make the export folder: {e.strerror}") from None
+    if problem.costs.grazing and inst.clearance + margin == 0:
+        margin = GRAZE_MARGIN
     stops = flight_stops(problem, routes, margin)
     paths = [s[:, :2] for s in stops]
     fences = [proj.to_geo(np.asarray(z.exterior.coords)[:-1]) for z in no_fly_zones(problem)]
-    written = []
-    for k, (path, s) in enumerate(zip(paths, stops), 1):
-        items = _items(problem, proj.to_geo(path), s[:, 2])
-        written.append(
-            _write(folder / f"AutoLoad{k}.plan", json.dumps(_plan(problem, items, proj, fences), indent=2))
-        )
-        written.append(_write(folder / f"uav{k}.waypoints", _waypoints(items, proj)))
-    features = _features(problem, routes, paths, proj, fences)
-    written.append(_write(folder / "routes.geojson", json.dumps(features, indent=1)))
-    written.append(_write(folder / "routes.kml", _kml(problem, features)))
-    bad = check_plans(problem, [f for f in written if f.suffix == ".plan"], origin, margin)
-    if bad:
-        raise InputError(folder, "export", "the exported plans do not check: " + "; ".join(bad))
-    return written
+    # written into a hidden folder beside the files, read back there, and moved in only if they check: a
+    # ground station that auto-loads AutoLoad<k>.plan never sees a plan that failed
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=".uavbench-export-", dir=folder))
+    except OSError as e:
+        raise InputError(folder, "", f"cannot write: {e.strerror}") from None
+    try:
+        written = []
+        for k, (path, s) in enumerate(zip(paths, stops), 1):
+            items = _items(problem, proj.to_geo(path), s[:, 2])
+            plan = json.dumps(_plan(problem, items, proj, fences), indent=2)
+            written.append(_write(staging / f"AutoLoad{k}.plan", plan))
+            written.append(_write(staging / f"uav{k}.waypoints", _waypoints(items, proj)))
+        features = _features(problem, routes, paths, proj, fences)
+        written.append(_write(staging / "routes.geojson", json.dumps(features, indent=1)))
+        written.append(_write(staging / "routes.kml", _kml(problem, features)))
+        bad = check_plans(problem, [f for f in written if f.suffix == ".plan"], origin, margin)
+        if bad:
+            raise InputError(
+                folder, "export", "the exported plans do not check (nothing written): " + "; ".join(bad)
+            )
+        for f in written:
+            os.replace(f, folder / f.name)
+        return [folder / f.name for f in written]
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def _write(path: Path, text: str) -> Path:
