@@ -231,3 +231,58 @@ def test_visibility_paths_clear_walls_that_join_under_a_clearance(tmp_path):
     p = Problem.from_instance(read_instance(f), cache=False)
     for route in ([0, 1, 2, 0], [0, 2, 1, 0]):
         assert validate(p, [route], 1).valid
+
+
+TOUCHING = {  # obstacles that meet without overlapping, across the line x = 5 (GIS snapping draws these)
+    "squares meeting at a corner": [
+        shapely.box(4, -4, 5, 0), shapely.box(5, 0, 6, 4),
+        shapely.LineString([(4, -4), (4, -12)]), shapely.LineString([(6, 4), (6, 12)]),
+    ],
+    "a wall ending on a polygon's corner": [
+        shapely.box(4, -12, 5, 0), shapely.LineString([(5, 0), (5, 12)]),
+    ],
+    "a wall ending on a polygon's edge": [
+        shapely.box(4, -12, 6, 0), shapely.LineString([(5, 0), (5, 12)]),
+    ],
+    "polygons sharing an edge": [shapely.box(4, -12, 5, 0), shapely.box(4, 0, 5, 12)],
+    "a point obstacle between two walls": [
+        shapely.LineString([(5, -12), (5, -1)]), shapely.Point(5, -1),
+        shapely.LineString([(5, -1), (5, 12)]),
+    ],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", TOUCHING)
+def test_touching_obstacles_are_one_barrier_in_every_model(write_toml, case):
+    """No zero-width gap: the segment through the joint is blocked under both readings, and every cost
+    model's leg across the barrier goes round its free ends (|y| = 12)."""
+    obstacles = TOUCHING[case]
+    obs = Obstacles(obstacles)
+    for through in (
+        [(0, 0), (10, 0)],
+        [(0, -1), (10, 1)],
+        [(3, -2), (7, 2)],
+        [(0, 0.5), (10, -0.5)],
+    ):  # across
+        seg = np.array([through], dtype=float)
+        if shapely.LineString(through).intersects(shapely.union_all(obstacles)):
+            assert obs.segments_blocked(seg, grazing=True)[0] and obs.segments_blocked(seg)[0], through
+    entries = []
+    for g in obstacles:
+        if isinstance(g, shapely.Polygon):
+            entries.append("{points = %s}" % [list(c) for c in g.exterior.coords[:-1]])
+        elif isinstance(g, shapely.Point):
+            entries.append(f"{{from = [{g.x}, {g.y}], to = [{g.x}, {g.y}]}}")
+        else:
+            (a, b), (c, d) = g.coords
+            entries.append(f"{{from = [{a}, {b}], to = [{c}, {d}]}}")
+    for model in ("visibility", "grid"):
+        text = (
+            SMALL.replace("{from = [5, -2], to = [5, 2]}", ", ".join(entries))
+            .replace('model = "grid"', f'model = "{model}"')
+            .replace("bounds = [-1, -3, 11, 11]", "bounds = [-1, -14, 11, 14]")
+            .replace("{id = 3, x = 5, y = 5}", "{id = 3, x = 0, y = 5}")
+        )
+        p = Problem.from_instance(read_instance(write_toml(text)), cache=False)
+        round_the_end = 2 * math.hypot(5, 12)  # (0, 0) -> a free end at (5, +-12) -> (10, 0)
+        assert p.matrix[0, 1] >= round_the_end - 1e-5, (model, p.matrix[0, 1])

@@ -552,3 +552,21 @@ def test_the_grid_model_on_a_geographic_mission_gets_the_readers_resolution():
     x0, y0, x1, y1 = inst.bounds
     nodes = ((x1 - x0) / inst.resolution + 1) * ((y1 - y0) / inst.resolution + 1)
     assert inst.model == "visibility" and nodes <= 401 * 401
+
+
+def test_routes_across_the_antimeridian_are_cut_there_in_geojson(tmp_path):
+    """RFC 7946 section 3.1.9: a mission east of Fiji flies across 180 degrees; the plans check, and the
+    GeoJSON route is a MultiLineString cut at +-180 (not a line the long way round the globe)."""
+    m = _mission([(1, "start", 179.995, -17.0), (2, None, -179.995, -17.0), (3, "end", 179.995, -16.99)])
+    f = _write(tmp_path, m)
+    p = Problem.from_instance(read_instance(f))
+    assert p.matrix[0, 1] == pytest.approx(GEOD.inv(179.995, -17.0, -179.995, -17.0)[2], rel=1e-6)
+    r = get_solver("greedy").solve(p, 1, "max")
+    export_plans(p, r.routes, tmp_path / "plans")
+    routes = geojson.loads((tmp_path / "plans" / "routes.geojson").read_text())
+    line = next(g["geometry"] for g in routes["features"] if "uav" in g["properties"])
+    assert line["type"] == "MultiLineString" and line.is_valid
+    for part in line["coordinates"]:
+        lons = [c[0] for c in part]
+        assert np.abs(np.diff(lons)).max() < 1 and max(map(abs, lons)) <= 180
+    assert {180.0, -180.0} <= {abs(c[0]) * np.sign(c[0]) for part in line["coordinates"] for c in part}

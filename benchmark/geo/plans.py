@@ -164,7 +164,11 @@ def export_plans(
             written.append(_write(staging / f"AutoLoad{k}.plan", plan))
             written.append(_write(staging / f"uav{k}.waypoints", _waypoints(items, proj)))
         features = _features(problem, routes, paths, proj, fences)
-        written.append(_write(staging / "routes.geojson", json.dumps(features, indent=1)))
+        cut = {
+            **features,
+            "features": [{**f, "geometry": antimeridian_cut(f["geometry"])} for f in features["features"]],
+        }
+        written.append(_write(staging / "routes.geojson", json.dumps(cut, indent=1)))
         written.append(_write(staging / "routes.kml", _kml(problem, features)))
         bad = check_plans(problem, [f for f in written if f.suffix == ".plan"], origin, margin)
         if bad:
@@ -265,6 +269,31 @@ def _waypoints(items: list, proj: Projection) -> str:
         ]
         lines.append("\t".join(map(str, fields)))
     return "\n".join(lines)
+
+
+def antimeridian_cut(geometry: dict) -> dict:
+    """RFC 7946 section 3.1.9: a LineString or Polygon that crosses the antimeridian is cut there into a
+    MultiLineString or MultiPolygon (else a GIS draws it the long way round the globe)."""
+    kind = geometry["type"]
+    if kind not in ("LineString", "Polygon"):
+        return geometry
+    rings = [geometry["coordinates"]] if kind == "LineString" else geometry["coordinates"]
+    if not any((np.abs(np.diff([c[0] for c in ring])) > 180).any() for ring in rings):
+        return geometry
+    unwrapped = [np.c_[np.unwrap([c[0] for c in ring], period=360), [c[1] for c in ring]] for ring in rings]
+    shape = (
+        shapely.LineString(unwrapped[0])
+        if kind == "LineString"
+        else shapely.Polygon(unwrapped[0], unwrapped[1:])
+    )
+    pieces = []
+    for k in (-1, 0, 1):  # the continuous shape spans at most two of these 360-degree windows
+        part = shape.intersection(shapely.box(360 * k - 180, -90, 360 * k + 180, 90))
+        part = shapely.transform(part, lambda xy, k=k: xy - [360 * k, 0])
+        dim = shapely.get_dimensions(shape)
+        pieces += [g for g in shapely.get_parts(part) if not g.is_empty and shapely.get_dimensions(g) == dim]
+    multi = shapely.MultiLineString(pieces) if kind == "LineString" else shapely.MultiPolygon(pieces)
+    return json.loads(shapely.to_geojson(multi))
 
 
 def _features(problem, routes, paths, proj: Projection, fences) -> dict:

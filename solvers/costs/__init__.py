@@ -21,8 +21,9 @@ import psutil
 from ..errors import InputError
 from ..instance import MODELS, Instance
 
-COST_VERSION = 3  # bump when a model's numbers change (2: no path runs along a wall; 3: visibility
-# clearance grown to circumscribe GEOS's widest chords, and by WALL_EPS)
+# bump when a model's numbers change (2: no path runs along a wall; 3: visibility clearance grown to
+# circumscribe GEOS's widest chords, and by WALL_EPS; 4: touching obstacles are one barrier)
+COST_VERSION = 4
 _MODULES = {
     "grid": "solvers.costs.grid:GridCosts",
     "visibility": "solvers.costs.visibility:VisibilityCosts",

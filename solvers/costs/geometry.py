@@ -10,9 +10,12 @@ Two readings, one per cost model:
   a segment passing straight through a vertex where two walls join counts as crossing. With clearance > 0
   it may come exactly to `clearance`.
 
-Walls that join or cross (a chain, a closed ring, an X) must not let a path slip through the joint, so
-each such group is thickened into a polygon of half-width `WALL_EPS` (1e-6 m); single straight walls
-stay exact lines. Lengths around a thickened group are therefore exact to about 1e-6 m.
+Obstacles that touch are one barrier: walls that join or cross (a chain, a closed ring, an X), a wall
+ending on a polygon's corner or edge, polygons that meet at a corner (as GIS snapping draws them) must
+not let a grazing path slip through the zero-width joint, so each such group is united and thickened
+into a polygon by `WALL_EPS` (1e-6 m); lone straight walls and lone polygons stay exact (polygons that
+share an edge are already one by their union). Lengths around a thickened group are therefore exact to
+about 1e-6 m.
 """
 
 from __future__ import annotations
@@ -47,9 +50,10 @@ class Obstacles:
         linear = [g for g in self.geometries if shapely.get_dimensions(g) == 1]
         parts = list(shapely.get_parts(shapely.union_all(areal))) if areal else []
         if linear:
-            parts += _walls(list(shapely.get_parts(shapely.line_merge(shapely.union_all(linear)))))
+            parts += list(shapely.get_parts(shapely.line_merge(shapely.union_all(linear))))
         parts += [g for g in self.geometries if shapely.get_dimensions(g) == 0]
-        self.parts = np.array([g for g in parts if not g.is_empty], dtype=object)
+        parts = _barriers([g for g in parts if not g.is_empty])
+        self.parts = np.array(parts, dtype=object)
         self.tree = shapely.STRtree(self.parts)
         self.areal = shapely.area(self.parts) > 0
 
@@ -90,10 +94,13 @@ class Obstacles:
         return blocked
 
 
-def _walls(lines: list) -> list:
-    """Keep lone straight walls as lines; thicken each group of joined or crossing walls (see above)."""
-    tree = shapely.STRtree(lines)
-    group = list(range(len(lines)))
+def _barriers(parts: list) -> list:
+    """Each group of touching parts as one thickened polygon (see above); a lone part as it is, but for a
+    wall that bends (a chain of segments), which is thickened too so that no path slips through a joint."""
+    if not parts:
+        return []
+    tree = shapely.STRtree(parts)
+    group = list(range(len(parts)))
 
     def root(i):
         while group[i] != i:
@@ -101,15 +108,18 @@ def _walls(lines: list) -> list:
             i = group[i]
         return i
 
-    for a, b in zip(*tree.query(lines, predicate="intersects")):
+    for a, b in zip(*tree.query(parts, predicate="intersects")):
         group[root(a)] = root(b)
     members: dict[int, list] = {}
-    for i, line in enumerate(lines):
-        members.setdefault(root(i), []).append(line)
+    for i, part in enumerate(parts):
+        members.setdefault(root(i), []).append(part)
     out = []
     for chain in members.values():
-        if len(chain) == 1 and len(shapely.get_coordinates(chain[0])) == 2:
-            out.append(chain[0])
+        lone = chain[0] if len(chain) == 1 else None
+        if lone is not None and (
+            shapely.get_dimensions(lone) != 1 or len(shapely.get_coordinates(lone)) == 2
+        ):
+            out.append(lone)
         else:
             out.append(shapely.union_all(chain).buffer(WALL_EPS, cap_style="flat", join_style="mitre"))
     return out
