@@ -1,3 +1,5 @@
+import contextlib
+import io
 import multiprocessing
 import os
 import subprocess
@@ -71,15 +73,23 @@ def write_toml(tmp_path):
     return write
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "benchmark", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env=os.environ.copy(),
-        timeout=300,
-    )
+def run_cli(*args: str, isolated: bool = False) -> subprocess.CompletedProcess:
+    """`uavbench ARGS` from the project root: in this process (what the CLI prints and returns; an
+    uncaught exception fails the test), or `isolated` in a child process where that is the point (exit
+    codes of signals, what C libraries print on file descriptor 1, a fresh interpreter)."""
+    argv = list(map(str, args))
+    if isolated:
+        return subprocess.run([sys.executable, "-m", "benchmark", *argv], capture_output=True, text=True,
+                              cwd=ROOT, env=os.environ.copy(), timeout=300)  # fmt: skip
+    from benchmark.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(ROOT), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as e:  # argparse's own errors and --help
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    return subprocess.CompletedProcess(["uavbench", *argv], code, out.getvalue(), err.getvalue())
 
 
 SMALL = """\

@@ -34,7 +34,9 @@ def test_the_proven_optimum_equals_the_exact_dp(n_tasks, closed, seed, n_uavs):
     check_proven(p, n_uavs, get_solver("bnp").solve(p, n_uavs, "max", Budget(time_limit=60)), optimum)
 
 
-@pytest.mark.parametrize("n_waypoints, seed, closed", [(12, 1, False), (14, 2, True)])
+@pytest.mark.parametrize(
+    "n_waypoints, seed, closed", [(12, 1, False), pytest.param(14, 2, True, marks=pytest.mark.slow)]
+)
 def test_obstacle_maps_from_a_greedy_start(n_waypoints, seed, closed):
     p = generated_problem(n_waypoints, seed, closed)
     for n_uavs in (2, 3):

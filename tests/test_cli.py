@@ -115,10 +115,11 @@ def test_solve_json_stdout_is_exactly_one_json_document(solver, tmp_path):
         == 0
     )
     args = ["solve", mission, "--solver", solver, "--uavs", "2", "--objective", "max", "--json"]
-    # heuristics run their whole budget (5 s); the exact ones stop once proven (~0.1 s here), so their
+    # heuristics run their whole budget (0.5 s); the exact ones stop once proven (~0.1 s here), so their
     # limit is only a guard against a loaded CI machine (a fresh-clone run once cut CBC short at 5 s)
-    limit = "60" if solver.startswith(("ilp-", "bnp", "dp")) else "5"
-    r = run_cli(*args, *(["--iterations", "20"] if solver.startswith("aco") else ["--time-limit", limit]))
+    limit = "60" if solver.startswith(("ilp-", "bnp", "dp")) else "0.5"
+    budget = ["--iterations", "20"] if solver.startswith("aco") else ["--time-limit", limit]
+    r = run_cli(*args, *budget, isolated=True)  # banners that C libraries print on fd 1 must not reach stdout
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)  # the whole of stdout, banners and all
     assert out["solver"] == solver and out["valid"]

@@ -109,8 +109,10 @@ def _brute_force(problem, a, b, t0):
     return math.inf
 
 
-@pytest.mark.parametrize("seed", range(200))
-def test_sipp_equals_brute_force_in_node_time(seed):
+@pytest.mark.parametrize(
+    "seed", [*range(25), *(pytest.param(s, marks=pytest.mark.slow) for s in range(25, 200))]
+)
+def test_sipp_equals_brute_force_in_node_time(seed):  # 25 random maps in `make test`, 200 in `make test-slow`
     rng = np.random.default_rng(seed)
     inst = _grid_instance(rng, _random_schedules(rng, 5, int(rng.integers(1, 4))))
     if inst is None:

@@ -12,7 +12,13 @@ from solvers.registry import get_solver
 from solvers.validator import validate
 
 BACKENDS = ["ilp-highs", "ilp-cbc", "ilp-cvxpy"]
-CASES = [(5, 2, False, 1), (6, 3, True, 2), (6, 2, True, 3), (5, 4, False, 4), (7, 3, False, 6)]
+CASES = [
+    (5, 2, False, 1),
+    (6, 3, True, 2),
+    (6, 2, True, 3),
+    (5, 4, False, 4),
+    pytest.param(7, 3, False, 6, marks=pytest.mark.slow),
+]
 
 
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", CASES)

@@ -196,6 +196,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                 )
         for file in files:
             inst = read_instance(file)
+            digest = inst.content_hash()
             rel = (
                 str(Path(file).resolve().relative_to(ROOT))
                 if Path(file).resolve().is_relative_to(ROOT)
@@ -220,15 +221,13 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                                 f"the experiment expands to over {MAX_JOBS} jobs",
                             )
                         for rep in range(sol.repetitions):
-                            seed = derive_seed(
-                                spec.seed, inst.content_hash(), sol.name, grid, m, objective, rep
-                            )
+                            seed = derive_seed(spec.seed, digest, sol.name, grid, m, objective, rep)
                             hard = (sol.time_limit or 0.0) * 1.25 + (sol.bound or 0.0) * 1.25 + spec.grace
                             jobs.append(
                                 Job(
                                     spec.name,
                                     rel,
-                                    inst.content_hash(),
+                                    digest,
                                     inst.name,
                                     inst.n,
                                     model,
