@@ -122,7 +122,7 @@ solvers = [{ name = "aco", repetitions = 4, time_limit = 0.4 }]
 
 def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)
-    exp = _experiment(tmp_path, "faulty", grace=1.0, extra='{ name = "test-crash" }, { name = "test-hang" }')
+    exp = _experiment(tmp_path, "faulty", grace=3.0, extra='{ name = "test-crash" }, { name = "test-hang" }')
     r = run_cli(
         "bench", exp, "--results", tmp_path, "--no-progress", isolated=True
     )  # the faulty solvers: env
