@@ -50,7 +50,13 @@ def test_deterministic_valid_nondominated_monotone(seed_problem, name):
 
 
 @pytest.mark.parametrize(
-    "n_tasks, n_uavs, closed, seed", [(6, 2, False, 1), (6, 3, True, 2), (5, 2, True, 3), (7, 3, False, 4)]
+    "n_tasks, n_uavs, closed, seed",
+    [
+        (6, 2, False, 1),
+        (6, 3, True, 2),
+        (5, 2, True, 3),
+        pytest.param(7, 3, False, 4, marks=pytest.mark.slow),
+    ],
 )
 def test_finds_the_enumerated_optima_on_tiny_instances(n_tasks, n_uavs, closed, seed):
     # The paper's colony reaches the f2 optimum; its f1 optimum often needs one UAV to take (nearly) all

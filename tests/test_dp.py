@@ -18,7 +18,7 @@ TINY = [
     (6, 3, True, 2),
     (6, 2, True, 3),
     (5, 4, False, 4),
-    (7, 3, False, 6),
+    pytest.param(7, 3, False, 6, marks=pytest.mark.slow),  # the largest enumeration: make test-slow
     (4, 5, True, 8),
 ]
 

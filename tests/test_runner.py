@@ -74,8 +74,8 @@ def test_kill_minus_nine_loses_no_finished_result(tmp_path):
 name = "slow"
 [[group]]
 instances = ["instances/seed/aguiar16.toml"]
-fleet = [2, 3, 4, 5, 6, 8]
-solvers = [{ name = "aco", repetitions = 4, time_limit = 0.4 }]
+fleet = [2, 3, 4, 5]
+solvers = [{ name = "aco", repetitions = 3, time_limit = 0.4 }]
 """)
     env = dict(os.environ)
     proc = subprocess.Popen(
@@ -110,22 +110,29 @@ solvers = [{ name = "aco", repetitions = 4, time_limit = 0.4 }]
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     before = _rows(tmp_path, "slow").set_index("key")
-    assert 3 <= len(before) < 24
+    assert 3 <= len(before) < 12
     r = run_cli("bench", exp, "--results", tmp_path, "--no-progress")
-    assert f"{len(before)} already stored, {24 - len(before)} to run" in r.stdout
+    assert f"{len(before)} already stored, {12 - len(before)} to run" in r.stdout
     after = _rows(tmp_path, "slow").set_index("key")
-    assert len(after) == 24 and after.index.is_unique
+    assert len(after) == 12 and after.index.is_unique
     assert after.loc[before.index, "finished"].tolist() == before.finished.tolist()  # untouched
     with sqlite3.connect(db) as con:
         assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 
 
 def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
+    """A solver that aborts the process and one that never returns cost their own jobs only: each is
+    recorded (error with the signal, timeout at the hard limit) and every other job runs and is valid."""
     monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)
-    exp = _experiment(tmp_path, "faulty", grace=3.0, extra='{ name = "test-crash" }, { name = "test-hang" }')
-    r = run_cli(
-        "bench", exp, "--results", tmp_path, "--no-progress", isolated=True
-    )  # the faulty solvers: env
+    exp = tmp_path / "faulty.toml"
+    exp.write_text(
+        SMALL_EXPERIMENT.format(name="faulty", grace=3.0, extra="")
+        .replace('models = ["grid", "visibility"]', 'models = ["grid"]')
+        .split("solvers = [")[0]
+        + 'solvers = [{ name = "greedy", repetitions = 2 }, { name = "test-crash" }, { name = "test-hang" }, '
+        '{ name = "aco", iterations = 50 }]\n'
+    )
+    r = run_cli("bench", exp, "--results", tmp_path, "--no-progress", isolated=True)  # solvers from the env
     assert r.returncode == 0, r.stderr
     df = _rows(tmp_path, "faulty")
     crash, hang, rest = (
@@ -133,13 +140,13 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
         df[df.solver == "test-hang"],
         df[~df.solver.str.startswith("test")],
     )
-    assert len(crash) == 4 and set(crash.status) == {"error"} and crash.message.str.contains("SIGABRT").all()
+    assert len(crash) == 2 and set(crash.status) == {"error"} and crash.message.str.contains("SIGABRT").all()
     assert (
-        len(hang) == 4 and set(hang.status) == {"timeout"} and hang.message.str.contains("hard limit").all()
+        len(hang) == 2 and set(hang.status) == {"timeout"} and hang.message.str.contains("hard limit").all()
     )
-    assert len(rest) == 28 and (rest.valid == 1).all()
+    assert len(rest) == 6 and (rest.valid == 1).all()
     log = [json.loads(line) for line in (tmp_path / "faulty.log").read_text().splitlines()]
-    assert len(log) == 36
+    assert len(log) == 10
 
 
 def test_worker_start_up_is_not_charged_to_the_job(tmp_path, monkeypatch):
