@@ -272,3 +272,20 @@ def test_an_experiment_job_certifies_its_own_bound_and_the_report_uses_it(tmp_pa
     row = summary[(summary.solver == "greedy") & (summary.objective == "max")].iloc[0]
     worst = ((mx.f2 - mx.certified_bound) / mx.certified_bound * 100).max()
     assert row["worst certified gap %"] == pytest.approx(worst, abs=1e-3)  # no exact run here: its own bound
+
+
+@pytest.mark.parametrize("scale", [1e-5, 1.0, 1e4])
+def test_the_bisection_works_at_any_scale_of_the_map(scale):
+    """T is rounded to 12 significant digits, not to 1e-6 m: on a map a hundred thousand times smaller
+    (T ~ 2 mm) the bisection still halves its interval each step and stops when nothing is left to test,
+    instead of certifying the same rounded T until its time runs out; the bound keeps its relative gap."""
+    base = tiny_problem(6, True, 0)
+    inst = dataclasses.replace(
+        base.instance, xy=base.instance.xy * scale, bounds=(0, 0, 100 * scale, 100 * scale)
+    )
+    p = Problem.from_instance(inst, cache=False)
+    optimum = get_solver("dp").solve(p, 2, "max").f2
+    r = lower_bound(p, 2, upper=optimum, time_limit=20, tolerance=1e-9)
+    assert r.certificate is not None and r.value < optimum
+    assert len(r.steps) < 100 and r.seconds < 10, (len(r.steps), r.seconds)
+    assert (optimum - r.value) / optimum < 1e-3

@@ -259,7 +259,8 @@ def certify_at(
 
 
 def _fraction(x: float) -> Fraction:
-    return Fraction(round(x * 10**6), 10**6)
+    """x to 12 significant digits, exactly (a short number for the certificate, at any scale of T)."""
+    return Fraction(f"{x:.12g}")
 
 
 def _unit(problem: Problem) -> int:
@@ -296,6 +297,8 @@ def lower_bound(
     def bisect(lo: float, hi: float, units: int, tol: float) -> float:
         while hi - lo > tol * lo and time.perf_counter() < deadline:
             mid = _fraction((lo + hi) / 2)
+            if not lo < mid < hi:  # the interval is below the numbers' precision: nothing left to test
+                break
             start = time.perf_counter()
             start_pi = None if not found else np.asarray(found[-1].pi) / unit
             cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size, start_pi)
