@@ -139,7 +139,7 @@ def read_scenario(path: Path) -> tuple[int, int, list[np.ndarray], list[tuple]]:
     while lines.more():
         f = lines.next("command")
         text = " ".join(f)
-        if f[0] in "PQ" and len(f) in (5, 7):
+        if f[0] in ("P", "Q") and len(f) in (5, 7):
             lines.int(f"{f[0]} bucket", f[1], 0, 10**9)
         if f[0] == "P" and len(f) == 5:
             pid = lines.int("P patch id", f[2], 0, len(patches) - 1)

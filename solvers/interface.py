@@ -28,10 +28,8 @@ STATUSES = ("optimal", "feasible", "timeout", "infeasible", "no_solution", "erro
 def check_param(solver: str, field: str, value, lo: float, hi: float, integer: bool = False) -> None:
     """A solver parameter within [lo, hi] (an int if `integer`), else one line naming it: bounded above as
     well as below, so that no value reaches arithmetic that overflows or work that never ends."""
-    kind = (
-        isinstance(value, int) and not isinstance(value, bool) if integer else isinstance(value, int | float)
-    )
-    if not kind or isinstance(value, bool) or not lo <= value <= hi:
+    number = isinstance(value, int) if integer else isinstance(value, int | float)
+    if isinstance(value, bool) or not number or not lo <= value <= hi:
         what = "an integer" if integer else "a number"
         raise InputError(solver, field, f"must be {what} in [{lo:g}, {hi:g}], got {value!r}")
 

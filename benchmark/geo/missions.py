@@ -107,8 +107,8 @@ def read_kml(path: Path) -> Instance:
     block, features = {}, []
     linked = next((f for f in _all_features(doc) if type(f).__name__ == "NetworkLink"), None)
     if linked is not None:
-        raise InputError(src, f"NetworkLink {linked.name or ''!r}".replace(" ''", ""),
-                         "linked KML is not followed: save the linked file and read it instead")  # fmt: skip
+        where = f"NetworkLink {linked.name!r}" if linked.name else "NetworkLink"
+        raise InputError(src, where, "linked KML is not followed: save the linked file and read it instead")
     for container in doc.features:
         block.update(_extended(getattr(container, "extended_data", None)))
     for k, placemark in enumerate(_placemarks(doc)):
@@ -130,11 +130,7 @@ def _all_features(node):
 
 
 def _placemarks(node):
-    for f in getattr(node, "features", None) or ():
-        if type(f).__name__ == "Placemark":
-            yield f
-        else:
-            yield from _placemarks(f)
+    return (f for f in _all_features(node) if type(f).__name__ == "Placemark")
 
 
 def _extended(data) -> dict:

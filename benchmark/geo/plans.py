@@ -286,11 +286,10 @@ def antimeridian_cut(geometry: dict) -> dict:
         if kind == "LineString"
         else shapely.Polygon(unwrapped[0], unwrapped[1:])
     )
-    pieces = []
+    pieces, dim = [], shapely.get_dimensions(shape)
     for k in (-1, 0, 1):  # the continuous shape spans at most two of these 360-degree windows
         part = shape.intersection(shapely.box(360 * k - 180, -90, 360 * k + 180, 90))
         part = shapely.transform(part, lambda xy, k=k: xy - [360 * k, 0])
-        dim = shapely.get_dimensions(shape)
         pieces += [g for g in shapely.get_parts(part) if not g.is_empty and shapely.get_dimensions(g) == dim]
     multi = shapely.MultiLineString(pieces) if kind == "LineString" else shapely.MultiPolygon(pieces)
     return json.loads(shapely.to_geojson(multi))

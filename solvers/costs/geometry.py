@@ -115,11 +115,9 @@ def _barriers(parts: list) -> list:
         members.setdefault(root(i), []).append(part)
     out = []
     for chain in members.values():
-        lone = chain[0] if len(chain) == 1 else None
-        if lone is not None and (
-            shapely.get_dimensions(lone) != 1 or len(shapely.get_coordinates(lone)) == 2
-        ):
-            out.append(lone)
+        bent = shapely.get_dimensions(chain[0]) == 1 and len(shapely.get_coordinates(chain[0])) > 2
+        if len(chain) == 1 and not bent:
+            out.append(chain[0])
         else:
             out.append(shapely.union_all(chain).buffer(WALL_EPS, cap_style="flat", join_style="mitre"))
     return out
