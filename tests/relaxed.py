@@ -30,10 +30,27 @@ def floored(problem, unit: int, delta: Fraction, bound: Fraction):
     return cost, res, math.floor(limit / delta)
 
 
-def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), by_length=False, max_routes=20_000) -> int:
-    """min over relaxed routes and the idle route of c_r - sum pi a_r (pi in problem.tasks order; ng as
-    in a certificate, () = q-routes), within R resource units, or (`by_length`) within floor(T' unit) of
-    floored cost (the branch-and-price's exact lengths). Raises TooMany past `max_routes` walks."""
+def cut_coefficient(walk, tasks, memory) -> int:
+    """alpha of a limited-memory subset-row cut on a walk (task positions), scanned whole: the visits
+    of `tasks` counted in pairs, a pair broken by any visit outside `memory`."""
+    alpha, count = 0, 0
+    for k in walk:
+        if k not in memory:
+            count = 0
+        elif k in tasks:
+            count += 1
+            if count == 2:
+                alpha, count = alpha + 1, 0
+    return alpha
+
+
+def least_reduced_cost(
+    problem, unit, delta, bound, pi, ng=(), by_length=False, max_routes=20_000, cuts=()
+) -> int:
+    """min over relaxed routes and the idle route of c_r - sum pi a_r - sum sigma alpha_r (pi in
+    problem.tasks order; ng as in a certificate, () = q-routes; cuts as (tasks, memory, sigma)), within R
+    resource units, or (`by_length`) within floor(T' unit) of floored cost (the branch-and-price's exact
+    lengths). Raises TooMany past `max_routes` walks."""
     cost, res, R = floored(problem, unit, Fraction(delta), Fraction(bound))
     if by_length:
         cap = problem.max_route_length
@@ -44,18 +61,25 @@ def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), by_length=False, 
     hoods = [set(row) for row in ng] if ng else [{j} for j in range(m)]
     best = cost(s, e)
     count = 0
-    stack = [(j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1) for j in range(m)]
+    cut_sets = [(set(c), set(mem), sigma) for c, mem, sigma in cuts]
+    stack = [(j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1, (j, None)) for j in range(m)]
     while stack:
-        j, u, v, memory, pred = stack.pop()
+        j, u, v, memory, pred, walk = stack.pop()
         if u > R:
             continue
         count += 1
         if count > max_routes:
             raise TooMany
-        if u + res(tasks[j], e) <= R:
-            best = min(best, v + cost(tasks[j], e))
+        if u + res(tasks[j], e) <= R and v + cost(tasks[j], e) < best:  # penalties are >= 0
+            visits, link = [], walk  # the walk, from its linked list (last task first)
+            while link is not None:
+                visits.append(link[0])
+                link = link[1]
+            visits.reverse()
+            penalty = sum(-sigma * cut_coefficient(visits, c, mem) for c, mem, sigma in cut_sets)
+            best = min(best, v + cost(tasks[j], e) + penalty)
         for k in range(m):
-            if k == j or k == pred or k in memory:
+            if k == j or k == pred or k in memory or u + res(tasks[j], tasks[k]) > R:
                 continue
             stack.append(
                 (
@@ -64,6 +88,7 @@ def least_reduced_cost(problem, unit, delta, bound, pi, ng=(), by_length=False, 
                     v + cost(tasks[j], tasks[k]) - pi[k],
                     frozenset((memory & hoods[k]) | {k}),
                     j,
+                    (k, walk),
                 )
             )
     return best

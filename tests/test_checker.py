@@ -43,15 +43,17 @@ def with_limit(p: Problem, distance: float) -> Problem:
     return Problem(dataclasses.replace(p.instance, fleet=fleet), p.costs)
 
 
-def claim(p: Problem, n_uavs, bound, unit, delta, pi, ng=()) -> checker.Claim:
+def claim(p: Problem, n_uavs, bound, unit, delta, pi, ng=(), cuts=(), grain=1) -> checker.Claim:
     return checker.Claim(n_uavs, Fraction(bound), unit, Fraction(delta), tuple(pi),
-                         checker.matrix_digest(p.matrix), tuple(ng))  # fmt: skip
+                         checker.matrix_digest(p.matrix), tuple(ng), grain=grain,
+                         cuts=tuple(checker.Cut(tuple(t), tuple(mem), s) for t, mem, s in cuts))  # fmt: skip
 
 
 @st.composite
 def cases(draw):
-    """(problem, unit, T, delta, pi, ng): a small mission, a claim's T, a resource unit leaving a few
-    steps, and duals from an adversary's repertoire."""
+    """(problem, unit, T, delta, pi, ng, cuts, grain): a small mission, a claim's T, a resource unit
+    leaving a few steps, duals from an adversary's repertoire, subset-row cuts (tasks, memory, sigma) on
+    random triples with random memories, and the completion table's grain."""
     kind = draw(st.sampled_from(["open", "closed", "obstacles", "limit"]))
     seed = draw(st.integers(0, 10**6))
     if kind == "obstacles":
@@ -87,38 +89,48 @@ def cases(draw):
     size = draw(st.integers(0, m))
     sub = np.floor(c[np.ix_(t, t)] * unit).astype(np.int64)
     ng = () if size == 0 else tuple(tuple(int(x) for x in row) for row in ng_neighbourhoods(sub, size))
-    return p, unit, bound, delta, pi, ng
+    cuts = []
+    for _ in range(draw(st.integers(0, 4)) if m >= 3 else 0):
+        tasks = draw(st.permutations(range(m)))[:3]
+        memory = sorted(set(tasks) | set(draw(st.lists(st.integers(0, m - 1), max_size=m))))
+        cuts.append((tuple(tasks), tuple(memory), -draw(st.integers(0, 2 * scale))))
+    return p, unit, bound, delta, pi, ng, tuple(cuts), draw(st.sampled_from([1, 1, 2, 3]))
 
 
 def agree(case, n_uavs):
     """The checker's minimum is the brute force's, it accepts iff L(pi) > N_v T by brute force, and the
     fast pricing's minimum is the same (by resource; by floored length for the branch-and-price)."""
-    p, unit, bound, delta, pi, ng = case
+    p, unit, bound, delta, pi, ng, cuts, grain = case
+    floored = checker._Floored(p.matrix.tolist(), p.start, p.end, p.tasks, unit, Fraction(delta),
+                               math.floor(route_limit(p, Fraction(bound)) / Fraction(delta)), grain)  # fmt: skip
+    assume(floored.zero_step is None)  # delta too coarse: the checker says so (tested below)
     try:
-        truth = brute_force(p, unit, delta, bound, pi, ng)
+        truth = brute_force(p, unit, delta, bound, pi, ng, cuts=cuts)
     except TooMany:
         assume(False)
-    c = claim(p, n_uavs, bound, unit, delta, pi, ng)
-    floored = checker._Floored(p.matrix.tolist(), p.start, p.end, p.tasks, unit, Fraction(delta),
-                               math.floor(route_limit(p, Fraction(bound)) / Fraction(delta)))  # fmt: skip
-    assume(floored.zero_step is None)  # delta too coarse: the checker says so (tested below)
+    c = claim(p, n_uavs, bound, unit, delta, pi, ng, cuts, grain)
     hoods = ng or tuple((j,) for j in range(len(pi)))
-    assert checker.least_reduced_cost(floored, pi, hoods)[0] == truth
-    assert checker.verify(p, c).proved == (sum(pi) + n_uavs * truth > n_uavs * bound * unit)
+    assert checker.least_reduced_cost(floored, pi, hoods, cuts=c.cuts)[0] == truth
+    duals = sum(pi) + sum(s for *_, s in cuts)
+    assert checker.verify(p, c).proved == (duals + n_uavs * truth > n_uavs * bound * unit)
     data = IntegerData.build(p, unit, Fraction(delta), route_limit(p, Fraction(bound)))
     try:
-        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng) if ng else None)
+        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng) if ng else None,
+                                  cuts=cuts)  # fmt: skip
     except (ValueError, OverflowError):  # refused: values the int64 pricing cannot hold
         assert max(abs(x) for x in pi) > 2**40
         return
-    assert fast - sum(pi) == truth
+    if ng or not cuts:
+        assert fast - duals == truth
+    else:  # q-routes are priced without the cuts' penalties: a lower minimum
+        assert fast - duals <= truth
     if ng:  # the branch-and-price's pricing: ng-routes limited by their floored length
         try:
-            by_length = brute_force(p, unit, delta, bound, pi, ng, by_length=True)
+            by_length = brute_force(p, unit, delta, bound, pi, ng, by_length=True, cuts=cuts)
         except TooMany:
             return
-        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng), exact=True)
-        assert fast - sum(pi) == by_length
+        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng), exact=True, cuts=cuts)
+        assert fast - duals == by_length
 
 
 QUICK = settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))

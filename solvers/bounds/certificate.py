@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..problem import Problem
 from . import checker
-from .pricing import INF, min_reduced_cost, ng_min_reduced_cost
+from .pricing import INF, CutTables, min_reduced_cost, ng_min_reduced_cost
 
 MARGIN = 1e-12  # relative trust in the matrix entries
 
@@ -136,25 +136,33 @@ class IntegerData:
         n_routes: int = 0,
         ng: np.ndarray | None = None,
         exact: bool = False,
+        cuts=(),
     ):
-        """(L(pi) = sum pi + N_v min reduced cost, in cost integers, or None when the ng labelling ran out
-        of room; the cheapest routes). Over ng-routes with neighbourhoods `ng` (limited by their exact
-        floored length if `exact`, else by the discretised resource), else q-routes."""
+        """(L(pi, sigma) = sum pi + sum sigma + N_v min reduced cost, in cost integers, or None when the ng
+        labelling ran out of room; the cheapest routes). Over ng-routes with neighbourhoods `ng` (limited
+        by their exact floored length if `exact`, else by the discretised resource) with the penalties of
+        `cuts` ((tasks, memory, sigma <= 0) each), else q-routes without them (a lower minimum: still a
+        valid bound)."""
         args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
+        sigma = np.asarray([c[2] for c in cuts], dtype=np.int64)
+        if (sigma > 0).any():
+            raise ValueError("a subset-row cut's dual must be <= 0")
         width = math.floor(self.delta * self.unit)  # every task-to-task edge's floored cost is >= width
         edges = max(self.limit, self.length_limit // max(width, 1)) + 2  # of any relaxed route
         costs = np.concatenate([self.cost.ravel(), self.cs, self.ce, [self.idle]])
-        if edges * (int(np.abs(pi).max(initial=0)) + int(costs[costs < INF].max(initial=0))) >= INF // 2:
+        largest = int(np.abs(pi).max(initial=0)) + int(costs[costs < INF].max(initial=0))
+        if edges * (largest + int(-sigma.sum())) >= INF // 2:
             raise ValueError("duals or costs too large for the int64 pricing")  # no route value overflows
         if ng is None or (exact and width < 1):
             best, routes = min_reduced_cost(*args, n_routes)
         else:
             per_unit = 1 / float(self.delta * self.unit) * (1 + 1e-9)
             lengths = (self.length_limit, width, per_unit) if exact else None
-            best, routes = ng_min_reduced_cost(*args, ng, lengths, n_routes)
+            tables = CutTables(len(pi), [c[:2] for c in cuts], -sigma)
+            best, routes = ng_min_reduced_cost(*args, ng, lengths, n_routes, tables)
             if best is None:
                 return None, []
-        return int(pi.sum()) + n_uavs * best, routes
+        return int(pi.sum()) + int(sigma.sum()) + n_uavs * best, routes
 
 
 def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:

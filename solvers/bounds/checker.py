@@ -11,42 +11,62 @@ For any integer duals pi (one per task, of any sign): f1 = sum_r (c_r - pi a_r) 
 is covered exactly once; so f1 >= sum_i pi_i + N_v min_r (c_r - pi a_r), the minimum over any route set that
 holds the solution's routes. If that value L(pi) is > N_v T, no solution has f2 <= T.
 
+Subset-row cuts (Jepsen, Petersen, Spoorendonk & Pisinger 2008) with limited memory (Pecin, Pessoa, Poggi &
+Uchoa 2017). A cut names three distinct tasks C, a memory set M holding C, and a dual sigma <= 0. Its
+coefficient alpha_r on a walk: a counter starts at 0; at each task visited in turn, it drops to 0 if the
+task is outside M, else goes up by one if the task is in C, and on reaching 2 it goes back to 0 and alpha_r
+goes up by one. Every unit of alpha_r takes two visits of C, so alpha_r <= floor(visits of C / 2); in a
+solution the three tasks are visited once each, so sum_r alpha_r <= floor(3 / 2) = 1 over its routes. Then
+sigma sum_r alpha_r >= sigma, and f1 = sum_r (c_r - pi a_r - sum_C sigma_C alpha_rC) + sum pi +
+sum_C sigma_C sum_r alpha_rC >= N_v min_r (c_r - pi a_r - sigma alpha_r) + sum pi + sum sigma = L(pi, sigma).
+Any cut of this form is valid: the checker re-derives this from the cut's fields, nothing else.
+
 The route set (the relaxation the certificate declares). Costs are floored to integers of 1/`unit` m and
 lengths to resource units of `delta` m, both after shrinking each matrix entry by a relative 1e-12 (the
 trust put in the matrix: a computed Euclidean or shortest-path length is within that of the true one), so
 neither is ever above the truth: a route of true length <= T' takes at most R = floor(T' / delta) units and
-its floored cost is at most `unit` times its length. The set holds every start -> tasks -> end walk within
+its floored cost is at most `unit` times its length. With delta = 1 / unit a step's resource is its floored
+cost: lengths are then exact to 1/`unit` m (what a proof of optimality needs). The set holds every
+start -> tasks -> end walk within
 R units that is an ng-route without 2-cycles for the neighbourhoods `ng` (N_j holds j; a walk may come
 back to task k only after k left its memory, the memory at j being (memory at i & N_j) | {j}, and never
 goes i -> j -> i), or a q-route (no 2-cycle, any revisit) when `ng` is empty, which is the ng-route with
 N_j = {j}; plus the idle route. Every elementary route is in it, so its minimum is at most the true one.
 
 The labelling (`least_reduced_cost`) is exact over that set. A label is a walk from the start: its last
-task j, resource used u, reduced cost v, memory M and predecessor p; its forbidden next steps are
-F = M | {p}. Every task-to-task step takes >= 1 unit (checked), so labels are taken in order of u and
-each one once. Two rules drop labels; each drops one that cannot hold a cheaper route than one kept:
+task j, resource used u, reduced cost v (cut penalties -sigma alpha included), memory M, predecessor p and
+cut counters; its forbidden next steps are F = M | {p}. Labels are taken in order of u (a heap), each one
+once. Two rules drop labels; each drops one that cannot hold a cheaper route than one kept:
 1. Dominance. A label A taken before B (so u_A <= u_B) at the same task with F_A <= F_B (subset) and
-   v_A <= v_B. Every continuation of B is one of A at no more cost and resource. Proof: a first step k of
+   v_A + P_A <= v_B, P_A the sum of -sigma over the cuts whose counter is 1 at A. Every continuation of B
+   is one of A at no more cost and resource. Proof: a first step k of
    B has k not in F_B, so not in F_A; after it both sit at k with predecessor j and memories (M & N_k) | {k},
    where M_A <= M_B (an element of M_A is in F_B; were it p_B and not in M_B, p_B would be in N_j and
    outside B's memory, but a predecessor in N_j is always remembered, as p is in its own memory); from
    then on the same steps keep the memories nested and the predecessors equal, by induction. The costs
-   added are equal and u_A <= u_B, so every closing of B within R units is one of A.
+   added are equal but for the cuts: on the same visits a counter at 1 pays at most once more than one
+   at 0 before both drop to 0 together (and one at 0 never pays more than one at 1), so A pays at most
+   P_A more; u_A <= u_B, so every closing of B within R units is one of A at no more cost.
 2. The bound. A label whose reduced cost plus a lower bound on every completion from j within the R - u
    units left reaches the best closed value found (or the cutoff): no completion of it can be cheaper.
-   The bound (`_completion_bounds`) is the least reduced cost of a walk j -> ... -> end without 2-cycles,
-   within those units, whose first step is not p (the end counts as a step): every completion of the
-   label is such a walk (it avoids F, which holds p, and never goes back where it just came from), its
-   own closing j -> end included. Both rules are also applied to a label as it is made.
+   The bound (`_completion_bounds`) is the least reduced cost of a walk j -> ... -> end without 2-cycles
+   and without cut penalties (they are >= 0), within those units, whose first step is not p (the end
+   counts as a step): every completion of the label is such a walk (it avoids F, which holds p, and
+   never goes back where it just came from), its own closing j -> end included. Its table counts
+   resource in grains of `grain` units (a step of r units takes floor(r / grain) grains, and a completion
+   within R - u units within floor((R - u) / grain) grains); every task-to-task step must take a grain
+   (checked). Both rules are also applied to a label as it is made.
 The minimum also covers the idle route (start -> end), priced c(s, e).
 
-Judged: the claim holds iff L(pi) > N_v T, that is N_v (min reduced cost) > N_v T unit - sum(pi). It
-refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS resource units, MAX_TASKS tasks.
+Judged: the claim holds iff L(pi, sigma) > N_v T, that is N_v (min reduced cost) > N_v T unit - sum(pi) -
+sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS grains, MAX_TASKS
+tasks, MAX_CUTS cuts.
 """
 
 from __future__ import annotations
 
 import hashlib
+import heapq
 import json
 import math
 import re
@@ -58,14 +78,16 @@ from ..errors import InputError
 
 SHRINK = 1 - Fraction(1, 10**12)  # relative trust in the matrix entries
 MAX_TASKS = 1000
-MAX_UNITS = 2_000_000  # resource units R per route
+MAX_UNITS = 2_000_000  # grains of resource per route (the completion table's layers)
+MAX_CUTS = 2000
 MAX_LABELS = 4_000_000  # labels created
 MAX_HOOD = 16  # tasks in one ng neighbourhood
 MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
 INF = 2**62  # "no walk" in the completion tables
 
 REQUIRED = ("n_uavs", "bound", "unit", "delta", "pi", "matrix")
-OPTIONAL = ("instance", "model", "ng")
+OPTIONAL = ("instance", "model", "ng", "grain", "cuts")
+CUT_FIELDS = ("tasks", "memory", "dual")
 _FRACTION = re.compile(r"(\d{1,60})(?:/(\d{1,60}))?")
 
 
@@ -82,6 +104,17 @@ class Claim:
     ng: tuple[tuple[int, ...], ...]  # () = q-routes
     instance: str = ""
     model: str = ""
+    grain: int = 1  # resource units per layer of the completion table
+    cuts: tuple[Cut, ...] = ()
+
+
+@dataclass(frozen=True)
+class Cut:
+    """A limited-memory subset-row cut on three tasks (positions), with its dual sigma <= 0."""
+
+    tasks: tuple[int, int, int]
+    memory: tuple[int, ...]
+    dual: int
 
 
 @dataclass(frozen=True)
@@ -147,9 +180,34 @@ def parse(raw, source) -> Claim:
     for key in ("instance", "model"):
         if not isinstance(raw.get(key, ""), str):
             raise bad(key, "a string is needed")
-    return Claim(
-        n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""), raw.get("model", "")
-    )
+    grain = _integer(raw.get("grain", 1), "grain", source, 1, 10**12)
+    cuts = _cuts(raw.get("cuts", []), len(pi), source)
+    return Claim(n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""),
+                 raw.get("model", ""), grain, cuts)  # fmt: skip
+
+
+def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
+    """The `cuts` field: a list of {"tasks": 3 distinct task positions, "memory": distinct positions that
+    hold them, "dual": an integer <= 0}."""
+    if not isinstance(raw, list) or len(raw) > MAX_CUTS:
+        raise InputError(source, "cuts", f"a list of at most {MAX_CUTS} cuts is needed")
+    out = []
+    for c, cut in enumerate(raw):
+        field = f"cuts[{c}]"
+        if not isinstance(cut, dict) or sorted(cut) != sorted(CUT_FIELDS):
+            raise InputError(source, field, f"an object with the fields {', '.join(CUT_FIELDS)} is needed")
+        for key in ("tasks", "memory"):
+            if not isinstance(cut[key], list) or not 1 <= len(cut[key]) <= m:
+                raise InputError(source, f"{field}.{key}", f"a list of 1 to {m} task positions is needed")
+        tasks = tuple(_integer(t, f"{field}.tasks", source, 0, m - 1) for t in cut["tasks"])
+        memory = tuple(_integer(t, f"{field}.memory", source, 0, m - 1) for t in cut["memory"])
+        if len(tasks) != 3 or len(set(tasks)) != 3:
+            raise InputError(source, f"{field}.tasks", "three distinct task positions are needed")
+        if len(set(memory)) != len(memory) or not set(tasks) <= set(memory):
+            raise InputError(source, f"{field}.memory", "distinct task positions that hold the cut's tasks")
+        dual = _integer(cut["dual"], f"{field}.dual", source, -(10**MAX_DIGITS), 0)
+        out.append(Cut(tasks, memory, dual))
+    return tuple(out)
 
 
 def _integer(x, field, source, lo, hi) -> int:
@@ -195,37 +253,42 @@ def verify(problem, claim: Claim, source="certificate", n_uavs: int | None = Non
     cap = problem.max_route_length
     limit = claim.bound if cap is None else min(claim.bound, Fraction(cap))
     units = math.floor(limit / claim.delta)
-    if units > MAX_UNITS:
-        raise InputError(source, "delta", f"{units} resource units per route: this checker takes at most "
-                         f"{MAX_UNITS} (a coarser delta)")  # fmt: skip
-    d = _Floored(problem.matrix.tolist(), problem.start, problem.end, tasks, claim.unit, claim.delta, units)
+    if units // claim.grain > MAX_UNITS:
+        raise InputError(source, "grain", f"{units // claim.grain} grains per route: this checker takes at "
+                         f"most {MAX_UNITS} (a coarser delta or grain)")  # fmt: skip
+    d = _Floored(problem.matrix.tolist(), problem.start, problem.end, tasks, claim.unit, claim.delta, units,
+                 claim.grain)  # fmt: skip
     if d.zero_step is not None:
         a, b = d.zero_step
-        return Verdict(False, f"delta is too coarse: task {a} -> task {b} takes 0 resource units")
+        return Verdict(False, f"delta is too coarse: task {a} -> task {b} takes less than one grain of "
+                       f"{claim.grain} resource units")  # fmt: skip
     hoods = claim.ng or tuple((j,) for j in range(len(tasks)))
-    target = claim.n_uavs * claim.bound * claim.unit - sum(claim.pi)  # claim: N_v min > target
+    duals = sum(claim.pi) + sum(cut.dual for cut in claim.cuts)
+    target = claim.n_uavs * claim.bound * claim.unit - duals  # claim: N_v min > target
     cutoff = math.floor(target / claim.n_uavs)  # a route of reduced cost <= cutoff refutes the claim
-    best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source)
+    best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source, claim.cuts)
     kind = "ng-routes" if claim.ng else "q-routes"
     if best <= cutoff:
-        value = sum(claim.pi) + claim.n_uavs * best
+        value = duals + claim.n_uavs * best
         return Verdict(False, f"L(pi) = {value} <= N_v T unit = {claim.n_uavs * claim.bound * claim.unit}"
                        f" (a {kind[:-1]} of reduced cost {best})", witness)  # fmt: skip
-    return Verdict(True, f"L(pi) > N_v T over the {kind} within {units} units of {claim.delta} m")
+    cuts = f", with {len(claim.cuts)} subset-row cuts" if claim.cuts else ""
+    return Verdict(True, f"L(pi) > N_v T over the {kind} within {units} units of {claim.delta} m{cuts}")
 
 
 class _Floored:
     """The matrix floored for one (unit, delta): costs c and resources r between task positions
-    0..m-1, from the start (cs, rs) and to the end (ce, re); None where the matrix has no finite entry."""
+    0..m-1, from the start (cs, rs) and to the end (ce, re); None where the matrix has no finite entry.
+    R = `units`; the completion table counts whole grains of `grain` units."""
 
-    def __init__(self, c, s, e, tasks, unit, delta, units):
+    def __init__(self, c, s, e, tasks, unit, delta, units, grain=1):
         def floors(x):
             if not math.isfinite(x) or x < 0:
                 return None, None
             y = Fraction(x) * SHRINK
             return math.floor(y * unit), math.floor(y / delta)
 
-        self.m, self.units = len(tasks), units
+        self.m, self.units, self.grain = len(tasks), units, grain
         self.c, self.r, self.zero_step = [], [], None
         for a in tasks:
             row = [floors(c[a][b]) for b in tasks]
@@ -233,7 +296,7 @@ class _Floored:
             self.r.append([x[1] for x in row])
         for j in range(self.m):
             for k in range(self.m):
-                if j != k and self.r[j][k] is not None and self.r[j][k] < 1 and self.zero_step is None:
+                if j != k and self.r[j][k] is not None and self.r[j][k] < grain and self.zero_step is None:
                     self.zero_step = (j, k)
         self.cs, self.rs = zip(*(floors(c[s][b]) for b in tasks))
         self.ce, self.re = zip(*(floors(c[a][e]) for a in tasks))
@@ -241,8 +304,8 @@ class _Floored:
 
 
 def _completion_bounds(d: _Floored, pi):
-    """(b1, s1, b2): for every resource rho <= R and task j, the least reduced cost b1 of a walk
-    j -> ... -> end without 2-cycles within rho units (pi_j not counted), its first step s1 (a task, or m for
+    """(b1, s1, b2): for every number of grains rho <= R // grain and task j, the least reduced cost b1 of a walk
+    j -> ... -> end without 2-cycles within rho grains (pi_j not counted), its first step s1 (a task, or m for
     the end), and the least b2 of those whose first step is not s1 (INF: none). Then the least
     completion of a label at j whose predecessor is p is b1 if s1 != p, else b2. By the recurrence
     b(rho, j | not q) = min(c(j, end) if r(j, end) <= rho, min over k != j, q of
@@ -251,17 +314,17 @@ def _completion_bounds(d: _Floored, pi):
     (R + 2) (max |c| + max |pi|) < INF / 4 in absolute value, checked with Python integers)."""
     import numpy as np
 
-    m, units = d.m, d.units
+    m, units, g = d.m, d.units // d.grain, d.grain
     big = max([abs(p) for p in pi] + [abs(x) for row in d.c for x in row if x is not None]
               + [abs(x) for x in d.ce if x is not None])  # fmt: skip
     if (units + 2) * 2 * big >= INF // 4:
         return None
     absent = np.array([[x is None for x in row] for row in d.r]) | np.eye(m, dtype=bool)
-    r = np.array([[0 if x is None else x for x in row] for row in d.r], dtype=np.int64)
+    r = np.array([[0 if x is None else x // g for x in row] for row in d.r], dtype=np.int64)
     w = np.array([[0 if x is None else x for x in row] for row in d.c], dtype=np.int64)
     w = w - np.array(pi, dtype=np.int64)[None, :]  # step j -> k: c(j, k) - pi_k
     ce = np.array([INF if x is None else x for x in d.ce], dtype=np.int64)
-    re = np.array([units + 1 if x is None else x for x in d.re], dtype=np.int64)
+    re = np.array([units + 1 if x is None else x // g for x in d.re], dtype=np.int64)
     b1 = np.full((units + 1, m), INF, dtype=np.int64)
     s1 = np.full((units + 1, m), -2, dtype=np.int64)
     b2 = np.full((units + 1, m), INF, dtype=np.int64)
@@ -286,16 +349,44 @@ def _completion_bounds(d: _Floored, pi):
     return b1, s1, b2
 
 
-def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate"):
-    """(the least reduced cost c_r - sum pi a_r over the relaxed routes and the idle route, exact when it
-    is <= `cutoff` (None: always), else some value > `cutoff`; the cheapest route found as task positions,
-    None for the idle route). Raises InputError past MAX_LABELS labels."""
+def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate", cuts=()):
+    """(the least reduced cost c_r - sum pi a_r - sum sigma alpha_r over the relaxed routes and the idle
+    route, exact when it is <= `cutoff` (None: always), else some value > `cutoff`; the cheapest route
+    found as task positions, None for the idle route). Raises InputError past MAX_LABELS labels."""
     m, units = d.m, d.units
     tables = _completion_bounds(d, pi)
     hood = [0] * m  # N_j as a bit mask of task positions
     for j, row in enumerate(hoods):
         for t in row:
             hood[j] |= 1 << t
+    remembers = [0] * m  # at task k: the cuts whose memory holds k (a bit mask of cuts)
+    counts = [[] for _ in range(m)]  # at task k: the cuts whose tasks hold k
+    for c, cut in enumerate(cuts):
+        for t in cut.memory:
+            remembers[t] |= 1 << c
+        for t in cut.tasks:
+            counts[t].append(c)
+
+    def visit(counters, k):
+        """(counters, penalty) on visiting task k: a counter drops to 0 outside its memory, goes up at
+        its tasks, and pays -sigma on reaching 2 (then back to 0)."""
+        counters &= remembers[k]
+        paid = 0
+        for c in counts[k]:
+            if (counters >> c) & 1:
+                paid -= cuts[c].dual
+            counters ^= 1 << c
+        return counters, paid
+
+    def owed(counters):
+        """P: what the cuts whose counter is 1 may still charge (rule 1)."""
+        total, c = 0, 0
+        while counters:
+            if counters & 1:
+                total -= cuts[c].dual
+            counters, c = counters >> 1, c + 1
+        return total
+
     bar = d.idle if d.idle is not None else math.inf  # the best closed value so far
     best_route = None
     if cutoff is not None:
@@ -306,43 +397,44 @@ def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate"
         if tables is None:
             return False
         b1, s1, b2 = tables
-        rho = units - u
+        rho = (units - u) // d.grain
         least = int(b1[rho, j]) if int(s1[rho, j]) != pred else int(b2[rho, j])
         return least >= INF or v + least >= bar
 
-    buckets = [[] for _ in range(units + 1)]  # labels (v, j, memory, predecessor, parent) by resource
-    created = 0
+    heap = []  # labels (u, number, v, j, memory, predecessor, counters, parent), least u first
     for j in range(m):
         if d.rs[j] is not None and d.rs[j] <= units:
-            buckets[d.rs[j]].append((d.cs[j] - pi[j], j, 1 << j, -1, None))
+            counters, paid = visit(0, j)
+            heap.append((d.rs[j], len(heap), d.cs[j] - pi[j] + paid, j, 1 << j, -1, counters, None))
+    heapq.heapify(heap)
+    created = len(heap)
+    kept = [{} for _ in range(m)]  # at task j: forbidden set -> least v + P taken (rule 1)
+    while heap:
+        label = heapq.heappop(heap)
+        u, _, v, j, memory, pred, counters, _ = label
+        forbidden = memory | (1 << pred if pred >= 0 else 0)
+        if _dominated(kept[j], forbidden, v):
+            continue
+        kept[j][forbidden] = min(kept[j].get(forbidden, math.inf), v + owed(counters))
+        if hopeless(j, pred, u, v):
+            continue
+        if d.re[j] is not None and u + d.re[j] <= units and v + d.ce[j] < bar:
+            bar, best_route = v + d.ce[j], label
+        for k in range(m):
+            if (forbidden >> k) & 1 or d.r[j][k] is None or u + d.r[j][k] > units:
+                continue
+            counters2, paid = visit(counters, k)
+            u2, v2, memory2 = u + d.r[j][k], v + d.c[j][k] - pi[k] + paid, (memory & hood[k]) | (1 << k)
+            if hopeless(k, j, u2, v2) or _dominated(kept[k], memory2 | 1 << j, v2):
+                continue  # the same two rules, applied early
             created += 1
-    kept = [{} for _ in range(m)]  # at task j: forbidden set -> least reduced cost taken (rule 1)
-    for u in range(units + 1):
-        for label in buckets[u]:
-            v, j, memory, pred, _ = label
-            forbidden = memory | (1 << pred if pred >= 0 else 0)
-            if _dominated(kept[j], forbidden, v):
-                continue
-            kept[j][forbidden] = v
-            if hopeless(j, pred, u, v):
-                continue
-            if d.re[j] is not None and u + d.re[j] <= units and v + d.ce[j] < bar:
-                bar, best_route = v + d.ce[j], label
-            for k in range(m):
-                if (forbidden >> k) & 1 or d.r[j][k] is None or u + d.r[j][k] > units:
-                    continue
-                u2, v2, memory2 = u + d.r[j][k], v + d.c[j][k] - pi[k], (memory & hood[k]) | (1 << k)
-                if hopeless(k, j, u2, v2) or _dominated(kept[k], memory2 | 1 << j, v2):
-                    continue  # the same two rules, applied early
-                created += 1
-                if created > MAX_LABELS:
-                    raise InputError(source, "", f"too big for the checker: more than {MAX_LABELS} labels")
-                buckets[u2].append((v2, k, memory2, j, label))
-        buckets[u] = None
+            if created > MAX_LABELS:
+                raise InputError(source, "", f"too big for the checker: more than {MAX_LABELS} labels")
+            heapq.heappush(heap, (u2, created, v2, k, memory2, j, counters2, label))
     route = []
     while best_route is not None:
-        route.append(best_route[1])
-        best_route = best_route[4]
+        route.append(best_route[3])
+        best_route = best_route[7]
     return bar, tuple(route[::-1]) or None
 
 

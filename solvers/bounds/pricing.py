@@ -176,6 +176,58 @@ def _units(length, width, per_unit):
     return int((length + length // width + 2) * per_unit) + 1
 
 
+class CutTables:
+    """Limited-memory subset-row cuts (Jepsen et al. 2008; Pecin et al. 2017) as the labelling reads
+    them: `remember` (m, words) bit masks of the cuts whose memory holds each task, the cuts whose tasks
+    hold each task (`start`/`index`, by task), and `pay` = -sigma >= 0 per cut (cost integers). A label's
+    counters are one bit per cut: it drops to 0 outside the cut's memory, flips at the cut's tasks, and
+    pays on flipping from 1 (the second visit). See `solvers.bounds.checker` for why the cuts are valid."""
+
+    def __init__(self, m: int, cuts=(), pay=()):
+        words = (len(cuts) + 63) // 64
+        self.remember = np.zeros((m, words), dtype=np.uint64)
+        members = [[] for _ in range(m)]
+        for c, (tasks, memory) in enumerate(cuts):
+            for t in memory:
+                self.remember[t, c // 64] |= np.uint64(1) << np.uint64(c % 64)
+            for t in tasks:
+                members[t].append(c)
+        self.start = np.cumsum([0] + [len(x) for x in members]).astype(np.int64)
+        self.index = np.asarray([c for x in members for c in x], dtype=np.int64)
+        self.pay = np.asarray(pay, dtype=np.int64).reshape(len(cuts))
+
+    def args(self):
+        return self.remember, self.start, self.index, self.pay
+
+
+@njit(cache=True)
+def _visit(counters, out, remember, start, index, pay, k):
+    """The counters after visiting task k (into `out`) and the penalty paid on the way."""
+    for w in range(len(out)):
+        out[w] = counters[w] & remember[k, w]
+    paid = 0
+    for q in range(start[k], start[k + 1]):
+        c = index[q]
+        bit = np.uint64(1) << np.uint64(c % 64)
+        if out[c // 64] & bit:
+            paid += pay[c]
+        out[c // 64] ^= bit
+    return paid
+
+
+@njit(cache=True)
+def _owed(counters, pay):
+    """What the cuts whose counter is 1 may still charge: a label's handicap as a dominator."""
+    total = 0
+    for w in range(len(counters)):
+        x = counters[w]
+        if x:
+            for b in range(64):
+                if (x >> np.uint64(b)) & np.uint64(1):
+                    total += pay[w * 64 + b]
+    return total
+
+
 @njit(cache=True)
 def ng_label(
     cost,
@@ -196,6 +248,10 @@ def ng_label(
     length_limit,
     width,
     per_unit,
+    remember,
+    cut_start,
+    cut_index,
+    pay,
 ):
     """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles whose
     length, measured by the edge keys `key` (task to task), `kcs` (from the start), `kce` (to the end), is
@@ -208,7 +264,8 @@ def ng_label(
     popped in order of length. A label is dropped when labels at the same task with no
     more length, no greater value and a memory that is a subset of its own dominate it, its predecessor
     counted (`_dominated`: 2-cycles are forbidden, so a label that may not step back to its predecessor
-    cannot stand for one that may), or when even its cheapest q-route completion
+    cannot stand for one that may; a dominator's value counts what its cut counters may still charge,
+    `_owed`), or when even its cheapest q-route completion
     (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
     far. Returns (minimum, status: -1 if `capacity` labels did not suffice, the best routes' label
     indices and values, and the label arrays to rebuild them)."""
@@ -226,6 +283,9 @@ def ng_label(
     mask = np.empty(capacity, dtype=np.int32)
     parent = np.empty(capacity, dtype=np.int32)
     nxt = np.empty(capacity, dtype=np.int32)
+    words = remember.shape[1]
+    counters = np.zeros((capacity if words else 1, words), dtype=np.uint64)  # subset-row cut counters
+    fresh = np.zeros(words, dtype=np.uint64)  # a new label's counters, before it is stored
     n_buckets = length_limit // width + 1
     head = np.full(n_buckets, -1, dtype=np.int64)
     best = np.full((m, full, 2), INF, dtype=np.int64)  # the two least values with distinct codes
@@ -238,6 +298,8 @@ def ng_label(
     for j in range(m):
         r = _units(length_limit - kcs[j], width, per_unit)
         if kcs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
+            if words:  # a first visit pays nothing
+                _visit(np.zeros(words, dtype=np.uint64), counters[count], remember, cut_start, cut_index, pay, j)
             node[count], value[count], length[count], mask[count], parent[count] = (
                 j,
                 cs[j] - pi[j],
@@ -273,8 +335,9 @@ def ng_label(
                 continue
             free = (full - 1) ^ mk  # the label now bounds every superset of its memory
             sub = free
+            handicap = v + _owed(counters[a], pay) if words else v
             while True:
-                _insert(best, code, rank, j, mk | sub, v, cd, 0)
+                _insert(best, code, rank, j, mk | sub, handicap, cd, 0)
                 if sub == 0:
                     break
                 sub = (sub - 1) & free
@@ -295,6 +358,8 @@ def ng_label(
                 if ln2 > length_limit:
                     continue
                 v2 = v + cost[j, k] - pi[k]
+                if words:
+                    v2 += _visit(counters[a], fresh, remember, cut_start, cut_index, pay, k)
                 r2 = _units(length_limit - ln2, width, per_unit)
                 if v2 + _completion(comp, comp_next, r2, k, j) + pi[k] >= incumbent:
                     continue
@@ -309,21 +374,26 @@ def ng_label(
                 if count == capacity:
                     return INF, -1, top_idx, top_val, node, parent
                 node[count], value[count], length[count], mask[count], parent[count] = k, v2, ln2, new, a
+                if words:
+                    counters[count] = fresh
                 nxt[count] = head[ln2 // width]
                 head[ln2 // width] = count
                 count += 1
     return incumbent, 0, top_idx, top_val, node, parent
 
 
-def ng_min_reduced_cost(cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, exact=None, n_routes=0):
+def ng_min_reduced_cost(
+    cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, exact=None, n_routes=0, cuts: CutTables = None
+):
     """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` whose discretised length is at most
     `limit`, or, given `exact` = (length limit, bucket width, resource units per length unit), whose
-    floored length is at most that limit; (None, []) when the labels exceed CAPACITY (measured: letting
+    floored length is at most that limit, with the penalties of `cuts`; (None, []) when the labels exceed CAPACITY (measured: letting
     the store grow bought berlin52 m = 2 a better bound but cost the other m = 2 and 3 cases more than it
     gave within 120 s)."""
     best, status, top_idx, top_val, node, parent = ng_label(
         cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost,
         *((cost, cs, ce, *exact) if exact else (res, rs, re, limit, 1, 0.0)),
+        *(cuts or CutTables(len(pi))).args(),
     )  # fmt: skip
     if status < 0:
         return None, []
