@@ -314,6 +314,8 @@ def cmd_bound(args) -> int:
         "upper": upper,
         "upper_from": solver or "--upper",
         "certified_gap_pct": gap,
+        # a proof: the certificate at upper (1 - 1e-9) and the routes of upper, both checked in this run
+        "proven_optimal": solver is not None and upper is not None and result.proves(upper),
         "seconds": result.seconds,
         "check_seconds": result.check_seconds,
         "rejected": result.rejected,
@@ -335,6 +337,11 @@ def cmd_bound(args) -> int:
               "(a bug worth reporting)")  # fmt: skip
     if upper is not None:
         print(f"f2 of {out['upper_from']}: {upper:.4f} m  -> at most {gap:.2f} % above the optimum")
+        if result.proves(upper):
+            if solver:
+                print(f"optimal: f2 = {upper:.6f} m is the optimum to 1e-9")
+            else:
+                print(f"f2 > {upper:.6f} m (1 - 1e-9): --upper is the optimum if a solution reaches it")
     if args.certificate and result.certificate:
         print(f"certificate: {args.certificate} (uavbench bound FILE --uavs {args.uavs} --check it)")
     return 0

@@ -62,7 +62,9 @@ def least_reduced_cost(
     best = cost(s, e)
     count = 0
     cut_sets = [(set(c), set(mem), sigma) for c, mem, sigma in cuts]
-    stack = [(j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1, (j, None)) for j in range(m)]
+    stack = [
+        (j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1, (j, None)) for j in range(m)
+    ]
     while stack:
         j, u, v, memory, pred, walk = stack.pop()
         if u > R:

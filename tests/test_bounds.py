@@ -83,8 +83,9 @@ def test_tampered_certificates_are_rejected():
         dataclasses.replace(cert, pi=tuple(pi[:-1])),  # one dual short
         dataclasses.replace(cert, bound=str(Fraction(cert.bound) * Fraction(101, 100))),  # a higher claim
         dataclasses.replace(cert, n_uavs=3),  # another fleet
-        # q-routes on a coarse resource (ng-routes measure exact lengths: their delta only shapes bounds)
-        dataclasses.replace(cert, ng=(), delta=str(Fraction(cert.delta) * 1000)),
+        # q-routes on a coarse resource (40 units per route), without the cuts
+        dataclasses.replace(cert, ng=(), delta=str(Fraction(cert.bound) / 40), grain=1, cuts=()),
+        dataclasses.replace(cert, grain=cert.grain * 10**6),  # a grain coarser than a step
     ):
         assert not check(p, bad)
     other = Problem.from_instance(read_instance(SEED), "visibility")
@@ -211,7 +212,7 @@ def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 0 and "valid" in r.stdout
     raw = json.loads(cert.read_text())
-    raw["pi"][0] += 10**7
+    raw["pi"][0] += 1000 * raw["unit"]  # 1 km more on one task: every route through it is cheap
     cert.write_text(json.dumps(raw))
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 1 and "INVALID" in r.stdout
@@ -289,3 +290,61 @@ def test_the_bisection_works_at_any_scale_of_the_map(scale):
     assert r.certificate is not None and r.value < optimum
     assert len(r.steps) < 100 and r.seconds < 10, (len(r.steps), r.seconds)
     assert (optimum - r.value) / optimum < 1e-3
+
+
+@pytest.mark.parametrize(
+    "n_tasks, closed, seed, n_uavs", [(6, False, 0, 2), (8, True, 1, 2), (10, False, 2, 3)]
+)
+def test_a_bound_at_the_optimum_proves_it(n_tasks, closed, seed, n_uavs):
+    """Exact lengths and 11-digit costs: the certificate at T = optimum (1 - 1e-9) checks, so the
+    optimum is proven; the same bound never proves a value 1e-6 below it (no certificate reaches it)."""
+    p = tiny_problem(n_tasks, closed, seed)
+    optimum = optimum_f2(p, n_uavs)
+    r = lower_bound(p, n_uavs, upper=optimum, time_limit=30)
+    assert r.proves(optimum) and check(p, r.certificate) and r.value < optimum
+    assert not r.proves(optimum * (1 + 1e-6))
+
+
+def test_subset_row_cuts_close_a_gap_that_the_relaxation_leaves(monkeypatch):
+    """16 tasks, N_v = 3: without cuts the bound stops 2.1e-3 below dp's optimum (measured); with them
+    it proves the optimum, and its certificate carries the cuts that the checker re-derives."""
+    import solvers.bounds.master as master
+
+    p = tiny_problem(16, False, 100)
+    optimum = optimum_f2(p, 3)
+    with_cuts = lower_bound(p, 3, upper=optimum, time_limit=60)
+    assert with_cuts.proves(optimum) and with_cuts.certificate.cuts and check(p, with_cuts.certificate)
+    monkeypatch.setattr(master, "MAX_CUTS", 0)
+    without = lower_bound(p, 3, upper=optimum, time_limit=60)
+    assert not without.proves(optimum) and (optimum - without.value) / optimum > 1e-3
+
+
+def test_forged_cuts_are_refused_or_rejected():
+    """A cut with a positive dual, on two tasks, or whose memory lacks its tasks is refused by the
+    reader; duals and cuts of any size on a claim above the optimum never prove it."""
+    from solvers.bounds import checker
+
+    p = tiny_problem(8, False, 5)
+    optimum = optimum_f2(p, 2)
+    r = lower_bound(p, 2, upper=optimum, time_limit=30)
+    fields = r.certificate.fields()
+    for cut in ({"tasks": [0, 1, 2], "memory": [0, 1, 2], "dual": 5},
+                {"tasks": [0, 1], "memory": [0, 1], "dual": -5},
+                {"tasks": [0, 1, 2], "memory": [0, 1], "dual": -5},
+                {"tasks": [0, 1, 1], "memory": [0, 1], "dual": -5}):  # fmt: skip
+        with pytest.raises(checker.InputError):
+            checker.parse({**fields, "cuts": [cut]}, "forged")
+    rng = np.random.default_rng(SEED_FORGERY)
+    above = Fraction(optimum) * (1 + Fraction(1, 10**7))
+    for _ in range(40):
+        cuts = []
+        for _ in range(rng.integers(1, 12)):
+            tasks = [int(t) for t in rng.choice(8, 3, replace=False)]
+            memory = sorted(set(tasks) | {int(t) for t in rng.choice(8, rng.integers(0, 8))})
+            cuts.append({"tasks": tasks, "memory": memory, "dual": -int(rng.integers(0, 10**12))})
+        pi = [int(x * rng.uniform(0.5, 3)) for x in fields["pi"]]
+        forged = {**fields, "bound": str(above), "pi": pi, "cuts": cuts}
+        assert not checker.verify(p, checker.parse(forged, "forged")).proved
+
+
+SEED_FORGERY = 31

@@ -101,8 +101,9 @@ def agree(case, n_uavs):
     """The checker's minimum is the brute force's, it accepts iff L(pi) > N_v T by brute force, and the
     fast pricing's minimum is the same (by resource; by floored length for the branch-and-price)."""
     p, unit, bound, delta, pi, ng, cuts, grain = case
-    floored = checker._Floored(p.matrix.tolist(), p.start, p.end, p.tasks, unit, Fraction(delta),
-                               math.floor(route_limit(p, Fraction(bound)) / Fraction(delta)), grain)  # fmt: skip
+    units = math.floor(route_limit(p, Fraction(bound)) / Fraction(delta))
+    c = p.matrix.tolist()
+    floored = checker._Floored(c, p.start, p.end, p.tasks, unit, Fraction(delta), units, grain)
     assume(floored.zero_step is None)  # delta too coarse: the checker says so (tested below)
     try:
         truth = brute_force(p, unit, delta, bound, pi, ng, cuts=cuts)

@@ -113,12 +113,12 @@ def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_
             return _Search(None, False, nodes)
         removed, center = stack.pop()
         master = _Master(root.without(removed), unit, n_uavs, (n_uavs + 1) * float(bound), partition=True)
-        master.add_pool(pool)
+        master.add_pool(pool, exact=True)
         # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
         # branches on the restricted solution at once (converging first only when it still needs slack)
-        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True)
+        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True, cuts=False)
         if out.outcome == "cannot" and master.values()[0].max() > EPS:
-            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, exact=True)
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
         nodes += 1
         if out.outcome == "certified":
             continue  # pruned: L(pi) > N_v T, exactly

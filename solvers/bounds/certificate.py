@@ -6,7 +6,8 @@ Argument. A solution with f2 <= T flies N_v routes (an idle UAV flies start -> e
 min(T, flight-time limit) that cover every task once, with total length f1 <= N_v T. Take any duals pi, one
 per task. For those N_v routes, f1 = sum_r (c_r - pi a_r) + sum_i pi_i >= N_v min_r (c_r - pi a_r) +
 sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
-(c_r - pi a_r) > N_v T is a contradiction: no such solution exists.
+(c_r - pi a_r) > N_v T is a contradiction: no such solution exists. Subset-row cuts add their duals
+sigma <= 0: L = sum pi + sum sigma + N_v min_r (c_r - pi a_r - sigma alpha_r) (`solvers.bounds.cuts`).
 
 Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
 integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units), so every true
@@ -46,6 +47,8 @@ class Certificate:
     instance: str = ""  # provenance: the instance file and cost model it was computed for
     model: str = ""
     ng: tuple[tuple[int, ...], ...] = ()  # ng-route neighbourhoods (task positions); () = q-routes
+    grain: int = 1  # resource units per layer of the checker's completion table
+    cuts: tuple[tuple[tuple[int, ...], tuple[int, ...], int], ...] = ()  # subset-row (tasks, memory, dual)
 
     @property
     def value(self) -> float:
@@ -53,7 +56,8 @@ class Certificate:
 
     def fields(self) -> dict:
         """The certificate as JSON fields (lists, not tuples)."""
-        return {**asdict(self), "pi": list(self.pi), "ng": [list(row) for row in self.ng]}
+        cuts = [{"tasks": list(t), "memory": list(mem), "dual": s} for t, mem, s in self.cuts]
+        return {**asdict(self), "pi": list(self.pi), "ng": [list(row) for row in self.ng], "cuts": cuts}
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.fields()) + "\n")
@@ -62,7 +66,9 @@ class Certificate:
     def load(cls, path: str | Path) -> Certificate:
         """Read and validate (the checker's own reader: InputError naming the field)."""
         c = checker.read(path)
-        return cls(c.n_uavs, str(c.bound), c.unit, str(c.delta), c.pi, c.matrix, c.instance, c.model, c.ng)
+        cuts = tuple((cut.tasks, cut.memory, cut.dual) for cut in c.cuts)
+        return cls(c.n_uavs, str(c.bound), c.unit, str(c.delta), c.pi, c.matrix, c.instance, c.model, c.ng,
+                   c.grain, cuts)  # fmt: skip
 
 
 def matrix_hash(problem: Problem) -> str:

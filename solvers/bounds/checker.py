@@ -167,7 +167,9 @@ def parse(raw, source) -> Claim:
         raise bad("matrix", "a sha256 hex digest (64 characters 0-9a-f) is needed")
     hoods = raw.get("ng", [])
     if not isinstance(hoods, list) or (hoods and len(hoods) != len(pi)):
-        raise bad("ng", f"a list of one neighbourhood per task ({len(pi)}) is needed, or []")
+        raise bad(
+            "ng", f"a list of one neighbourhood per task ({len(pi)}, one per dual in pi) is needed, or []"
+        )
     ng = []
     for j, row in enumerate(hoods):
         field = f"ng[{j}]"
@@ -198,9 +200,10 @@ def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
             raise InputError(source, field, f"an object with the fields {', '.join(CUT_FIELDS)} is needed")
         for key in ("tasks", "memory"):
             if not isinstance(cut[key], list) or not 1 <= len(cut[key]) <= m:
-                raise InputError(source, f"{field}.{key}", f"a list of 1 to {m} task positions is needed")
-        tasks = tuple(_integer(t, f"{field}.tasks", source, 0, m - 1) for t in cut["tasks"])
-        memory = tuple(_integer(t, f"{field}.memory", source, 0, m - 1) for t in cut["memory"])
+                raise InputError(source, f"{field}.{key}", f"a list of 1 to {m} task positions (one per dual "
+                                 "in pi) is needed")  # fmt: skip
+        tasks, memory = (tuple(_position(t, f"{field}.{key}", source, m) for t in cut[key]) for key in
+                         ("tasks", "memory"))  # fmt: skip
         if len(tasks) != 3 or len(set(tasks)) != 3:
             raise InputError(source, f"{field}.tasks", "three distinct task positions are needed")
         if len(set(memory)) != len(memory) or not set(tasks) <= set(memory):
@@ -208,6 +211,14 @@ def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
         dual = _integer(cut["dual"], f"{field}.dual", source, -(10**MAX_DIGITS), 0)
         out.append(Cut(tasks, memory, dual))
     return tuple(out)
+
+
+def _position(x, field, source, m: int) -> int:
+    """A task position: one of the m duals' tasks."""
+    if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < m:
+        raise InputError(source, field, f"a task position 0..{m - 1} (one per dual in pi) is needed, "
+                         f"got {json.dumps(x)[:40]}")  # fmt: skip
+    return x
 
 
 def _integer(x, field, source, lo, hi) -> int:
@@ -304,10 +315,10 @@ class _Floored:
 
 
 def _completion_bounds(d: _Floored, pi):
-    """(b1, s1, b2): for every number of grains rho <= R // grain and task j, the least reduced cost b1 of a walk
-    j -> ... -> end without 2-cycles within rho grains (pi_j not counted), its first step s1 (a task, or m for
-    the end), and the least b2 of those whose first step is not s1 (INF: none). Then the least
-    completion of a label at j whose predecessor is p is b1 if s1 != p, else b2. By the recurrence
+    """(b1, s1, b2): for every number of grains rho <= R // grain and task j, the least reduced cost b1
+    of a walk j -> ... -> end without 2-cycles within rho grains (pi_j not counted), its first step s1
+    (a task, or m for the end), and the least b2 of those whose first step is not s1 (INF: none). Then
+    the least completion of a label at j whose predecessor is p is b1 if s1 != p, else b2. By the recurrence
     b(rho, j | not q) = min(c(j, end) if r(j, end) <= rho, min over k != j, q of
     c(j, k) - pi_k + b(rho - r(j, k), k | not j)), layer after layer (every step takes >= 1 unit). numpy
     int64 tables: the only place numpy computes, on integers bounded beforehand (every entry lies within

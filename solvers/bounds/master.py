@@ -12,10 +12,16 @@ certified as soon as one pricing shows L(pi) > N_v T, long before the LP converg
 restricted master's value (an upper bound on LP(T)) is at most N_v T, or the LP converges, this relaxation
 cannot certify T, and the bisection goes lower. The column pool is kept across the bisection's steps (a
 column longer than the T at hand is left out of that master).
+
+Subset-row cuts (`solvers.bounds.cuts`: triples, limited memory) are separated on the restricted master's
+solution whenever column generation stalls (converged, or at most N_v T); they are valid for every T, so
+the pool keeps them too, and their duals sigma <= 0 enter the pricing and the certificate
+(L = sum pi + sum sigma + N_v min reduced cost).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -26,6 +32,7 @@ import numpy as np
 from ..highs import new_highs
 from ..problem import Problem
 from .certificate import Certificate, IntegerData, check, matrix_hash, route_limit
+from .cuts import coefficients, separate
 from .pricing import ng_neighbourhoods
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
@@ -33,6 +40,9 @@ ALPHA = 0.5  # Wentges smoothing weight of the best duals
 COLUMNS_PER_PRICING = 30
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
 NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
+MAX_CUTS = 128  # subset-row cuts in a master
+CUTS_PER_ROUND = 16
+PROOF_GAP = 1e-9  # a certificate at T = U (1 - PROOF_GAP), U a solution's f2, proves U optimal
 
 
 @dataclass
@@ -45,6 +55,10 @@ class BoundResult:
     seconds: float = 0.0  # the bisection's
     check_seconds: float = 0.0  # the independent checker's, on the certificates it judged
     rejected: int = 0  # certificates of the fast pricing that the checker did not accept (0 unless a bug)
+
+    def proves(self, f2: float) -> bool:
+        """Is a solution of longest route `f2` optimal to PROOF_GAP by this bound's certificate?"""
+        return self.certificate is not None and f2 - self.value <= PROOF_GAP * f2 * (1 + 1e-3)
 
     @property
     def strict(self) -> bool:
@@ -59,6 +73,7 @@ class _Pool:
     def __init__(self, problem: Problem):
         self.m, self.routes, self.known = len(problem.tasks), [], set()
         self._tasks, self._flat = [], None
+        self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # (tasks, memory), valid at any T
         for k in range(self.m):  # the single-task routes start the pool
             self.add((k,))
 
@@ -101,6 +116,7 @@ class _Master:
         )
         self.columns: set[tuple[int, ...]] = set()
         self.order: list[tuple[int, ...]] = []  # the routes by column, after the slacks and the idle route
+        self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # rows m + 1 + c: sum alpha lambda <= 1
 
     def cost(self, route) -> int:
         d = self.data
@@ -110,19 +126,50 @@ class _Master:
         self.columns.add(route)
         self.order.append(route)
         rows, counts = np.unique(np.asarray(route), return_counts=True)
-        index = np.r_[rows, self.m].astype(np.int32)
+        alpha = self.alphas(route)
+        on = np.flatnonzero(alpha)
+        index = np.r_[rows, self.m, self.m + 1 + on].astype(np.int32)
         self.h.addCol(self.cost(np.asarray(route)) / self.unit, 0.0, highspy.kHighsInf, len(index), index,
-                      np.r_[counts, 1].astype(float))  # fmt: skip
+                      np.r_[counts, 1, alpha[on]].astype(float))  # fmt: skip
 
-    def add_pool(self, pool: _Pool) -> None:
-        """Every pooled route inside this (new) master's relaxed set: its discretised length within the
-        limit (an arc the branching removed has a length beyond it)."""
+    def alphas(self, route) -> np.ndarray:
+        """The route's coefficient in each cut row."""
+        return np.array([coefficients([route], *cut)[0] for cut in self.cuts], dtype=np.int64)
+
+    def add_cut(self, tasks, memory) -> None:
+        """A subset-row cut's row over every column so far."""
+        self.cuts.append((tasks, memory))
+        alpha = coefficients(self.order, tasks, memory)
+        on = np.flatnonzero(alpha)
+        self.h.addRow(-highspy.kHighsInf, 1.0, len(on), (self.m + 1 + on).astype(np.int32),
+                      alpha[on].astype(float))  # fmt: skip
+
+    def separate(self, pool: _Pool) -> bool:
+        """Add the most violated subset-row cuts of the last solution (and pool them); False if none."""
+        room = min(CUTS_PER_ROUND, MAX_CUTS - len(self.cuts))
+        if room <= 0:
+            return False
+        _, values = self.values()
+        have = {tasks for tasks, _ in self.cuts}
+        found = [c for c in separate(self.order, values, self.m, room + len(have)) if c[0] not in have][:room]
+        for tasks, memory in found:
+            self.add_cut(tasks, memory)
+            if tasks not in {t for t, _ in pool.cuts}:
+                pool.cuts.append((tasks, memory))
+        return bool(found)
+
+    def add_pool(self, pool: _Pool, exact: bool = False) -> None:
+        """Every pooled route inside this (new) master's relaxed set: its discretised length (`exact`:
+        its floored length) within the limit (an arc the branching removed has a length beyond it)."""
         d, m = self.data, self.m
         res, cost = np.zeros((m + 1, m + 1), np.int64), np.zeros((m + 1, m + 1), np.int64)
         res[:m, :m], res[m, :m], res[:m, m] = d.res, d.rs, d.re
         cost[:m, :m], cost[m, :m], cost[:m, m] = d.cost, d.cs, d.ce
         fr, to, first, route, row, visits = pool.flat()
-        keep = np.add.reduceat(res[fr, to], first) <= d.limit
+        if exact:
+            keep = np.add.reduceat(cost[fr, to], first) <= d.length_limit
+        else:
+            keep = np.add.reduceat(res[fr, to], first) <= d.limit
         keep_entry = keep[route]
         chosen = np.flatnonzero(keep)
         renumber = np.cumsum(keep) - 1
@@ -139,35 +186,42 @@ class _Master:
         routes = [pool.routes[k] for k in chosen]
         self.order.extend(routes)
         self.columns.update(routes)
+        for tasks, memory in pool.cuts[:MAX_CUTS]:
+            self.add_cut(tasks, memory)
 
-    def duals(self) -> tuple[np.ndarray, float, float]:
-        """(covering or partitioning duals, convexity dual, the restricted master's value)."""
+    def duals(self) -> tuple[np.ndarray, float, np.ndarray, float]:
+        """(covering or partitioning duals, convexity dual, cut duals <= 0, the restricted master's
+        value)."""
         self.h.run()
         y = np.asarray(self.h.getSolution().row_dual)
         pi = y[: self.m] if self.partition else np.maximum(y[: self.m], 0.0)
-        return pi, float(y[self.m]), float(self.h.getInfo().objective_function_value)
+        sigma = np.minimum(y[self.m + 1 :], 0.0)
+        return pi, float(y[self.m]), sigma, float(self.h.getInfo().objective_function_value)
 
     def values(self) -> tuple[np.ndarray, list[float]]:
         """The last solve's (slack values, route values in `order`; the idle route's is implied)."""
         x = np.asarray(self.h.getSolution().col_value)
         return x[: self.m], list(x[self.m + 1 :])
 
-    def reduced_cost(self, route, pi, mu) -> float:
+    def reduced_cost(self, route, pi, mu, sigma) -> float:
         r = np.asarray(route)
-        return self.cost(r) / self.unit - float(pi[r].sum()) - mu
+        return self.cost(r) / self.unit - float(pi[r].sum()) - mu - float(sigma @ self.alphas(route))
 
 
 @dataclass
 class Priced:
     """How column generation ended: `certified` (L(pi) > N_v T: no solution has f2 <= T in this master's
-    route set), `converged` (exact pricing at the LP duals found no column), `cannot` (the restricted
-    master is at most N_v T, asked to stop there) or `timeout`; with the duals and neighbourhoods of the
-    last pricing and the number of pricing rounds."""
+    route set), `converged` (exact pricing at the LP duals found no column, nor the separation a cut),
+    `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there) or
+    `timeout`; with the duals (certified: integer pi and sigma, the cuts they belong to; else the LP's
+    pi), the neighbourhoods of the last pricing and the number of pricing rounds."""
 
     outcome: str
     pi: np.ndarray | None = None
     ng: np.ndarray | None = None
     rounds: int = 0
+    sigma: np.ndarray | None = None
+    cuts: list | None = None
 
 
 def column_generation(
@@ -180,33 +234,44 @@ def column_generation(
     center: np.ndarray | None = None,
     stop_below: bool = True,
     exact: bool = False,
+    cuts: bool = True,
 ) -> Priced:
-    """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: duals to smooth
-    towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths."""
+    """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
+    smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
+    A stall (converged, or restricted master at most N_v T) separates subset-row cuts first (`cuts`)."""
     data, unit = master.data, master.unit
     target = n_uavs * bound * unit
     best, rounds, ng_retry = None, 0, 0
     while time.perf_counter() < deadline:
-        pi_lp, mu, restricted = master.duals()
+        pi_lp, mu, sigma_lp, restricted = master.duals()
         if stop_below and restricted <= n_uavs * float(bound) * (1 - 1e-9):
             # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
-            # LP(T) <= N_v T already, so this T cannot be certified
+            # LP(T) <= N_v T already, so this T cannot be certified without more cuts
+            if cuts and master.separate(pool):
+                continue
             return Priced("cannot", pi_lp, rounds=rounds)
+        y_lp = np.r_[pi_lp, sigma_lp]
+        if center is not None and len(center) < len(y_lp):
+            center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
         for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
-            pi = pi_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * pi_lp
-            pi_int = np.floor(pi * unit).astype(np.int64)
+            y = y_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * y_lp
+            pi_int = np.floor(y[: master.m] * unit).astype(np.int64)
+            sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
+            cuts = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
             hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, cuts)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
-                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING)
+                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=cuts)
             rounds += 1
             if value > target:
-                return Priced("certified", pi_int, hood, rounds)
+                return Priced("certified", pi_int, hood, rounds, np.array([c[2] for c in cuts]), cuts)
             if best is None or value > best:
-                best, center = value, pi
+                best, center = value, y
             new = [
-                r for r, _ in routes if r not in master.columns and master.reduced_cost(r, pi_lp, mu) < -1e-9
+                r
+                for r, _ in routes
+                if r not in master.columns and master.reduced_cost(r, pi_lp, mu, sigma_lp) < -1e-9
             ]
             for r in new:
                 pool.add(r)
@@ -214,6 +279,8 @@ def column_generation(
             if new:
                 break  # re-solve the master
         else:
+            if cuts and master.separate(pool):
+                continue
             return Priced("converged", pi_lp, rounds=rounds)  # exact pricing at the LP duals found nothing
     return Priced("timeout", rounds=rounds)
 
@@ -240,21 +307,33 @@ def certify_at(
     deadline: float,
     ng_size: int,
     start: np.ndarray | None = None,
+    exact: bool = False,
 ):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
-    number of pricing rounds."""
+    number of pricing rounds. With `exact`, ng-routes are limited by their floored lengths (exact to
+    1/unit m; the certificate's delta is then 1/unit, and its grain the resource unit's worth in cost
+    integers, which every task-to-task step exceeds); else, and q-routes always, by the discretised
+    resource (a route's length relaxed by up to one unit per leg; faster to price)."""
     data = integer_data(problem, bound, unit, resolution)
     if data is None:
         return None, 0
+    grain = math.floor(data.delta * unit)
+    exact = exact and ng_size > 1 and grain >= 1
     ng = ng_neighbourhoods(data.cost, ng_size) if ng_size > 1 else None
     master = _Master(data, unit, n_uavs, BIG_M * float(bound))
-    master.add_pool(pool)
-    out = column_generation(master, pool, n_uavs, bound, deadline, ng, start)
+    master.add_pool(pool, exact)
+    out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, exact=exact)
     if out.outcome != "certified":
         return None, out.rounds
-    hoods = () if out.ng is None else tuple(tuple(int(t) for t in row) for row in out.ng)
     duals = tuple(int(p) for p in out.pi)
-    cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem), ng=hoods)
+    cuts = tuple((tuple(t), tuple(mem), int(s)) for t, mem, s in out.cuts)
+    if out.ng is None:  # certified on q-routes
+        cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem))
+    else:
+        hoods = tuple(tuple(int(t) for t in row) for row in out.ng)
+        delta = data.delta if not exact else Fraction(1, unit)
+        cert = Certificate(n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods,
+                           grain=grain if exact else 1, cuts=cuts)  # fmt: skip
     return cert, out.rounds
 
 
@@ -264,9 +343,12 @@ def _fraction(x: float) -> Fraction:
 
 
 def _unit(problem: Problem) -> int:
-    """Cost integers per metre: about 7 significant digits for the longest leg."""
+    """Cost integers per metre: about 11 significant digits for the longest leg. Each floored leg loses
+    less than one integer, so a route of n legs loses less than n of them: a proof at T = optimum (1 -
+    1e-9) needs the total over the solution's legs below N_v T 1e-9 integers (measured on 6 to 10 tasks:
+    7 digits left the bound 1e-6 below the optimum, 11 digits 1e-10)."""
     longest = float(np.max(problem.matrix[np.isfinite(problem.matrix)], initial=1.0))
-    return 10 ** max(0, 7 - len(str(int(max(longest, 1.0)))))
+    return 10 ** max(0, 11 - len(str(int(max(longest, 1.0)))))
 
 
 def lower_bound(
@@ -281,8 +363,10 @@ def lower_bound(
 ) -> BoundResult:
     """The largest T that this relaxation certifies (f2 > T for every solution) within `time_limit`,
     by bisection between the round-trip bound and `upper` (a solution's f2: nothing above it can be
-    certified): first with `resolution` resource units per T to within 0.1 %, then with `refine` times as
-    many near the T found (a finer resource relaxes the route length less, so it certifies more)."""
+    certified): first with `resolution` resource units per T to within 0.1 %, then with exact lengths
+    and `refine` times as many units near the T found (they relax the route length less, so they
+    certify more). Within 0.2 % of `upper` after either, T = upper (1 - PROOF_GAP) is tried: certified, it
+    proves `upper` optimal (`BoundResult.proves`)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     rt = problem.round_trip
@@ -294,28 +378,44 @@ def lower_bound(
     pool, unit = _Pool(problem), _unit(problem)
     found: list[Certificate] = []  # by rising T
 
-    def bisect(lo: float, hi: float, units: int, tol: float) -> float:
+    def attempt(t: Fraction, units: int, exact: bool) -> bool | None:
+        """Certified at t? None when time ran out."""
+        start = time.perf_counter()
+        start_pi = None if not found else np.asarray(found[-1].pi) / unit
+        cert, rounds = certify_at(problem, n_uavs, t, pool, unit, units, deadline, ng_size, start_pi, exact)
+        result.steps.append(dict(bound=float(t), resolution=units, exact=exact, certified=cert is not None,
+                                 rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
+        if cert is not None:
+            found.append(cert)
+            return True
+        return None if time.perf_counter() >= deadline else False
+
+    def bisect(lo: float, hi: float, units: int, tol: float, exact: bool) -> float:
         while hi - lo > tol * lo and time.perf_counter() < deadline:
             mid = _fraction((lo + hi) / 2)
             if not lo < mid < hi:  # the interval is below the numbers' precision: nothing left to test
                 break
-            start = time.perf_counter()
-            start_pi = None if not found else np.asarray(found[-1].pi) / unit
-            cert, rounds = certify_at(problem, n_uavs, mid, pool, unit, units, deadline, ng_size, start_pi)
-            out_of_time = cert is None and time.perf_counter() >= deadline
-            result.steps.append(dict(bound=float(mid), resolution=units, certified=cert is not None,
-                                     rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
-            if cert is not None:
+            certified = attempt(mid, units, exact)
+            if certified:
                 lo = float(mid)
-                found.append(cert)
-            elif not out_of_time:
+            elif certified is False:
                 hi = float(mid)
         return hi
 
-    hi = bisect(rt, top, resolution, max(tolerance, 1e-3))
-    if refine > 1:
+    proof = None if upper is None else _fraction(upper * (1 - PROOF_GAP))
+
+    def prove() -> bool:
+        """Within 0.2 % of `upper`: is T = upper (1 - PROOF_GAP) certified?"""
         low = found[-1].value if found else rt
-        bisect(low, min(top, hi + 0.01 * low), resolution * refine, tolerance)
+        if proof is None or upper - low > 2e-3 * upper or time.perf_counter() >= deadline:
+            return False
+        return bool(attempt(proof, resolution * refine, True))
+
+    hi = bisect(rt, top, resolution, max(tolerance, 1e-3), False)
+    if not prove() and refine > 1:
+        low = found[-1].value if found else rt
+        bisect(low, min(top, hi + 0.01 * low), resolution * refine, tolerance, True)
+        prove()
     result.seconds = time.perf_counter() - t0
     _keep_checked(problem, found, result)
     return result

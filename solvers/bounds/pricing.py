@@ -299,7 +299,9 @@ def ng_label(
         r = _units(length_limit - kcs[j], width, per_unit)
         if kcs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
             if words:  # a first visit pays nothing
-                _visit(np.zeros(words, dtype=np.uint64), counters[count], remember, cut_start, cut_index, pay, j)
+                _visit(
+                    np.zeros(words, dtype=np.uint64), counters[count], remember, cut_start, cut_index, pay, j
+                )
             node[count], value[count], length[count], mask[count], parent[count] = (
                 j,
                 cs[j] - pi[j],
@@ -387,7 +389,8 @@ def ng_min_reduced_cost(
 ):
     """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` whose discretised length is at most
     `limit`, or, given `exact` = (length limit, bucket width, resource units per length unit), whose
-    floored length is at most that limit, with the penalties of `cuts`; (None, []) when the labels exceed CAPACITY (measured: letting
+    floored length is at most that limit, with the penalties of `cuts`; (None, []) when the labels exceed
+    CAPACITY (measured: letting
     the store grow bought berlin52 m = 2 a better bound but cost the other m = 2 and 3 cases more than it
     gave within 120 s)."""
     best, status, top_idx, top_val, node, parent = ng_label(
