@@ -348,3 +348,13 @@ def test_forged_cuts_are_refused_or_rejected():
 
 
 SEED_FORGERY = 31
+
+
+def test_the_bound_command_proves_an_optimum_only_from_routes_it_measured(tmp_path):
+    """With `--solver dp` the routes are the optimum and the certificate reaches it: proven. The same f2
+    given as `--upper` is a number, not routes: never called proven."""
+    r = run_cli("bound", SEED, "--uavs", "2", "--solver", "dp", "--json", "--time-limit", "60")
+    out = json.loads(r.stdout)
+    assert r.returncode == 0 and out["proven_optimal"], out
+    r = run_cli("bound", SEED, "--uavs", "2", "--upper", str(out["upper"]), "--json", "--time-limit", "60")
+    assert not json.loads(r.stdout)["proven_optimal"]
