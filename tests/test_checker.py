@@ -347,3 +347,35 @@ def _write_fields(cert):
     path = tempfile.NamedTemporaryFile("w", suffix=".json", delete=False).name
     cert.save(path)
     return path
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_more_cuts_than_one_word_of_counters_price_the_same_everywhere(seed):
+    """70 cuts (the fast pricing keeps its counters in two 64-bit words): checker, brute force and the
+    fast ng pricing agree on the least reduced cost, by resource and by floored length."""
+    p = tiny_problem(6, False, seed)
+    rng = np.random.default_rng(seed)
+    unit, bound = 1000, Fraction(p.round_trip * 1.6).limit_denominator(10**4)
+    delta = route_limit(p, bound) / 30
+    cuts = []
+    for _ in range(70):
+        tasks = tuple(int(t) for t in rng.choice(6, 3, replace=False))
+        memory = tuple(sorted(set(tasks) | {int(t) for t in rng.choice(6, rng.integers(0, 4))}))
+        cuts.append((tasks, memory, -int(rng.integers(0, 5000))))
+    pi = [int(x) for x in rng.integers(0, 3 * int(p.round_trip * unit), 6)]
+    sub = np.floor(p.matrix[np.ix_(p.tasks, p.tasks)] * unit).astype(np.int64)
+    ng = tuple(tuple(int(x) for x in row) for row in ng_neighbourhoods(sub, 3))
+    truth = brute_force(p, unit, delta, bound, pi, ng, cuts=cuts, max_routes=10**6)
+    assert truth > brute_force(p, unit, delta, bound, pi, ng, max_routes=10**6)  # the cuts count here
+    c = claim(p, 1, bound, unit, delta, pi, ng, cuts)
+    units = math.floor(route_limit(p, bound) / delta)
+    floored = checker._Floored(p.matrix.tolist(), p.start, p.end, p.tasks, unit, delta, units)
+    assert floored.zero_step is None  # (else the checker refuses: its tables need a unit a step)
+    assert checker.least_reduced_cost(floored, pi, ng, cuts=c.cuts)[0] == truth
+    data = IntegerData.build(p, unit, delta, route_limit(p, bound))
+    duals = sum(pi) + sum(s for *_, s in cuts)
+    fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng), cuts=cuts)
+    assert fast - duals == truth
+    by_length = brute_force(p, unit, delta, bound, pi, ng, by_length=True, cuts=cuts, max_routes=10**6)
+    fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng), exact=True, cuts=cuts)
+    assert fast - duals == by_length
