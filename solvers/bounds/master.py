@@ -213,15 +213,14 @@ class Priced:
     """How column generation ended: `certified` (L(pi) > N_v T: no solution has f2 <= T in this master's
     route set), `converged` (exact pricing at the LP duals found no column, nor the separation a cut),
     `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there) or
-    `timeout`; with the duals (certified: integer pi and sigma, the cuts they belong to; else the LP's
-    pi), the neighbourhoods of the last pricing and the number of pricing rounds."""
+    `timeout`; with the duals (certified: integer pi, and the cuts with their integer sigma < 0; else
+    the LP's pi), the neighbourhoods of the last pricing and the number of pricing rounds."""
 
     outcome: str
     pi: np.ndarray | None = None
     ng: np.ndarray | None = None
     rounds: int = 0
-    sigma: np.ndarray | None = None
-    cuts: list | None = None
+    cuts: list | None = None  # (tasks, memory, sigma)
 
 
 def column_generation(
@@ -265,7 +264,7 @@ def column_generation(
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=cuts)
             rounds += 1
             if value > target:
-                return Priced("certified", pi_int, hood, rounds, np.array([c[2] for c in cuts]), cuts)
+                return Priced("certified", pi_int, hood, rounds, cuts)
             if best is None or value > best:
                 best, center = value, y
             new = [
