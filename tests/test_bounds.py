@@ -358,3 +358,33 @@ def test_the_bound_command_proves_an_optimum_only_from_routes_it_measured(tmp_pa
     assert r.returncode == 0 and out["proven_optimal"], out
     r = run_cli("bound", SEED, "--uavs", "2", "--upper", str(out["upper"]), "--json", "--time-limit", "60")
     assert not json.loads(r.stdout)["proven_optimal"]
+
+
+@pytest.mark.parametrize("ratio", [1 - 1e-6, 1 + 1e-3])
+def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
+    """Whatever T, a master that column generation gives up on ("cannot" or "converged") has no violated
+    subset-row triple left (unless it holds MAX_CUTS), even when its pool held no cut and no column but the
+    single-task routes when it began: separation is tried after pricing rounds too, not only before the
+    first. Just below the optimum that is what certifies T (16 tasks, N_v = 3: the relaxation alone stops
+    2.1e-3 below it)."""
+    import time
+
+    import solvers.bounds.master as master
+    from solvers.bounds.cuts import separate
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    p = tiny_problem(16, False, 100)
+    optimum = optimum_f2(p, 3)
+    bound = master._fraction(optimum * ratio)
+    pool, unit = master._Pool(p), master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+    lp.add_pool(pool, exact=True)
+    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+    out = master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+    assert out.outcome != "timeout"
+    if ratio < 1:
+        assert out.outcome == "certified" and out.cuts and lp.cuts
+    else:
+        assert out.outcome in ("cannot", "converged")
+        assert len(lp.cuts) == master.MAX_CUTS or not separate(lp.order, lp.values()[1], lp.m, 1)

@@ -256,15 +256,15 @@ def column_generation(
             y = y_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * y_lp
             pi_int = np.floor(y[: master.m] * unit).astype(np.int64)
             sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
-            cuts = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
+            priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
             hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, cuts)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
-                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=cuts)
+                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=priced)
             rounds += 1
             if value > target:
-                return Priced("certified", pi_int, hood, rounds, cuts)
+                return Priced("certified", pi_int, hood, rounds, priced)
             if best is None or value > best:
                 best, center = value, y
             new = [
