@@ -157,9 +157,18 @@ def _ng_walks(data: IntegerData, pi, ng, exact):
     return best
 
 
+def _ragged(rng, m):
+    """Neighbourhoods of random sizes (as dynamic ng grows them): N_j = j and a random set of others."""
+    from solvers.bounds.pricing import hood_array
+
+    return hood_array([[j, *(int(k) for k in rng.permutation(m) if k != j and rng.random() < 0.4)]
+                       for j in range(m)])  # fmt: skip
+
+
 @pytest.mark.parametrize("exact", [False, True])
-@pytest.mark.parametrize("seed, size", [(0, 2), (1, 3), (2, 3), (3, 4), (4, 5), (5, 6)])
+@pytest.mark.parametrize("seed, size", [(0, 2), (1, 3), (2, 3), (3, 4), (4, 5), (5, 6), (6, 0), (7, 0)])
 def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
+    """size 0: neighbourhoods of random sizes."""
     from solvers.bounds.pricing import ng_min_reduced_cost, ng_neighbourhoods
 
     rng = np.random.default_rng(seed)
@@ -167,7 +176,7 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
     t = np.asarray(p.tasks)
     shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
     data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(80, 200))))
-    ng = ng_neighbourhoods(data.cost, size)
+    ng = ng_neighbourhoods(data.cost, size) if size else _ragged(rng, len(t))
     pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
     args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, data.idle)
     width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
@@ -178,7 +187,7 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
         if exact
         else (data.res, data.rs, data.re, data.limit)
     )
-    if size >= 2:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
+    if size >= 2 or size == 0:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
         elementary = min(
             [data.idle]
             + [
@@ -388,3 +397,34 @@ def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
     else:
         assert out.outcome in ("cannot", "converged")
         assert len(lp.cuts) == master.MAX_CUTS or not separate(lp.order, lp.values()[1], lp.m, 1)
+
+
+def test_neighbourhoods_grow_where_cycles_are_and_those_cycles_stop_being_ng_routes():
+    """Dynamic ng (Roberti & Mingozzi 2014): after `grow`, a route that cycles k -> ... -> k is no longer
+    an ng-route (by `ng_routes`, and by the brute force's memory rule); routes without cycles stay; a
+    neighbourhood never passes its cap."""
+    from solvers.bounds.cuts import flat
+    from solvers.bounds.pricing import grow, hood_array, ng_routes
+
+    rng = np.random.default_rng(3)
+    m = 9
+    hoods = [[j] for j in range(m)]
+    cyclic = [(0, 1, 2, 0, 3), (4, 5, 6, 7, 4, 8, 5)]
+    plain = [(0, 1, 2, 3), (8, 7, 6)]
+    assert ng_routes(*flat(cyclic + plain), hood_array(hoods)).all()  # q-routes without 2-cycles
+    assert grow(hoods, cyclic, 12) and not grow(hoods, plain, 12)
+    assert list(ng_routes(*flat(cyclic + plain), hood_array(hoods))) == [False, False, True, True]
+    assert not ng_routes(*flat([(0, 1, 0)]), hood_array(hoods))[0]  # a 2-cycle never is
+    for _ in range(20):  # random walks: the test agrees with the memory rule walked by hand
+        walk = tuple(int(x) for x in rng.integers(0, m, 7))
+        memory, ok = {walk[0]}, True
+        for q in range(1, len(walk)):
+            k = walk[q]
+            if k in memory or (q >= 2 and walk[q - 2] == k):
+                ok = False
+                break
+            memory = (memory & set(hoods[k])) | {k}
+        assert ng_routes(*flat([walk]), hood_array(hoods))[0] == ok, walk
+    capped = [[j] for j in range(m)]
+    grow(capped, [tuple(range(m)) + (0,)], 3)
+    assert max(map(len, capped)) <= 3 and max(map(len, capped)) == 2

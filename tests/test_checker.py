@@ -23,7 +23,7 @@ from benchmark.library.readers import read_instance
 from solvers.bounds import check, checker, lower_bound
 from solvers.bounds.certificate import Certificate, IntegerData, matrix_hash, route_limit
 from solvers.bounds.master import _Pool, _unit, certify_at
-from solvers.bounds.pricing import ng_neighbourhoods
+from solvers.bounds.pricing import hood_array, ng_neighbourhoods
 from solvers.instance import Fleet
 from solvers.problem import Problem
 from solvers.registry import get_solver
@@ -89,6 +89,9 @@ def cases(draw):
     size = draw(st.integers(0, m))
     sub = np.floor(c[np.ix_(t, t)] * unit).astype(np.int64)
     ng = () if size == 0 else tuple(tuple(int(x) for x in row) for row in ng_neighbourhoods(sub, size))
+    if ng and m > 1 and draw(st.booleans()):  # grown dynamically: neighbourhoods of any sizes
+        others = [st.lists(st.sampled_from([k for k in range(m) if k != j]), unique=True) for j in range(m)]
+        ng = tuple((j, *draw(others[j])) for j in range(m))
     cuts = []
     for _ in range(draw(st.integers(0, 4)) if m >= 3 else 0):
         tasks = draw(st.permutations(range(m)))[:3]
@@ -116,7 +119,7 @@ def agree(case, n_uavs):
     assert checker.verify(p, c).proved == (duals + n_uavs * truth > n_uavs * bound * unit)
     data = IntegerData.build(p, unit, Fraction(delta), route_limit(p, Fraction(bound)))
     try:
-        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng) if ng else None,
+        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=hood_array(ng) if ng else None,
                                   cuts=cuts)  # fmt: skip
     except (ValueError, OverflowError):  # refused: values the int64 pricing cannot hold
         assert max(abs(x) for x in pi) > 2**40
@@ -130,7 +133,7 @@ def agree(case, n_uavs):
             by_length = brute_force(p, unit, delta, bound, pi, ng, by_length=True, cuts=cuts)
         except TooMany:
             return
-        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=np.asarray(ng), exact=True, cuts=cuts)
+        fast, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=hood_array(ng), exact=True, cuts=cuts)
         assert fast - duals == by_length
 
 

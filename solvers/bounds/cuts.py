@@ -16,37 +16,38 @@ from numba import njit
 MIN_VIOLATION = 1e-3
 
 
-def _flat(routes) -> tuple[np.ndarray, np.ndarray]:
+def flat(routes) -> tuple[np.ndarray, np.ndarray]:
+    """The routes' tasks end to end, and where each route starts (len(routes) + 1 offsets)."""
     sizes = np.fromiter(map(len, routes), np.int64, len(routes))
     tasks = np.fromiter((t for r in routes for t in r), np.int64, int(sizes.sum()))
     return tasks, np.r_[0, np.cumsum(sizes)]
 
 
+def masks(cuts, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(in_cut, in_memory): (cuts, m) membership tables of the cuts' tasks and memories."""
+    in_cut, in_memory = np.zeros((len(cuts), m), dtype=np.bool_), np.zeros((len(cuts), m), dtype=np.bool_)
+    for c, (tasks, memory) in enumerate(cuts):
+        in_cut[c, list(tasks)], in_memory[c, list(memory)] = True, True
+    return in_cut, in_memory
+
+
 @njit(cache=True)
-def _coefficients(tasks, starts, in_cut, in_memory):
-    out = np.zeros(len(starts) - 1, dtype=np.int64)
+def coefficients(tasks, starts, in_cut, in_memory):
+    """alpha (routes, cuts) of each cut (`masks`) on each route (`flat`)."""
+    out = np.zeros((len(starts) - 1, in_cut.shape[0]), dtype=np.int64)
     for r in range(len(starts) - 1):
-        count = 0
-        for q in range(starts[r], starts[r + 1]):
-            k = tasks[q]
-            if not in_memory[k]:
-                count = 0
-            elif in_cut[k]:
-                count += 1
-                if count == 2:
-                    out[r] += 1
+        for c in range(in_cut.shape[0]):
+            count = 0
+            for q in range(starts[r], starts[r + 1]):
+                k = tasks[q]
+                if not in_memory[c, k]:
                     count = 0
+                elif in_cut[c, k]:
+                    count += 1
+                    if count == 2:
+                        out[r, c] += 1
+                        count = 0
     return out
-
-
-def coefficients(routes, cut_tasks, memory) -> np.ndarray:
-    """alpha of the cut (`cut_tasks`, `memory`) on each route (task tuples)."""
-    if not routes:
-        return np.zeros(0, dtype=np.int64)
-    m = max(max(cut_tasks), max(memory), max(max(r) for r in routes)) + 1
-    in_cut, in_memory = np.zeros(m, dtype=np.bool_), np.zeros(m, dtype=np.bool_)
-    in_cut[list(cut_tasks)], in_memory[list(memory)] = True, True
-    return _coefficients(*_flat(routes), in_cut, in_memory)
 
 
 @njit(cache=True)

@@ -32,16 +32,18 @@ import numpy as np
 from ..highs import new_highs
 from ..problem import Problem
 from .certificate import Certificate, IntegerData, check, matrix_hash, route_limit
-from .cuts import coefficients, separate
-from .pricing import ng_neighbourhoods
+from .cuts import coefficients, flat, masks, separate
+from .pricing import grow, hood_array, ng_neighbourhoods, ng_routes
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
 ALPHA = 0.5  # Wentges smoothing weight of the best duals
 COLUMNS_PER_PRICING = 30
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
+NG_LARGEST = 12  # dynamic neighbourhoods grow up to this size
 NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
 MAX_CUTS = 128  # subset-row cuts in a master
 CUTS_PER_ROUND = 16
+WINDOW = 0.02  # cuts and growth only once the bisection's interval is within 2 % (before: time lost)
 PROOF_GAP = 1e-9  # a certificate at T = U (1 - PROOF_GAP), U a solution's f2, proves U optimal
 
 
@@ -74,6 +76,7 @@ class _Pool:
         self.m, self.routes, self.known = len(problem.tasks), [], set()
         self._tasks, self._flat = [], None
         self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # (tasks, memory), valid at any T
+        self.hoods: list[list[int]] | None = None  # the ng neighbourhoods, grown where cycles appeared
         for k in range(self.m):  # the single-task routes start the pool
             self.add((k,))
 
@@ -116,17 +119,25 @@ class _Master:
         )
         self.columns: set[tuple[int, ...]] = set()
         self.order: list[tuple[int, ...]] = []  # the routes by column, after the slacks and the idle route
+        self._tasks, self._starts = [], [0]  # `order` flat (`cuts.flat`)
         self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # rows m + 1 + c: sum alpha lambda <= 1
+        self.masks = masks([], m)
 
     def cost(self, route) -> int:
         d = self.data
         return int(d.cs[route[0]] + d.cost[route[:-1], route[1:]].sum() + d.ce[route[-1]])
 
-    def add(self, route: tuple[int, ...]) -> None:
-        self.columns.add(route)
-        self.order.append(route)
+    def _extend(self, routes) -> None:
+        self.order.extend(routes)
+        self.columns.update(routes)
+        for r in routes:
+            self._tasks.extend(r)
+            self._starts.append(len(self._tasks))
+
+    def add(self, route: tuple[int, ...], alpha: np.ndarray) -> None:
+        """A column for `route`, whose cut coefficients are `alpha` (`alphas`)."""
+        self._extend([route])
         rows, counts = np.unique(np.asarray(route), return_counts=True)
-        alpha = self.alphas(route)
         on = np.flatnonzero(alpha)
         index = np.r_[rows, self.m, self.m + 1 + on].astype(np.int32)
         self.h.addCol(self.cost(np.asarray(route)) / self.unit, 0.0, highspy.kHighsInf, len(index), index,
@@ -134,15 +145,20 @@ class _Master:
 
     def alphas(self, route) -> np.ndarray:
         """The route's coefficient in each cut row."""
-        return np.array([coefficients([route], *cut)[0] for cut in self.cuts], dtype=np.int64)
+        return coefficients(*flat([route]), *self.masks)[0]
 
-    def add_cut(self, tasks, memory) -> None:
-        """A subset-row cut's row over every column so far."""
-        self.cuts.append((tasks, memory))
-        alpha = coefficients(self.order, tasks, memory)
-        on = np.flatnonzero(alpha)
-        self.h.addRow(-highspy.kHighsInf, 1.0, len(on), (self.m + 1 + on).astype(np.int32),
-                      alpha[on].astype(float))  # fmt: skip
+    def add_cuts(self, cuts) -> None:
+        """Subset-row cuts' rows over every column so far."""
+        if not cuts:
+            return
+        self.cuts.extend(cuts)
+        self.masks = masks(self.cuts, self.m)
+        alpha = coefficients(np.asarray(self._tasks, np.int64), np.asarray(self._starts, np.int64),
+                             *masks(cuts, self.m)).T  # fmt: skip
+        row, col = np.nonzero(alpha)  # by row
+        starts = np.searchsorted(row, np.arange(len(cuts))).astype(np.int32)
+        self.h.addRows(len(cuts), np.full(len(cuts), -highspy.kHighsInf), np.ones(len(cuts)), len(row),
+                       starts, (self.m + 1 + col).astype(np.int32), alpha[row, col].astype(float))  # fmt: skip
 
     def separate(self, pool: _Pool) -> bool:
         """Add the most violated subset-row cuts of the last solution (and pool them); False if none."""
@@ -152,15 +168,15 @@ class _Master:
         _, values = self.values()
         have = {tasks for tasks, _ in self.cuts}
         found = [c for c in separate(self.order, values, self.m, room + len(have)) if c[0] not in have][:room]
-        for tasks, memory in found:
-            self.add_cut(tasks, memory)
-            if tasks not in {t for t, _ in pool.cuts}:
-                pool.cuts.append((tasks, memory))
+        self.add_cuts(found)
+        pooled = {tasks for tasks, _ in pool.cuts}
+        pool.cuts.extend(c for c in found if c[0] not in pooled)
         return bool(found)
 
-    def add_pool(self, pool: _Pool, exact: bool = False) -> None:
+    def add_pool(self, pool: _Pool, exact: bool = False, ng: np.ndarray | None = None) -> None:
         """Every pooled route inside this (new) master's relaxed set: its discretised length (`exact`:
-        its floored length) within the limit (an arc the branching removed has a length beyond it)."""
+        its floored length) within the limit (an arc the branching removed has a length beyond it), and
+        an ng-route for the neighbourhoods `ng` if given."""
         d, m = self.data, self.m
         res, cost = np.zeros((m + 1, m + 1), np.int64), np.zeros((m + 1, m + 1), np.int64)
         res[:m, :m], res[m, :m], res[:m, m] = d.res, d.rs, d.re
@@ -170,6 +186,8 @@ class _Master:
             keep = np.add.reduceat(cost[fr, to], first) <= d.length_limit
         else:
             keep = np.add.reduceat(res[fr, to], first) <= d.limit
+        if ng is not None:
+            keep &= ng_routes(*flat(pool.routes), ng)
         keep_entry = keep[route]
         chosen = np.flatnonzero(keep)
         renumber = np.cumsum(keep) - 1
@@ -183,11 +201,8 @@ class _Master:
         index = rows[order].astype(np.int32)
         self.h.addCols(n, costs, np.zeros(n), np.full(n, highspy.kHighsInf), len(order),
                        starts.astype(np.int32), index, vals[order])  # fmt: skip
-        routes = [pool.routes[k] for k in chosen]
-        self.order.extend(routes)
-        self.columns.update(routes)
-        for tasks, memory in pool.cuts[:MAX_CUTS]:
-            self.add_cut(tasks, memory)
+        self._extend([pool.routes[k] for k in chosen])
+        self.add_cuts(pool.cuts[:MAX_CUTS])
 
     def duals(self) -> tuple[np.ndarray, float, np.ndarray, float]:
         """(covering or partitioning duals, convexity dual, cut duals <= 0, the restricted master's
@@ -203,17 +218,18 @@ class _Master:
         x = np.asarray(self.h.getSolution().col_value)
         return x[: self.m], list(x[self.m + 1 :])
 
-    def reduced_cost(self, route, pi, mu, sigma) -> float:
+    def reduced_cost(self, route, alpha, pi, mu, sigma) -> float:
         r = np.asarray(route)
-        return self.cost(r) / self.unit - float(pi[r].sum()) - mu - float(sigma @ self.alphas(route))
+        return self.cost(r) / self.unit - float(pi[r].sum()) - mu - float(sigma @ alpha)
 
 
 @dataclass
 class Priced:
     """How column generation ended: `certified` (L(pi) > N_v T: no solution has f2 <= T in this master's
     route set), `converged` (exact pricing at the LP duals found no column, nor the separation a cut),
-    `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there) or
-    `timeout`; with the duals (certified: integer pi, and the cuts with their integer sigma < 0; else
+    `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there),
+    `grown` (the neighbourhoods grew: a new master is needed) or `timeout`; with the duals (certified:
+    integer pi, and the cuts with their integer sigma < 0; else
     the LP's pi), the neighbourhoods of the last pricing and the number of pricing rounds."""
 
     outcome: str
@@ -234,18 +250,28 @@ def column_generation(
     stop_below: bool = True,
     exact: bool = False,
     cuts: bool = True,
+    hoods: list[list[int]] | None = None,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
     smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
-    A stall (converged, or restricted master at most N_v T) separates subset-row cuts first (`cuts`)."""
+    A stall (converged, or restricted master at most N_v T) first grows the neighbourhoods `hoods` (those
+    of `ng`) where the solution's routes have cycles ("grown": the master must be built anew for them),
+    else separates subset-row cuts (`cuts`)."""
     data, unit = master.data, master.unit
     target = n_uavs * bound * unit
     best, rounds, ng_retry = None, 0, 0
+
+    def grown() -> bool:
+        support = [r for r, x in zip(master.order, master.values()[1]) if x > 1e-9]
+        return hoods is not None and grow(hoods, support, NG_LARGEST)
+
     while time.perf_counter() < deadline:
         pi_lp, mu, sigma_lp, restricted = master.duals()
         if stop_below and restricted <= n_uavs * float(bound) * (1 - 1e-9):
             # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
             # LP(T) <= N_v T already, so this T cannot be certified without more cuts
+            if grown():
+                return Priced("grown", rounds=rounds)
             if cuts and master.separate(pool):
                 continue
             return Priced("cannot", pi_lp, rounds=rounds)
@@ -258,7 +284,11 @@ def column_generation(
             sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
             priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
             hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced)
+            # routes at or above both the least reduced cost that certifies T and the convexity dual (less
+            # a route's rounding of pi) matter neither for the bound nor as columns: the labelling skips them
+            fixed = int(pi_int.sum()) + int(sigma_int.sum())
+            ceiling = max(math.floor((target - fixed) / n_uavs) + 1, math.ceil(mu * unit) + master.m + 1)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced, ceiling)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=priced)
@@ -267,17 +297,16 @@ def column_generation(
                 return Priced("certified", pi_int, hood, rounds, priced)
             if best is None or value > best:
                 best, center = value, y
-            new = [
-                r
-                for r, _ in routes
-                if r not in master.columns and master.reduced_cost(r, pi_lp, mu, sigma_lp) < -1e-9
-            ]
-            for r in new:
+            new = [(r, master.alphas(r)) for r, _ in routes if r not in master.columns]
+            new = [(r, a) for r, a in new if master.reduced_cost(r, a, pi_lp, mu, sigma_lp) < -1e-9]
+            for r, alpha in new:
                 pool.add(r)
-                master.add(r)
+                master.add(r, alpha)
             if new:
                 break  # re-solve the master
         else:
+            if grown():
+                return Priced("grown", rounds=rounds)
             if cuts and master.separate(pool):
                 continue
             return Priced("converged", pi_lp, rounds=rounds)  # exact pricing at the LP duals found nothing
@@ -307,33 +336,43 @@ def certify_at(
     ng_size: int,
     start: np.ndarray | None = None,
     exact: bool = False,
+    tighten: bool = True,
 ):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds. With `exact`, ng-routes are limited by their floored lengths (exact to
     1/unit m; the certificate's delta is then 1/unit, and its grain the resource unit's worth in cost
     integers, which every task-to-task step exceeds); else, and q-routes always, by the discretised
-    resource (a route's length relaxed by up to one unit per leg; faster to price)."""
+    resource (a route's length relaxed by up to one unit per leg; faster to price). `tighten`: separate
+    cuts and grow the neighbourhoods on a stall."""
     data = integer_data(problem, bound, unit, resolution)
     if data is None:
         return None, 0
     grain = math.floor(data.delta * unit)
     exact = exact and ng_size > 1 and grain >= 1
-    ng = ng_neighbourhoods(data.cost, ng_size) if ng_size > 1 else None
-    master = _Master(data, unit, n_uavs, BIG_M * float(bound))
-    master.add_pool(pool, exact)
-    out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, exact=exact)
+    if ng_size > 1 and pool.hoods is None:
+        pool.hoods = [list(row) for row in ng_neighbourhoods(data.cost, ng_size)]
+    rounds = 0
+    while True:
+        ng = hood_array(pool.hoods) if ng_size > 1 else None
+        master = _Master(data, unit, n_uavs, BIG_M * float(bound))
+        master.add_pool(pool, exact, ng)
+        out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, exact=exact, cuts=tighten,
+                                hoods=pool.hoods if ng_size > 1 and tighten else None)  # fmt: skip
+        rounds += out.rounds
+        if out.outcome != "grown":
+            break
     if out.outcome != "certified":
-        return None, out.rounds
+        return None, rounds
     duals = tuple(int(p) for p in out.pi)
     cuts = tuple((tuple(t), tuple(mem), int(s)) for t, mem, s in out.cuts)
     if out.ng is None:  # certified on q-routes
         cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem))
     else:
-        hoods = tuple(tuple(int(t) for t in row) for row in out.ng)
+        hoods = tuple(tuple(int(t) for t in row if t >= 0) for row in out.ng)
         delta = data.delta if not exact else Fraction(1, unit)
         cert = Certificate(n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods,
                            grain=grain if exact else 1, cuts=cuts)  # fmt: skip
-    return cert, out.rounds
+    return cert, rounds
 
 
 def _fraction(x: float) -> Fraction:
@@ -377,11 +416,12 @@ def lower_bound(
     pool, unit = _Pool(problem), _unit(problem)
     found: list[Certificate] = []  # by rising T
 
-    def attempt(t: Fraction, units: int, exact: bool) -> bool | None:
+    def attempt(t: Fraction, units: int, exact: bool, tighten: bool) -> bool | None:
         """Certified at t? None when time ran out."""
         start = time.perf_counter()
         start_pi = None if not found else np.asarray(found[-1].pi) / unit
-        cert, rounds = certify_at(problem, n_uavs, t, pool, unit, units, deadline, ng_size, start_pi, exact)
+        cert, rounds = certify_at(problem, n_uavs, t, pool, unit, units, deadline, ng_size, start_pi, exact,
+                                  tighten)  # fmt: skip
         result.steps.append(dict(bound=float(t), resolution=units, exact=exact, certified=cert is not None,
                                  rounds=rounds, seconds=time.perf_counter() - start))  # fmt: skip
         if cert is not None:
@@ -394,7 +434,7 @@ def lower_bound(
             mid = _fraction((lo + hi) / 2)
             if not lo < mid < hi:  # the interval is below the numbers' precision: nothing left to test
                 break
-            certified = attempt(mid, units, exact)
+            certified = attempt(mid, units, exact, hi - lo <= WINDOW * lo)
             if certified:
                 lo = float(mid)
             elif certified is False:
@@ -408,7 +448,7 @@ def lower_bound(
         low = found[-1].value if found else rt
         if proof is None or upper - low > 2e-3 * upper or time.perf_counter() >= deadline:
             return False
-        return bool(attempt(proof, resolution * refine, True))
+        return bool(attempt(proof, resolution * refine, True, True))
 
     hi = bisect(rt, top, resolution, max(tolerance, 1e-3), False)
     if not prove() and refine > 1:

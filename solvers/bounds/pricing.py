@@ -123,6 +123,73 @@ def ng_neighbourhoods(cost: np.ndarray, size: int) -> np.ndarray:
     return np.ascontiguousarray(order[:, :size]).astype(np.int64)
 
 
+def hood_array(hoods) -> np.ndarray:
+    """Neighbourhoods of any sizes (rows of tasks, j first) as the (m, largest) array the labelling reads,
+    short rows padded with -1."""
+    out = np.full((len(hoods), max(map(len, hoods))), -1, dtype=np.int64)
+    for j, row in enumerate(hoods):
+        out[j, : len(row)] = row
+    return out
+
+
+def grow(hoods: list[list[int]], routes, largest: int) -> bool:
+    """Dynamic ng neighbourhoods (Roberti & Mingozzi 2014): for every cycle k -> j_1 .. j_q -> k of the
+    `routes`, k joins N_{j_1}, ..., N_{j_q} (those not yet of `largest` tasks), so that no ng-route makes
+    that cycle again. True if any neighbourhood grew."""
+    grown = False
+    for route in routes:
+        last = {}
+        for q, k in enumerate(route):
+            if k in last:
+                for j in route[last[k] + 1 : q]:
+                    if k not in hoods[j] and len(hoods[j]) < largest:
+                        hoods[j].append(k)
+                        grown = True
+            last[k] = q
+    return grown
+
+
+@njit(cache=True)
+def _positions(ng):
+    """pos[j, k]: k's place in N_j, or -1 (rows of `ng` padded with -1)."""
+    m, size = ng.shape
+    pos = np.full((m, m), -1, dtype=np.int64)
+    for j in range(m):
+        for b in range(size):
+            if ng[j, b] >= 0:
+                pos[j, ng[j, b]] = b
+    return pos
+
+
+@njit(cache=True)
+def _memory(pos, ng, j, mk, k):
+    """The memory at k after j (memory `mk` over N_j's places): (memory & N_k) | {k}."""
+    new = 1
+    for b in range(ng.shape[1]):
+        if (mk >> b) & 1:
+            t = pos[k, ng[j, b]]
+            if t >= 0:
+                new |= 1 << t
+    return new
+
+
+@njit(cache=True)
+def ng_routes(tasks, starts, ng):
+    """Which routes (`cuts.flat`) are ng-routes without 2-cycles for the neighbourhoods `ng`."""
+    pos = _positions(ng)
+    out = np.ones(len(starts) - 1, dtype=np.bool_)
+    for r in range(len(starts) - 1):
+        mk = 1
+        for q in range(starts[r] + 1, starts[r + 1]):
+            j, k = tasks[q - 1], tasks[q]
+            back = q >= starts[r] + 2 and tasks[q - 2] == k
+            if back or k == j or (pos[j, k] >= 0 and (mk >> pos[j, k]) & 1):
+                out[r] = False
+                break
+            mk = _memory(pos, ng, j, mk, k)
+    return out
+
+
 @njit(cache=True)
 def completion_bounds(cost, res, cs, rs, ce, re, pi, limit):
     """For each remaining resource r and task j: the two least reduced costs of q-route completions
@@ -273,10 +340,12 @@ def ng_label(
     full = 1 << size
     room = _units(length_limit, width, per_unit)  # completion layers: every completion within the limit
     comp, comp_next = completion_bounds(cost, res, cs, rs, ce, re, pi, room)
-    pos = np.full((m, m), -1, dtype=np.int64)
+    pos = _positions(ng)
+    places = np.zeros(m, dtype=np.int64)  # the memory bits that N_j has
     for j in range(m):
         for b in range(size):
-            pos[j, ng[j, b]] = b
+            if ng[j, b] >= 0:
+                places[j] |= 1 << b
     node = np.empty(capacity, dtype=np.int32)
     value = np.empty(capacity, dtype=np.int64)
     length = np.empty(capacity, dtype=np.int64)
@@ -335,7 +404,7 @@ def ng_label(
                 continue
             if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
-            free = (full - 1) ^ mk  # the label now bounds every superset of its memory
+            free = places[j] ^ mk  # the label now bounds every superset of its memory
             sub = free
             handicap = v + _owed(counters[a], pay) if words else v
             while True:
@@ -365,12 +434,7 @@ def ng_label(
                 r2 = _units(length_limit - ln2, width, per_unit)
                 if v2 + _completion(comp, comp_next, r2, k, j) + pi[k] >= incumbent:
                     continue
-                new = 1
-                for b in range(size):
-                    if (mk >> b) & 1:
-                        t = pos[k, ng[j, b]]
-                        if t >= 0:
-                            new |= 1 << t
+                new = _memory(pos, ng, j, mk, k)
                 if _dominated(best, code, k, new, v2, FREE if pos[k, j] >= 0 else j):
                     continue
                 if count == capacity:
