@@ -187,7 +187,7 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
         if exact
         else (data.res, data.rs, data.re, data.limit)
     )
-    if size >= 2 or size == 0:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
+    if size != 1:  # every ng-route with N_j holding j's nearest task ... is no better than elementary
         elementary = min(
             [data.idle]
             + [

@@ -157,8 +157,9 @@ class _Master:
                              *masks(cuts, self.m)).T  # fmt: skip
         row, col = np.nonzero(alpha)  # by row
         starts = np.searchsorted(row, np.arange(len(cuts))).astype(np.int32)
-        self.h.addRows(len(cuts), np.full(len(cuts), -highspy.kHighsInf), np.ones(len(cuts)), len(row),
-                       starts, (self.m + 1 + col).astype(np.int32), alpha[row, col].astype(float))  # fmt: skip
+        n = len(cuts)
+        self.h.addRows(n, np.full(n, -highspy.kHighsInf), np.ones(n), len(row), starts,
+                       (self.m + 1 + col).astype(np.int32), alpha[row, col].astype(float))  # fmt: skip
 
     def separate(self, pool: _Pool) -> bool:
         """Add the most violated subset-row cuts of the last solution (and pool them); False if none."""
