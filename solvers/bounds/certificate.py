@@ -143,13 +143,17 @@ class IntegerData:
         ng: np.ndarray | None = None,
         exact: bool = False,
         cuts=(),
+        ceiling: int | None = None,
     ):
         """(L(pi, sigma) = sum pi + sum sigma + N_v min reduced cost, in cost integers, or None when the ng
         labelling ran out of room; the cheapest routes). Over ng-routes with neighbourhoods `ng` (limited
         by their exact floored length if `exact`, else by the discretised resource) with the penalties of
         `cuts` ((tasks, memory, sigma <= 0) each), else q-routes without them (a lower minimum: still a
-        valid bound)."""
-        args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, self.idle)
+        valid bound). `ceiling`: the ng labelling only looks for routes of reduced cost below it, and takes
+        min(minimum, ceiling) for the minimum (never above it: still a valid bound, and exact when some
+        route is below the ceiling)."""
+        idle = self.idle if ceiling is None or ng is None else min(self.idle, ceiling)
+        args = (self.cost, self.res, self.cs, self.rs, self.ce, self.re, pi, self.limit, idle)
         sigma = np.asarray([c[2] for c in cuts], dtype=np.int64)
         if (sigma > 0).any():
             raise ValueError("a subset-row cut's dual must be <= 0")

@@ -285,7 +285,11 @@ def column_generation(
             sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
             priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
             hood = ng if rounds >= ng_retry else None
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced)
+            # routes at or above both the least reduced cost that certifies T and the convexity dual (less
+            # a route's rounding of pi) matter neither for the bound nor as columns: the labelling skips them
+            fixed = int(pi_int.sum()) + int(sigma_int.sum())
+            ceiling = max(math.floor((target - fixed) / n_uavs) + 1, math.ceil(mu * unit) + master.m + 1)
+            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced, ceiling)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=priced)
