@@ -126,6 +126,11 @@ def agree(case, n_uavs):
         return
     if ng or not cuts:
         assert fast - duals == truth
+    if ng:  # a ceiling: the minimum below it exactly, else the ceiling (never above the true minimum)
+        for ceiling in (truth + 1, truth, truth - 1):
+            capped, _ = data.lagrangian(np.asarray(pi, dtype=np.int64), 1, ng=hood_array(ng), cuts=cuts,
+                                        ceiling=ceiling)  # fmt: skip
+            assert capped - duals == min(truth, ceiling)
     else:  # q-routes are priced without the cuts' penalties: a lower minimum
         assert fast - duals <= truth
     if ng:  # the branch-and-price's pricing: ng-routes limited by their floored length
