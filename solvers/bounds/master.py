@@ -13,10 +13,12 @@ restricted master's value (an upper bound on LP(T)) is at most N_v T, or the LP 
 cannot certify T, and the bisection goes lower. The column pool is kept across the bisection's steps (a
 column longer than the T at hand is left out of that master).
 
-Subset-row cuts (`solvers.bounds.cuts`: triples, limited memory) are separated on the restricted master's
-solution whenever column generation stalls (converged, or at most N_v T); they are valid for every T, so
-the pool keeps them too, and their duals sigma <= 0 enter the pricing and the certificate
-(L = sum pi + sum sigma + N_v min reduced cost).
+Once the bisection's interval is within WINDOW, a stall of column generation (converged, or at most
+N_v T) tightens the relaxation: first the ng neighbourhoods grow where the solution's routes cycle
+(Roberti & Mingozzi 2014: the master is then rebuilt without the routes that cycle in them), else subset-row
+cuts (`solvers.bounds.cuts`: triples, limited memory) are separated on the restricted master's solution.
+Both hold for every T, so the pool keeps them, and the cuts' duals sigma <= 0 enter the pricing and the
+certificate (L = sum pi + sum sigma + N_v min reduced cost).
 """
 
 from __future__ import annotations
@@ -77,6 +79,7 @@ class _Pool:
         self._tasks, self._flat = [], None
         self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # (tasks, memory), valid at any T
         self.hoods: list[list[int]] | None = None  # the ng neighbourhoods, grown where cycles appeared
+        self.grown = False  # have they grown? (then pooled routes that cycle in them stay out of masters)
         for k in range(self.m):  # the single-task routes start the pool
             self.add((k,))
 
@@ -230,8 +233,8 @@ class Priced:
     route set), `converged` (exact pricing at the LP duals found no column, nor the separation a cut),
     `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there),
     `grown` (the neighbourhoods grew: a new master is needed) or `timeout`; with the duals (certified:
-    integer pi, and the cuts with their integer sigma < 0; else
-    the LP's pi), the neighbourhoods of the last pricing and the number of pricing rounds."""
+    integer pi, and the cuts with their integer sigma < 0; else the LP's pi), the neighbourhoods of the
+    last pricing and the number of pricing rounds."""
 
     outcome: str
     pi: np.ndarray | None = None
@@ -264,7 +267,10 @@ def column_generation(
 
     def grown() -> bool:
         support = [r for r, x in zip(master.order, master.values()[1]) if x > 1e-9]
-        return hoods is not None and grow(hoods, support, NG_LARGEST)
+        if hoods is None or not grow(hoods, support, NG_LARGEST):
+            return False
+        pool.grown = True
+        return True
 
     while time.perf_counter() < deadline:
         pi_lp, mu, sigma_lp, restricted = master.duals()
@@ -356,7 +362,7 @@ def certify_at(
     while True:
         ng = hood_array(pool.hoods) if ng_size > 1 else None
         master = _Master(data, unit, n_uavs, BIG_M * float(bound))
-        master.add_pool(pool, exact, ng)
+        master.add_pool(pool, exact, ng if pool.grown else None)  # q-route columns stay until then
         out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, exact=exact, cuts=tighten,
                                 hoods=pool.hoods if ng_size > 1 and tighten else None)  # fmt: skip
         rounds += out.rounds
