@@ -319,6 +319,7 @@ def cmd_bound(args) -> int:
         "seconds": result.seconds,
         "check_seconds": result.check_seconds,
         "rejected": result.rejected,
+        "unchecked": result.unchecked,  # higher certificates too large for the checker, not used
         "steps": len(result.steps),
     }
     if args.json:
@@ -335,6 +336,9 @@ def cmd_bound(args) -> int:
     if result.rejected:
         print(f"warning: the checker rejected {result.rejected} higher certificate(s) of the fast pricing "
               "(a bug worth reporting)")  # fmt: skip
+    if result.unchecked:
+        print(f"note: {result.unchecked} higher certificate(s) were too large for the independent checker "
+              "(its label limit), so the bound is the highest one it could check")  # fmt: skip
     if upper is not None:
         print(f"f2 of {out['upper_from']}: {upper:.4f} m  -> at most {gap:.2f} % above the optimum")
         if result.proves(upper):

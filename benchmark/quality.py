@@ -203,8 +203,8 @@ def bound_job(file: str, m: int, upper: float, seconds: float) -> dict:
     inst = read_instance(file)
     problem = Problem.from_instance(inst)
     b = lower_bound(problem, m, upper, seconds)  # its certificate is the independent checker's choice
-    return {"instance": inst.name, "m": m, "bound": b.value, "rejected": b.rejected, "time": b.seconds,
-            "check": b.check_seconds}  # fmt: skip
+    return {"instance": inst.name, "m": m, "bound": b.value, "rejected": b.rejected, "unchecked": b.unchecked,
+            "time": b.seconds, "check": b.check_seconds}  # fmt: skip
 
 
 def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
@@ -225,7 +225,8 @@ def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
             print(
                 f"{r['instance']:<12} {r['m']:>3} {ref.value:>12.4f} {r['bound']:>12.4f} {gap:>7.2f} "
                 f"{r['time']:>7.1f} {r['check']:>7.1f}"
-                + (f"  {r['rejected']} CERTIFICATE(S) REJECTED" if r["rejected"] else ""),
+                + (f"  {r['rejected']} CERTIFICATE(S) REJECTED" if r["rejected"] else "")
+                + (f"  ({r['unchecked']} higher too large for the checker)" if r["unchecked"] else ""),
                 flush=True,
             )
     print(f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} cases")

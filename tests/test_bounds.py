@@ -428,3 +428,16 @@ def test_neighbourhoods_grow_where_cycles_are_and_those_cycles_stop_being_ng_rou
     capped = [[j] for j in range(m)]
     grow(capped, [tuple(range(m)) + (0,)], 3)
     assert max(map(len, capped)) <= 3 and max(map(len, capped)) == 2
+
+
+def test_certificates_too_large_for_the_checker_are_counted_apart_from_rejected_ones(monkeypatch):
+    """A certificate the checker cannot take (more labels than it may create) is not used, and is counted
+    as unchecked, not as rejected (which would mean a bug in the fast pricing)."""
+    from solvers.bounds import checker
+
+    p = tiny_problem(8, False, 5)
+    optimum = optimum_f2(p, 2)
+    monkeypatch.setattr(checker, "MAX_LABELS", 3)
+    r = lower_bound(p, 2, upper=optimum, time_limit=20)
+    assert r.unchecked > 0 and r.rejected == 0
+    assert r.certificate is None and r.value == p.round_trip

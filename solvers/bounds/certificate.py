@@ -190,10 +190,18 @@ def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
     return np.where(np.isfinite(out), out, INF).astype(np.int64)
 
 
-def check(problem: Problem, cert: Certificate) -> bool:
-    """True when the independent checker (`solvers.bounds.checker`) accepts the certificate on this
-    problem; False when it rejects it or cannot take it."""
+def judge(problem: Problem, cert: Certificate) -> str | None:
+    """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem:
+    None when it accepts it, else why not ("wrong: ..." when it rejects it, "beyond the checker: ..." when
+    it cannot take it, e.g. more labels than it may create)."""
     try:
-        return checker.verify(problem, checker.parse(cert.fields(), "certificate")).proved
-    except InputError:
-        return False
+        verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"))
+    except InputError as e:
+        return f"beyond the checker: {e}"
+    return None if verdict.proved else f"wrong: {verdict.reason}"
+
+
+def check(problem: Problem, cert: Certificate) -> bool:
+    """True when the independent checker accepts the certificate on this problem; False when it rejects
+    it or cannot take it."""
+    return judge(problem, cert) is None

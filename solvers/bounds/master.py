@@ -33,7 +33,7 @@ import numpy as np
 
 from ..highs import new_highs
 from ..problem import Problem
-from .certificate import Certificate, IntegerData, check, matrix_hash, route_limit
+from .certificate import Certificate, IntegerData, judge, matrix_hash, route_limit
 from .cuts import coefficients, flat, masks, separate
 from .pricing import grow, hood_array, ng_neighbourhoods, ng_routes
 
@@ -58,7 +58,8 @@ class BoundResult:
     steps: list[dict] = field(default_factory=list)  # per tested T: certified?, pricing rounds, seconds
     seconds: float = 0.0  # the bisection's
     check_seconds: float = 0.0  # the independent checker's, on the certificates it judged
-    rejected: int = 0  # certificates of the fast pricing that the checker did not accept (0 unless a bug)
+    rejected: int = 0  # certificates of the fast pricing that the checker rejected (0 unless a bug)
+    unchecked: int = 0  # certificates too large for the checker (its label limit), so not used
 
     def proves(self, f2: float) -> bool:
         """Is a solution of longest route `f2` optimal to PROOF_GAP by this bound's certificate?"""
@@ -472,10 +473,14 @@ def _keep_checked(problem: Problem, found: list[Certificate], result: BoundResul
     on the fast pricing's word alone."""
     t0 = time.perf_counter()
     for cert in sorted(found, key=lambda c: Fraction(c.bound), reverse=True):
-        if check(problem, cert):
+        why = judge(problem, cert)
+        if why is None:
             result.certificate, result.value = cert, cert.value
             break
-        result.rejected += 1
+        if why.startswith("beyond"):
+            result.unchecked += 1
+        else:
+            result.rejected += 1
     result.check_seconds = time.perf_counter() - t0
 
 
