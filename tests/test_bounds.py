@@ -212,6 +212,42 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
         assert min_reduced_cost(*args)[0] <= got
 
 
+@pytest.mark.parametrize("exact", [False, True])
+@pytest.mark.parametrize("seed", range(8))
+def test_bidirectional_ng_pricing_equals_the_one_way_labelling_on_asymmetric_maps_with_cuts(seed, exact):
+    """The join of labels from both ends finds the one-way minimum (and brute force's without cuts) on
+    maps whose reversed graph differs (costs raised one way), ragged neighbourhoods, subset-row cuts, and
+    a ceiling; every route it returns costs what it says, penalties included."""
+    from solvers.bounds.pricing import CutTables, ng_min_reduced_cost
+
+    rng = np.random.default_rng(100 + seed)
+    p = tiny_problem(6, bool(seed % 2), seed)
+    t = np.asarray(p.tasks)
+    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
+    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(80, 200))))
+    raised = data.cost + np.triu(rng.integers(0, 20_000, data.cost.shape), 1)  # one way dearer
+    data = dataclasses.replace(data, cost=raised)
+    ng = _ragged(rng, len(t))
+    pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
+    cuts = [(tuple(int(x) for x in rng.permutation(6)[:3]), tuple(range(6)), int(rng.integers(1, 30_000)))
+            for _ in range(int(rng.integers(0, 4)))]  # fmt: skip
+    width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
+    exact_args = (data.length_limit, width, per_unit) if exact else None
+    for ceiling in (data.idle, 0):
+        for tables in (None, CutTables(6, [c[:2] for c in cuts], [c[2] for c in cuts])):
+            args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, ceiling, ng,
+                    exact_args, 5, tables)  # fmt: skip
+            both, routes = ng_min_reduced_cost(*args)
+            assert both == ng_min_reduced_cost(*args, bidirectional=False)[0]
+            if tables is None:
+                assert both == min(_ng_walks(data, pi, ng, exact), ceiling)
+            for route, value in routes:
+                r = np.asarray(route)
+                cost = data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
+                paid = sum(pay * (sum(k in tasks for k in route) // 2) for tasks, _, pay in cuts)
+                assert value == cost + (paid if tables is not None else 0)
+
+
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     cert = tmp_path / "c.json"
     r = run_cli("bound", SEED, "--uavs", "2", "--certificate", cert, "--json", "--solver-time", "0.5")

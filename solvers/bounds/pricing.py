@@ -319,6 +319,7 @@ def ng_label(
     cut_start,
     cut_index,
     pay,
+    extend,
 ):
     """The least reduced cost over ng-routes (Baldacci, Mingozzi & Roberti 2011) without 2-cycles whose
     length, measured by the edge keys `key` (task to task), `kcs` (from the start), `kce` (to the end), is
@@ -334,8 +335,10 @@ def ng_label(
     cannot stand for one that may; a dominator's value counts what its cut counters may still charge,
     `_owed`), or when even its cheapest q-route completion
     (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
-    far. Returns (minimum, status: -1 if `capacity` labels did not suffice, the best routes' label
-    indices and values, and the label arrays to rebuild them)."""
+    far. Labels longer than `extend` are not made (`extend` = `length_limit`: every route is found here;
+    less: the labels are one half for `ng_join`). Returns (minimum, status: -1 if `capacity` labels did not
+    suffice, the best routes' label indices and values, and the labels: node, parent, value, length,
+    memory, cut counters, alive (taken and kept), count)."""
     m, size = ng.shape
     full = 1 << size
     room = _units(length_limit, width, per_unit)  # completion layers: every completion within the limit
@@ -355,7 +358,8 @@ def ng_label(
     words = remember.shape[1]
     counters = np.zeros((capacity if words else 1, words), dtype=np.uint64)  # subset-row cut counters
     fresh = np.zeros(words, dtype=np.uint64)  # a new label's counters, before it is stored
-    n_buckets = length_limit // width + 1
+    n_buckets = extend // width + 1
+    alive = np.zeros(capacity, dtype=np.bool_)
     head = np.full(n_buckets, -1, dtype=np.int64)
     best = np.full((m, full, 2), INF, dtype=np.int64)  # the two least values with distinct codes
     code = np.full((m, full, 2), -2, dtype=np.int32)
@@ -366,7 +370,7 @@ def ng_label(
     count = 0
     for j in range(m):
         r = _units(length_limit - kcs[j], width, per_unit)
-        if kcs[j] <= length_limit and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
+        if kcs[j] <= extend and cs[j] + _completion(comp, comp_next, r, j, -1) < incumbent:
             if words:  # a first visit pays nothing
                 _visit(
                     np.zeros(words, dtype=np.uint64), counters[count], remember, cut_start, cut_index, pay, j
@@ -404,6 +408,7 @@ def ng_label(
                 continue
             if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
+            alive[a] = True
             free = places[j] ^ mk  # the label now bounds every superset of its memory
             sub = free
             handicap = v + _owed(counters[a], pay) if words else v
@@ -426,7 +431,7 @@ def ng_label(
                 if k == p or (pk >= 0 and (mk >> pk) & 1):
                     continue  # no 2-cycle, and k is remembered: no revisit yet
                 ln2 = ln + key[j, k]
-                if ln2 > length_limit:
+                if ln2 > extend:
                     continue
                 v2 = v + cost[j, k] - pi[k]
                 if words:
@@ -438,39 +443,165 @@ def ng_label(
                 if _dominated(best, code, k, new, v2, FREE if pos[k, j] >= 0 else j):
                     continue
                 if count == capacity:
-                    return INF, -1, top_idx, top_val, node, parent
+                    return (
+                        INF,
+                        -1,
+                        top_idx,
+                        top_val,
+                        node,
+                        parent,
+                        value,
+                        length,
+                        mask,
+                        counters,
+                        alive,
+                        count,
+                    )
                 node[count], value[count], length[count], mask[count], parent[count] = k, v2, ln2, new, a
                 if words:
                     counters[count] = fresh
                 nxt[count] = head[ln2 // width]
                 head[ln2 // width] = count
                 count += 1
-    return incumbent, 0, top_idx, top_val, node, parent
+    return incumbent, 0, top_idx, top_val, node, parent, value, length, mask, counters, alive, count
+
+
+@njit(cache=True)
+def _extra(fc, bc, pay):
+    """What the cuts pay at a join: once more for each cut whose counter is 1 in both halves (the backward
+    half's counter is 1 when its visits of the cut's tasks before its first step outside the memory are
+    odd; from a counter at 1 instead of 0 the half pays exactly once more then)."""
+    total = 0
+    for w in range(len(fc)):
+        x = fc[w] & bc[w]
+        if x:
+            for b in range(64):
+                if (x >> np.uint64(b)) & np.uint64(1):
+                    total += pay[w * 64 + b]
+    return total
+
+
+@njit(cache=True)
+def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward, backward):
+    """Bidirectional ng labelling's join (Righini & Salani 2006 for the halves): a forward label at i
+    (start -> i, length <= H) and a backward label at j (j -> end, made by `ng_label` on the reversed
+    graph) make the route start -> .. i -> j .. -> end when its length is within `length_limit`, i -> j is
+    allowed after the forward memory M_i (j not in M_i, j not i's predecessor, i not j's successor) and
+    (M_i & N_j | {j}) meets the backward memory only in j. That is exactly an ng-route: task k may not come
+    back while every task between its two visits has k in its neighbourhood, a rule the same read either
+    way, so the backward labels' memories are the tasks that the rest of the route forbids at entry. Every
+    route longer than H splits once so (its last task within H forward), so the minimum over the joins,
+    the forward labels' and the backward labels' own closings is the unidirectional one. Returns
+    (min(`incumbent`, least joined value), the `n_routes` best joins below `cap` as label pairs, values)."""
+    f_node, f_parent, f_value, f_length, f_mask, f_counters, f_alive, f_count = forward
+    b_node, b_parent, b_value, b_length, b_mask, b_counters, b_alive, b_count = backward
+    m = ng.shape[0]
+    words = len(pay) and f_counters.shape[1]
+    pos = _positions(ng)
+    size = np.zeros(m + 1, dtype=np.int64)  # the backward labels kept, by task, cheapest first
+    for b in range(b_count):
+        if b_alive[b]:
+            size[b_node[b] + 1] += 1
+    first = np.cumsum(size)
+    order = np.empty(first[m], dtype=np.int64)
+    fill = first[:m].copy()
+    for b in range(b_count):
+        if b_alive[b]:
+            order[fill[b_node[b]]] = b
+            fill[b_node[b]] += 1
+    for j in range(m):
+        part = order[first[j] : first[j + 1]]
+        order[first[j] : first[j + 1]] = part[np.argsort(b_value[part], kind="mergesort")]
+    top_val = np.full(n_routes, INF, dtype=np.int64)
+    top_f = np.full(n_routes, -1, dtype=np.int64)
+    top_b = np.full(n_routes, -1, dtype=np.int64)
+    best = incumbent
+    for a in range(f_count):
+        if not f_alive[a]:
+            continue
+        i, va, la, ma = f_node[a], f_value[a], f_length[a], f_mask[a]
+        p = f_node[f_parent[a]] if f_parent[a] >= 0 else -1
+        for j in range(m):
+            pj = pos[i, j]
+            if j == i or j == p or (pj >= 0 and (ma >> pj) & 1) or first[j] == first[j + 1]:
+                continue
+            l2, v2 = la + key[i, j], va + cost[i, j]
+            if l2 > length_limit:
+                continue
+            if v2 + b_value[order[first[j]]] >= min(cap, top_val[n_routes - 1]):
+                continue  # no join at j is cheap enough
+            new = _memory(pos, ng, i, ma, j)
+            for q in range(first[j], first[j + 1]):
+                b = order[q]
+                total = v2 + b_value[b]
+                bar = min(cap, top_val[n_routes - 1])  # >= best: every join below it is kept
+                if total >= bar:
+                    break  # the rest at j are no cheaper
+                if l2 + b_length[b] > length_limit or (new & b_mask[b]) != 1:
+                    continue
+                if b_parent[b] >= 0 and b_node[b_parent[b]] == i:
+                    continue  # i -> j -> i
+                if words:
+                    total += _extra(f_counters[a], b_counters[b], pay)
+                if total < bar:
+                    t = n_routes - 1
+                    while t > 0 and top_val[t - 1] > total:
+                        top_val[t], top_f[t], top_b[t] = top_val[t - 1], top_f[t - 1], top_b[t - 1]
+                        t -= 1
+                    top_val[t], top_f[t], top_b[t] = total, a, b
+                best = min(best, total)
+    return best, top_f, top_b, top_val
 
 
 def ng_min_reduced_cost(
-    cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, exact=None, n_routes=0, cuts: CutTables = None
-):
+    cost, res, cs, rs, ce, re, pi, limit, idle_cost, ng, exact=None, n_routes=0, cuts: CutTables = None,
+    bidirectional: bool = True,
+):  # fmt: skip
     """As `min_reduced_cost`, over ng-routes with neighbourhoods `ng` whose discretised length is at most
     `limit`, or, given `exact` = (length limit, bucket width, resource units per length unit), whose
     floored length is at most that limit, with the penalties of `cuts`; (None, []) when the labels exceed
-    CAPACITY (measured: letting
-    the store grow bought berlin52 m = 2 a better bound but cost the other m = 2 and 3 cases more than it
-    gave within 120 s)."""
-    best, status, top_idx, top_val, node, parent = ng_label(
-        cost, res, cs, rs, ce, re, pi, limit, ng, max(n_routes, 1), CAPACITY, idle_cost,
-        *((cost, cs, ce, *exact) if exact else (res, rs, re, limit, 1, 0.0)),
-        *(cuts or CutTables(len(pi))).args(),
-    )  # fmt: skip
-    if status < 0:
+    CAPACITY (measured: letting the store grow bought berlin52 m = 2 a better bound but cost the other
+    m = 2 and 3 cases more than it gave within 120 s). `bidirectional`: labels from both ends to half
+    the length, joined (`ng_join`); the same minimum."""
+    tables = (cuts or CutTables(len(pi))).args()
+    key, kcs, kce, length_limit, width, per_unit = (
+        (cost, cs, ce, *exact) if exact else (res, rs, re, limit, 1, 0.0)
+    )
+    n, half = max(n_routes, 1), (length_limit + 1) // 2 if bidirectional else length_limit
+    forward = ng_label(cost, res, cs, rs, ce, re, pi, limit, ng, n, CAPACITY, idle_cost, key, kcs, kce,
+                       length_limit, width, per_unit, *tables, half)  # fmt: skip
+    if forward[1] < 0:
         return None, []
-    routes = []
-    for a, v in zip(top_idx[:n_routes], top_val[:n_routes]):
-        if a < 0:
-            break
-        r = []
-        while a >= 0:
-            r.append(int(node[a]))
-            a = parent[a]
-        routes.append((tuple(r[::-1]), int(v)))
+    best = forward[0]
+    found = [(int(v), _chain(forward, a)[::-1]) for a, v in zip(*forward[2:4]) if a >= 0]
+    if bidirectional:
+        backward = forward  # a symmetric mission: the reversed graph's labels are the same
+        if not all(map(np.array_equal, (cost, res, key, cs, rs, kcs), (cost.T, res.T, key.T, ce, re, kce))):
+            t = np.ascontiguousarray
+            rest = length_limit - half  # every route's part after its last task within `half`
+            backward = ng_label(t(cost.T), t(res.T), ce, re, cs, rs, pi, limit, ng, n, CAPACITY, best,
+                                t(key.T), kce, kcs, length_limit, width, per_unit, *tables, rest)  # fmt: skip
+            if backward[1] < 0:
+                return None, []
+            found += [(int(v), _chain(backward, b)) for b, v in zip(*backward[2:4]) if b >= 0]
+            best = backward[0]
+        best, top_f, top_b, top_val = ng_join(key, cost, ng, tables[3], length_limit, best, idle_cost, n,
+                                              forward[4:], backward[4:])  # fmt: skip
+        found += [(int(v), _chain(forward, a)[::-1] + _chain(backward, b))
+                  for a, b, v in zip(top_f, top_b, top_val) if a >= 0]  # fmt: skip
+    routes, seen = [], set()
+    for v, r in sorted(found):
+        if len(routes) < n_routes and tuple(r) not in seen:
+            seen.add(tuple(r))
+            routes.append((tuple(r), v))
     return int(best), routes
+
+
+def _chain(labels, a) -> list[int]:
+    """The tasks from label `a` back to its first, as `ng_label`'s parents link them."""
+    node, parent = labels[4], labels[5]
+    out = []
+    while a >= 0:
+        out.append(int(node[a]))
+        a = parent[a]
+    return out
