@@ -190,18 +190,18 @@ def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
     return np.where(np.isfinite(out), out, INF).astype(np.int64)
 
 
-def judge(problem: Problem, cert: Certificate) -> str | None:
-    """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem:
-    None when it accepts it, else why not ("wrong: ..." when it rejects it, "beyond the checker: ..." when
-    it cannot take it, e.g. more labels than it may create)."""
+def judge(problem: Problem, cert: Certificate) -> tuple[str, str]:
+    """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem, as
+    (kind, reason): "accepted", "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more labels
+    than it may create)."""
     try:
         verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"))
     except InputError as e:
-        return f"beyond the checker: {e}"
-    return None if verdict.proved else f"wrong: {verdict.reason}"
+        return "beyond", str(e)
+    return ("accepted", "") if verdict.proved else ("wrong", verdict.reason)
 
 
 def check(problem: Problem, cert: Certificate) -> bool:
     """True when the independent checker accepts the certificate on this problem; False when it rejects
     it or cannot take it."""
-    return judge(problem, cert) is None
+    return judge(problem, cert)[0] == "accepted"

@@ -77,7 +77,7 @@ class _Pool:
 
     def __init__(self, problem: Problem):
         self.m, self.routes, self.known = len(problem.tasks), [], set()
-        self._tasks, self._flat = [], None
+        self._tasks, self._flat, self._ends = [], None, None
         self.cuts: list[tuple[tuple[int, ...], tuple[int, ...]]] = []  # (tasks, memory), valid at any T
         self.hoods: list[list[int]] | None = None  # the ng neighbourhoods, grown where cycles appeared
         self.grown = False  # have they grown? (then pooled routes that cycle in them stay out of masters)
@@ -89,7 +89,15 @@ class _Pool:
             self.known.add(route)
             self.routes.append(route)
             self._tasks.extend(route)
-            self._flat = None
+            self._flat = self._ends = None
+
+    def ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """The routes' tasks end to end and where each route starts (`cuts.flat`), kept until a route
+        is added."""
+        if self._ends is None:
+            sizes = np.fromiter(map(len, self.routes), np.int64, len(self.routes))
+            self._ends = np.asarray(self._tasks, dtype=np.int64), np.r_[0, np.cumsum(sizes)]
+        return self._ends
 
     def flat(self):
         """(arcs from, arcs to: m is the start and the end; each route's first arc; the route, row and
@@ -192,7 +200,7 @@ class _Master:
         else:
             keep = np.add.reduceat(res[fr, to], first) <= d.limit
         if ng is not None:
-            keep &= ng_routes(*flat(pool.routes), ng)
+            keep &= ng_routes(*pool.ends(), ng)
         keep_entry = keep[route]
         chosen = np.flatnonzero(keep)
         renumber = np.cumsum(keep) - 1
@@ -473,11 +481,11 @@ def _keep_checked(problem: Problem, found: list[Certificate], result: BoundResul
     on the fast pricing's word alone."""
     t0 = time.perf_counter()
     for cert in sorted(found, key=lambda c: Fraction(c.bound), reverse=True):
-        why = judge(problem, cert)
-        if why is None:
+        kind, _ = judge(problem, cert)
+        if kind == "accepted":
             result.certificate, result.value = cert, cert.value
             break
-        if why.startswith("beyond"):
+        if kind == "beyond":
             result.unchecked += 1
         else:
             result.rejected += 1

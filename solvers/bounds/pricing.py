@@ -1,6 +1,7 @@
 """Exact pricing over relaxed routes: the least reduced cost c_r - sum_i pi_i a_ir over q-routes with
 2-cycle elimination (Christofides, Mingozzi & Toth 1981) whose discretised length is at most L, and over
-ng-routes whose floored length is at most T' (`ng_label`, below).
+ng-routes whose floored length is at most T' (`ng_label`, below; by default from both ends, joined in the
+middle: `ng_join`).
 
 A q-route runs start -> tasks -> end and may visit a task more than once (a_ir counts the visits), but never
 i -> j -> i. Every elementary route is a q-route, so the minimum here is at most the minimum over true
