@@ -468,21 +468,6 @@ def ng_label(
 
 
 @njit(cache=True)
-def _extra(fc, bc, pay):
-    """What the cuts pay at a join: once more for each cut whose counter is 1 in both halves (the backward
-    half's counter is 1 when its visits of the cut's tasks before its first step outside the memory are
-    odd; from a counter at 1 instead of 0 the half pays exactly once more then)."""
-    total = 0
-    for w in range(len(fc)):
-        x = fc[w] & bc[w]
-        if x:
-            for b in range(64):
-                if (x >> np.uint64(b)) & np.uint64(1):
-                    total += pay[w * 64 + b]
-    return total
-
-
-@njit(cache=True)
 def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward, backward):
     """Bidirectional ng labelling's join (Righini & Salani 2006 for the halves): a forward label at i
     (start -> i, length <= H) and a backward label at j (j -> end, made by `ng_label` on the reversed
@@ -542,8 +527,10 @@ def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward,
                     continue
                 if b_parent[b] >= 0 and b_node[b_parent[b]] == i:
                     continue  # i -> j -> i
-                if words:
-                    total += _extra(f_counters[a], b_counters[b], pay)
+                if words:  # once more for each cut whose counter is 1 in both halves (the backward
+                    # half's is 1 when its visits of the cut's tasks before it first leaves the memory are
+                    # odd; entered at 1 instead of 0, the half then pays exactly once more)
+                    total += _owed(f_counters[a] & b_counters[b], pay)
                 if total < bar:
                     t = n_routes - 1
                     while t > 0 and top_val[t - 1] > total:
