@@ -103,9 +103,8 @@ class _Pool:
         """(arcs from, arcs to: m is the start and the end; each route's first arc; the route, row and
         visit count of each covering entry, by route then row)."""
         if self._flat is None:
-            m, tasks = self.m, np.asarray(self._tasks, dtype=np.int64)
-            sizes = np.fromiter(map(len, self.routes), np.int64, len(self.routes))
-            first = np.r_[0, np.cumsum(sizes)[:-1]]
+            m, (tasks, starts) = self.m, self.ends()
+            sizes, first = np.diff(starts), starts[:-1]
             which = np.repeat(np.arange(len(sizes)), sizes)
             keys, visits = np.unique(which * m + tasks, return_counts=True)
             arcs = (np.insert(tasks, first, m), np.insert(tasks, first + sizes, m))

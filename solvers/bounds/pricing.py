@@ -564,7 +564,7 @@ def ng_min_reduced_cost(
     found = [(int(v), _chain(forward, a)[::-1]) for a, v in zip(*forward[2:4]) if a >= 0]
     if bidirectional:
         backward = forward  # a symmetric mission: the reversed graph's labels are the same
-        if not all(map(np.array_equal, (cost, res, key, cs, rs, kcs), (cost.T, res.T, key.T, ce, re, kce))):
+        if not all(map(np.array_equal, (cost, res, cs, rs), (cost.T, res.T, ce, re))):  # keys among them
             t = np.ascontiguousarray
             rest = length_limit - half  # every route's part after its last task within `half`
             backward = ng_label(t(cost.T), t(res.T), ce, re, cs, rs, pi, limit, ng, n, CAPACITY, best,
