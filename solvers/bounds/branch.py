@@ -37,6 +37,7 @@ GAP = 1e-6  # relative: proven when no solution has f2 <= U (1 - GAP); the ILP s
 RESOLUTION = 500  # resource units per T: ng lengths are exact, the resource only shapes pruning bounds
 # (measured on 30 random waypoints, N_v = 3: 500 proves in 12 s, 4000 in 30 s, with the same tree)
 POOL_MIP_SHARE = 0.1  # of the time left, for the min-max MIP over the pooled routes at each root
+CUTS = True
 EPS = 1e-6  # an arc flow within EPS of an integer counts as that integer
 
 
@@ -98,36 +99,67 @@ def prove(
             return Proof(status, routes, f2, lower, nodes, time.perf_counter() - t0)
 
 
-def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline) -> _Search:
+def least_f1(
+    problem: Problem,
+    n_uavs: int,
+    bound: Fraction,
+    pool: _Pool,
+    incumbent: list[Route] | None,
+    deadline: float,
+    resolution: int = RESOLUTION,
+    ng_size: int = NG_SIZE,
+) -> _Search:
+    """The least f1 among solutions with f2 <= bound (an epsilon-constraint point of the Pareto front) to
+    a relative GAP, by branch-and-price from `incumbent` (routes with f2 <= bound, or None): `routes` is the
+    best solution found (None: none exists when `complete`), proven within GAP when `complete`."""
+    return _search(problem, n_uavs, bound, None, pool, _unit(problem), resolution, ng_size, deadline,
+                   minimise_f1=True, incumbent=incumbent)  # fmt: skip
+
+
+def _search(
+    problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline, minimise_f1=False,
+    incumbent=None,
+) -> _Search:  # fmt: skip
     """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
-    only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP."""
+    only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP.
+    `minimise_f1`: the least f1 among those instead, from `incumbent`: every node is priced to convergence
+    and pruned once L(pi) > the incumbent's f1 (1 - GAP), or N_v T while there is none (f1 <= N_v T)."""
     root = integer_data(problem, bound, unit, resolution)
     if root is None:
         return _Search(None, False, 0)
     m = len(root.cs)
     ng = ng_neighbourhoods(root.cost, ng_size) if ng_size > 1 else None
     stack = [(np.zeros((m + 1, m + 1), dtype=bool), None)]  # (removed arcs, the parent's duals)
-    nodes, complete = 0, True
+    nodes, complete, best = 0, True, incumbent
+    sum_of = lambda routes: problem.objectives(routes)[0]  # noqa: E731
     while stack:
         if time.perf_counter() >= deadline:
-            return _Search(None, False, nodes)
+            return _Search(best if minimise_f1 else None, False, nodes)
         removed, center = stack.pop()
         master = _Master(root.without(removed), unit, n_uavs, (n_uavs + 1) * float(bound), partition=True)
         master.add_pool(pool, exact=True)
-        # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
-        # branches on the restricted solution at once (converging first only when it still needs slack)
-        out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True, cuts=False)
-        if out.outcome == "cannot" and master.values()[0].max() > EPS:
-            out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
+        if minimise_f1:  # the node's least f1 needs its LP optimum: converge unless L(pi) prunes it
+            goal = None if best is None else Fraction(sum_of(best) * (1 - GAP))
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, False, True, CUTS,
+                                    target=goal)  # fmt: skip
+        else:
+            # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
+            # branches on the restricted solution at once (converging first only when it still needs slack)
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True, cuts=False)
+            if out.outcome == "cannot" and master.values()[0].max() > EPS:
+                out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
         nodes += 1
         if out.outcome == "certified":
-            continue  # pruned: L(pi) > N_v T, exactly
+            continue  # pruned: L(pi) > N_v T (or the incumbent's f1), exactly
         if out.outcome == "timeout":
-            return _Search(None, False, nodes)
+            return _Search(best if minimise_f1 else None, False, nodes)
         slack, values = master.values()
-        if nodes == 1:  # the root: the best min-max partition from the pooled routes
-            better = _pool_mip(problem, n_uavs, pool, deadline)
-            if better is not None:
+        if nodes == 1:  # the root: the best partition from the pooled routes
+            better = _pool_mip(problem, n_uavs, pool, deadline, float(bound) if minimise_f1 else None)
+            if better is not None and minimise_f1:
+                if best is None or sum_of(better) < sum_of(best) * (1 - GAP):
+                    best = better
+            elif better is not None:
                 f2 = problem.objectives(better)[1]
                 if f2 <= float(bound) or (upper is not None and f2 < upper * (1 - GAP)):
                     return _Search(better, True, nodes)
@@ -153,8 +185,12 @@ def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_
         solution += [[problem.start, problem.end]] * (n_uavs - len(solution))
         lengths = [problem.route_length(r) for r in solution]
         too_long = [r for r, length in zip(chosen, lengths) if length > float(bound)]
-        if not too_long:
+        if not too_long and not minimise_f1:
             return _Search(solution, True, nodes)
+        if not too_long:  # the node's optimum (its LP is integer)
+            if best is None or sum_of(solution) < sum_of(best):
+                best = solution
+            continue
         path = _arcs(tuple(too_long[0]), m)  # exclude this route: keep arcs 0..k-1, remove arc k
         for k in range(len(path[0])):
             child = removed.copy()
@@ -162,7 +198,7 @@ def _search(problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_
                 child = _keep(child, a, b, m)
             child[path[0][k], path[1][k]] = True
             stack.append((child, out.pi))
-    return _Search(None, complete, nodes)
+    return _Search(best if minimise_f1 else None, complete, nodes)
 
 
 def _arcs(route: tuple[int, ...], m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -182,15 +218,18 @@ def _keep(removed: np.ndarray, i: int, j: int, m: int) -> np.ndarray:
     return out
 
 
-def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float) -> list[Route] | None:
-    """Min f2 over partitions of the tasks into at most N_v elementary pooled routes (HiGHS MIP, a share
-    of the time left): a primal heuristic, so its routes are re-measured and nothing is trusted."""
-    tasks, cap = problem.tasks, problem.max_route_length
+def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float, cap: float | None = None):
+    """Min f2 (with `cap`: min f1 over routes of length <= cap) over partitions of the tasks into at most
+    N_v elementary pooled routes (HiGHS MIP, a share of the time left): a primal heuristic, so its routes
+    are re-measured and nothing is trusted. None if it finds none."""
+    tasks = problem.tasks
+    limits = [x for x in (problem.max_route_length, cap) if x is not None]
+    limit = min(limits) if limits else None
     routes, full, lengths = [], [], []
     for r in pool.routes:
         route = [problem.start, *(tasks[k] for k in r), problem.end]
         length = problem.route_length(route)
-        if len(set(r)) == len(r) and (cap is None or length <= cap):
+        if len(set(r)) == len(r) and (limit is None or length <= limit):
             routes.append(r)
             full.append(route)
             lengths.append(length)
@@ -198,14 +237,17 @@ def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float) -> list[Rout
     h = new_highs(threads=1)
     h.setOptionValue("time_limit", max(0.01, POOL_MIP_SHARE * (deadline - time.perf_counter())))
     inf = highspy.kHighsInf
-    # columns: lambda_r (binary), then z = f2; rows: each task once, at most N_v routes, z >= len_r lambda_r
-    h.addCols(n, np.zeros(n), np.zeros(n), np.ones(n), 0, [], [], [])
-    h.addCol(1.0, 0.0, inf, 0, [], [])
+    # columns: lambda_r (binary; for min f1 cost len_r less the idle route's, which the others fly), then
+    # z = f2 (cost 1 for min f2); rows: each task once, at most N_v routes, z >= len_r lambda_r
+    idle = problem.route_length([problem.start, problem.end])
+    costs = np.zeros(n) if cap is None else np.asarray(lengths, dtype=float) - idle
+    h.addCols(n, costs, np.zeros(n), np.ones(n), 0, [], [], [])
+    h.addCol(1.0 if cap is None else 0.0, 0.0, inf, 0, [], [])
     h.changeColsIntegrality(n, np.arange(n, dtype=np.int32), np.full(n, highspy.HighsVarType.kInteger))
     for covering in _incidence(routes, m):
         h.addRow(1.0, 1.0, len(covering), np.asarray(covering, dtype=np.int32), np.ones(len(covering)))
     h.addRow(0.0, n_uavs, n, np.arange(n, dtype=np.int32), np.ones(n))
-    for k in range(n):
+    for k in range(n if cap is None else 0):
         h.addRow(0.0, inf, 2, np.array([k, n], dtype=np.int32), np.array([-lengths[k], 1.0]))
     h.run()
     if h.getInfo().primal_solution_status != 2:  # no feasible point

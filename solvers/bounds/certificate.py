@@ -1,6 +1,7 @@
 """Certificates of min-max lower bounds, as the bound writes them (`solvers.bounds.checker` judges them).
 
-Claim: every solution of the mission with N_v UAVs has a longest route f2 > T.
+Claim: every solution of the mission with N_v UAVs has a longest route f2 > T. With the field `f1` = F (a
+point of a bound set on the Pareto front): every solution with f2 <= T has a total length f1 > F.
 
 Argument. A solution with f2 <= T flies N_v routes (an idle UAV flies start -> end) of length <= T' =
 min(T, flight-time limit) that cover every task once, with total length f1 <= N_v T. Take any duals pi, one
@@ -8,6 +9,7 @@ per task. For those N_v routes, f1 = sum_r (c_r - pi a_r) + sum_i pi_i >= N_v mi
 sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
 (c_r - pi a_r) > N_v T is a contradiction: no such solution exists. Subset-row cuts add their duals
 sigma <= 0: L = sum pi + sum sigma + N_v min_r (c_r - pi a_r - sigma alpha_r) (`solvers.bounds.cuts`).
+The same L(pi) > F shows f1 > F for every solution with f2 <= T.
 
 Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
 integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units), so every true
@@ -49,15 +51,23 @@ class Certificate:
     ng: tuple[tuple[int, ...], ...] = ()  # ng-route neighbourhoods (task positions); () = q-routes
     grain: int = 1  # resource units per layer of the checker's completion table
     cuts: tuple[tuple[tuple[int, ...], tuple[int, ...], int], ...] = ()  # subset-row (tasks, memory, dual)
+    f1: str = ""  # F as an exact fraction: every solution with f2 <= T has f1 > F ("" = the f2 claim)
 
     @property
     def value(self) -> float:
         return float(Fraction(self.bound))
 
+    @property
+    def f1_value(self) -> float | None:
+        return float(Fraction(self.f1)) if self.f1 else None
+
     def fields(self) -> dict:
-        """The certificate as JSON fields (lists, not tuples)."""
+        """The certificate as JSON fields (lists, not tuples; no `f1` for the f2 claim)."""
         cuts = [{"tasks": list(t), "memory": list(mem), "dual": s} for t, mem, s in self.cuts]
-        return {**asdict(self), "pi": list(self.pi), "ng": [list(row) for row in self.ng], "cuts": cuts}
+        out = {**asdict(self), "pi": list(self.pi), "ng": [list(row) for row in self.ng], "cuts": cuts}
+        if not self.f1:
+            del out["f1"]
+        return out
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.fields()) + "\n")
@@ -68,7 +78,7 @@ class Certificate:
         c = checker.read(path)
         cuts = tuple((cut.tasks, cut.memory, cut.dual) for cut in c.cuts)
         return cls(c.n_uavs, str(c.bound), c.unit, str(c.delta), c.pi, c.matrix, c.instance, c.model, c.ng,
-                   c.grain, cuts)  # fmt: skip
+                   c.grain, cuts, "" if c.f1 is None else str(c.f1))  # fmt: skip
 
 
 def matrix_hash(problem: Problem) -> str:

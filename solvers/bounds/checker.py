@@ -1,4 +1,5 @@
-"""The independent certificate checker: does a certificate prove that every solution has f2 > T?
+"""The independent certificate checker: does a certificate prove that every solution has f2 > T (or, with
+the optional field `f1` = F, that every solution with f2 <= T has f1 > F)?
 
 It reads the problem (matrix, depots, tasks, the flight-limit distance) and the certificate's JSON, and
 shares no code with what wrote the certificate (`solvers.bounds.pricing`, `.certificate`, `.master`):
@@ -9,7 +10,8 @@ The claim. Take any solution with f2 <= T. Its N_v routes (an idle UAV flies sta
 exactly once (eqs. 4, 5, 8), each no longer than T' = min(T, the flight-limit distance), so f1 <= N_v T.
 For any integer duals pi (one per task, of any sign): f1 = sum_r (c_r - pi a_r) + sum_i pi_i, as every task
 is covered exactly once; so f1 >= sum_i pi_i + N_v min_r (c_r - pi a_r), the minimum over any route set that
-holds the solution's routes. If that value L(pi) is > N_v T, no solution has f2 <= T.
+holds the solution's routes. If that value L(pi) is > N_v T, no solution has f2 <= T. If it is > F, every
+solution with f2 <= T has f1 > F (a point of a bound set on the Pareto front: min f1 s.t. f2 <= T > F).
 
 Subset-row cuts (Jepsen, Petersen, Spoorendonk & Pisinger 2008) with limited memory (Pecin, Pessoa, Poggi &
 Uchoa 2017). A cut names three distinct tasks C, a memory set M holding C, and a dual sigma <= 0. Its
@@ -58,8 +60,8 @@ once. Two rules drop labels; each drops one that cannot hold a cheaper route tha
    (checked). Both rules are also applied to a label as it is made.
 The minimum also covers the idle route (start -> end), priced c(s, e).
 
-Judged: the claim holds iff L(pi, sigma) > N_v T, that is N_v (min reduced cost) > N_v T unit - sum(pi) -
-sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS grains, MAX_TASKS
+Judged: the claim holds iff L(pi, sigma) > N_v T unit (with `f1`: > F unit), that is N_v (min reduced
+cost) > N_v T unit - sum(pi) - sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS grains, MAX_TASKS
 tasks, MAX_CUTS cuts.
 """
 
@@ -86,14 +88,15 @@ MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
 INF = 2**62  # "no walk" in the completion tables
 
 REQUIRED = ("n_uavs", "bound", "unit", "delta", "pi", "matrix")
-OPTIONAL = ("instance", "model", "ng", "grain", "cuts")
+OPTIONAL = ("instance", "model", "ng", "grain", "cuts", "f1")
 CUT_FIELDS = ("tasks", "memory", "dual")
 _FRACTION = re.compile(r"(\d{1,60})(?:/(\d{1,60}))?")
 
 
 @dataclass(frozen=True)
 class Claim:
-    """A certificate's fields, validated: every solution with `n_uavs` UAVs has f2 > `bound`."""
+    """A certificate's fields, validated: every solution with `n_uavs` UAVs has f2 > `bound` (with `f1`:
+    every one with f2 <= `bound` has f1 > `f1`)."""
 
     n_uavs: int
     bound: Fraction
@@ -106,6 +109,12 @@ class Claim:
     model: str = ""
     grain: int = 1  # resource units per layer of the completion table
     cuts: tuple[Cut, ...] = ()
+    f1: Fraction | None = None
+
+    @property
+    def target(self) -> Fraction:
+        """What L(pi, sigma) must exceed, in metres: F, or N_v T (every solution with f2 <= T has f1 <= N_v T)."""
+        return self.n_uavs * self.bound if self.f1 is None else self.f1
 
 
 @dataclass(frozen=True)
@@ -184,8 +193,9 @@ def parse(raw, source) -> Claim:
             raise bad(key, "a string is needed")
     grain = _integer(raw.get("grain", 1), "grain", source, 1, 10**12)
     cuts = _cuts(raw.get("cuts", []), len(pi), source)
+    f1 = None if raw.get("f1", "") == "" else _fraction(raw["f1"], "f1", source)
     return Claim(n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""),
-                 raw.get("model", ""), grain, cuts)  # fmt: skip
+                 raw.get("model", ""), grain, cuts, f1)  # fmt: skip
 
 
 def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
@@ -275,16 +285,17 @@ def verify(problem, claim: Claim, source="certificate", n_uavs: int | None = Non
                        f"{claim.grain} resource units")  # fmt: skip
     hoods = claim.ng or tuple((j,) for j in range(len(tasks)))
     duals = sum(claim.pi) + sum(cut.dual for cut in claim.cuts)
-    target = claim.n_uavs * claim.bound * claim.unit - duals  # claim: N_v min > target
+    target = claim.target * claim.unit - duals  # claim: N_v min > target
     cutoff = math.floor(target / claim.n_uavs)  # a route of reduced cost <= cutoff refutes the claim
     best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source, claim.cuts)
     kind = "ng-routes" if claim.ng else "q-routes"
+    what = "N_v T" if claim.f1 is None else "F"
     if best <= cutoff:
         value = duals + claim.n_uavs * best
-        return Verdict(False, f"L(pi) = {value} <= N_v T unit = {claim.n_uavs * claim.bound * claim.unit}"
+        return Verdict(False, f"L(pi) = {value} <= {what} unit = {claim.target * claim.unit}"
                        f" (a {kind[:-1]} of reduced cost {best})", witness)  # fmt: skip
     cuts = f", with {len(claim.cuts)} subset-row cuts" if claim.cuts else ""
-    return Verdict(True, f"L(pi) > N_v T over the {kind} within {units} units of {claim.delta} m{cuts}")
+    return Verdict(True, f"L(pi) > {what} over the {kind} within {units} units of {claim.delta} m{cuts}")
 
 
 class _Floored:

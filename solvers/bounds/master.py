@@ -237,18 +237,20 @@ class _Master:
 
 @dataclass
 class Priced:
-    """How column generation ended: `certified` (L(pi) > N_v T: no solution has f2 <= T in this master's
-    route set), `converged` (exact pricing at the LP duals found no column, nor the separation a cut),
-    `cannot` (the restricted master is at most N_v T with every cut found, asked to stop there),
-    `grown` (the neighbourhoods grew: a new master is needed) or `timeout`; with the duals (certified:
-    integer pi, and the cuts with their integer sigma < 0; else the LP's pi), the neighbourhoods of the
-    last pricing and the number of pricing rounds."""
+    """How column generation ended: `certified` (L(pi) > the target, by default N_v T: no solution has
+    f2 <= T in this master's route set), `converged` (exact pricing at the LP duals found no column, nor
+    the separation a cut), `cannot` (the restricted master is at most the target with every cut found,
+    asked to stop there), `grown` (the neighbourhoods grew: a new master is needed) or `timeout`; with the
+    duals (certified: integer pi, and the cuts with their integer sigma < 0; else the LP's pi), the
+    neighbourhoods of the last pricing, the number of pricing rounds and the highest L(pi) found."""
 
     outcome: str
     pi: np.ndarray | None = None
     ng: np.ndarray | None = None
     rounds: int = 0
     cuts: list | None = None  # (tasks, memory, sigma)
+    best: Priced | None = None  # the pricing of the highest L(pi) so far: `certified`, its L in `value`
+    value: int | None = None  # L(pi) in cost integers (`best`'s)
 
 
 def column_generation(
@@ -263,15 +265,21 @@ def column_generation(
     exact: bool = False,
     cuts: bool = True,
     hoods: list[list[int]] | None = None,
+    target: Fraction | float | None = None,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
     smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
-    A stall (converged, or restricted master at most N_v T) first grows the neighbourhoods `hoods` (those
-    of `ng`) where the solution's routes have cycles ("grown": the master must be built anew for them),
-    else separates subset-row cuts (`cuts`)."""
+    A stall (converged, or restricted master at most the target) first grows the neighbourhoods `hoods`
+    (those of `ng`) where the solution's routes have cycles ("grown": the master must be built anew for
+    them), else separates subset-row cuts (`cuts`). `target`: the f1 in metres that L(pi) must exceed to
+    certify (None: N_v T; math.inf: never, for the highest L(pi) until convergence)."""
     data, unit = master.data, master.unit
-    target = n_uavs * bound * unit
-    best, rounds, ng_retry = None, 0, 0
+    goal = n_uavs * bound if target is None else target
+    target = goal * unit
+    best, rounds, ng_retry, top = None, 0, 0, None
+
+    def end(outcome, pi=None, hood=None, priced=None) -> Priced:
+        return Priced(outcome, pi, hood, rounds, priced, top, best)
 
     def grown() -> bool:
         support = [r for r, x in zip(master.order, master.values()[1]) if x > 1e-9]
@@ -282,14 +290,14 @@ def column_generation(
 
     while time.perf_counter() < deadline:
         pi_lp, mu, sigma_lp, restricted = master.duals()
-        if stop_below and restricted <= n_uavs * float(bound) * (1 - 1e-9):
+        if stop_below and restricted <= float(goal) * (1 - 1e-9):
             # the restricted master is an upper bound on LP(T), and so on every L(pi) its duals can give:
-            # LP(T) <= N_v T already, so this T cannot be certified without more cuts
+            # LP(T) <= the target already, so it cannot be certified without more cuts
             if grown():
-                return Priced("grown", rounds=rounds)
+                return end("grown")
             if cuts and master.separate(pool):
                 continue
-            return Priced("cannot", pi_lp, rounds=rounds)
+            return end("cannot", pi_lp)
         y_lp = np.r_[pi_lp, sigma_lp]
         if center is not None and len(center) < len(y_lp):
             center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
@@ -302,16 +310,19 @@ def column_generation(
             # routes at or above both the least reduced cost that certifies T and the convexity dual (less
             # a route's rounding of pi) matter neither for the bound nor as columns: the labelling skips them
             fixed = int(pi_int.sum()) + int(sigma_int.sum())
-            ceiling = max(math.floor((target - fixed) / n_uavs) + 1, math.ceil(mu * unit) + master.m + 1)
+            ceiling = math.ceil(mu * unit) + master.m + 1
+            if goal != math.inf:
+                ceiling = max(ceiling, math.floor((target - fixed) / n_uavs) + 1)
             value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced, ceiling)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=priced)
             rounds += 1
             if value > target:
-                return Priced("certified", pi_int, hood, rounds, priced)
+                return Priced("certified", pi_int, hood, rounds, priced, value=value)
             if best is None or value > best:
                 best, center = value, y
+                top = Priced("certified", pi_int, hood, rounds, priced, value=value)
             new = [(r, master.alphas(r)) for r, _ in routes if r not in master.columns]
             new = [(r, a) for r, a in new if master.reduced_cost(r, a, pi_lp, mu, sigma_lp) < -1e-9]
             for r, alpha in new:
@@ -321,11 +332,11 @@ def column_generation(
                 break  # re-solve the master
         else:
             if grown():
-                return Priced("grown", rounds=rounds)
+                return end("grown")
             if cuts and master.separate(pool):
                 continue
-            return Priced("converged", pi_lp, rounds=rounds)  # exact pricing at the LP duals found nothing
-    return Priced("timeout", rounds=rounds)
+            return end("converged", pi_lp)  # exact pricing at the LP duals found nothing
+    return end("timeout")
 
 
 def integer_data(problem: Problem, bound: Fraction, unit: int, resolution: int) -> IntegerData | None:
@@ -352,13 +363,15 @@ def certify_at(
     start: np.ndarray | None = None,
     exact: bool = False,
     tighten: bool = True,
+    f1: bool = False,
 ):
     """A certificate that f2 > bound, or None (the LP converged without one, or time ran out), and the
     number of pricing rounds. With `exact`, ng-routes are limited by their floored lengths (exact to
     1/unit m; the certificate's delta is then 1/unit, and its grain the resource unit's worth in cost
     integers, which every task-to-task step exceeds); else, and q-routes always, by the discretised
     resource (a route's length relaxed by up to one unit per leg; faster to price). `tighten`: separate
-    cuts and grow the neighbourhoods on a stall."""
+    cuts and grow the neighbourhoods on a stall. `f1`: instead, a certificate of the highest F found
+    until convergence or the deadline such that every solution with f2 <= bound has f1 > F."""
     data = integer_data(problem, bound, unit, resolution)
     if data is None:
         return None, 0
@@ -366,27 +379,32 @@ def certify_at(
     exact = exact and ng_size > 1 and grain >= 1
     if ng_size > 1 and pool.hoods is None:
         pool.hoods = [list(row) for row in ng_neighbourhoods(data.cost, ng_size)]
-    rounds = 0
+    rounds, top = 0, None
     while True:
         ng = hood_array(pool.hoods) if ng_size > 1 else None
         master = _Master(data, unit, n_uavs, BIG_M * float(bound))
         master.add_pool(pool, exact, ng if pool.grown else None)  # q-route columns stay until then
-        out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, exact=exact, cuts=tighten,
-                                hoods=pool.hoods if ng_size > 1 and tighten else None)  # fmt: skip
+        out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, not f1, exact, tighten,
+                                pool.hoods if ng_size > 1 and tighten else None, math.inf if f1 else None)  # fmt: skip
         rounds += out.rounds
+        if out.best is not None and (top is None or out.value > top.value):
+            top = out.best
         if out.outcome != "grown":
             break
-    if out.outcome != "certified":
+    if f1:
+        out = top if top is not None and top.value > 0 else None
+    if out is None or out.outcome != "certified":
         return None, rounds
     duals = tuple(int(p) for p in out.pi)
     cuts = tuple((tuple(t), tuple(mem), int(s)) for t, mem, s in out.cuts)
+    claim = str(Fraction(out.value - 1, unit)) if f1 else ""  # L(pi) > F unit
     if out.ng is None:  # certified on q-routes
-        cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem))
+        cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem), f1=claim)
     else:
         hoods = tuple(tuple(int(t) for t in row if t >= 0) for row in out.ng)
         delta = data.delta if not exact else Fraction(1, unit)
         cert = Certificate(n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods,
-                           grain=grain if exact else 1, cuts=cuts)  # fmt: skip
+                           grain=grain if exact else 1, cuts=cuts, f1=claim)  # fmt: skip
     return cert, rounds
 
 

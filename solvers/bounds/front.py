@@ -1,0 +1,158 @@
+"""Pareto fronts of (f1, f2) past `dp`'s reach: exact by branch-and-price, or bounded by certificates.
+
+With routes capped at T, the bound's master (`solvers.bounds.master`) also states the epsilon-constraint
+problem P(T) = min f1 s.t. f2 <= T: its integer optimum is P(T) (`branch.least_f1`), and any L(pi) of its
+Lagrangian is a lower bound on P(T), written as a certificate with the field `f1` that the independent
+checker verifies (`solvers.bounds.checker`).
+
+`exact_front`: the epsilon-constraint method (Haimes, Lasdon & Wismer 1971), as `dp` runs it: P(T) from
+T = the top (the flight limit, or the f1 of a solution: no route of a least-f1 solution is longer), then
+again just below the last point's f2, until no solution is left (proven). A point whose f1 equals the
+last one's (to GAP) replaces it (the same f1 with less f2), so every point kept is lexicographic: the least
+f2 for its f1, to GAP.
+
+`bound_set`: certified lower bounds F(T_k) <= P(T_k) on a ladder T_1 < ... < T_K. P does not increase with
+T, so max over T' >= T of F(T') bounds P(T) too: the staircase is made monotone that way. With T_0 a
+certified bound on f2 (no solution has f2 <= T_0, or below the round-trip bound), every solution with
+T_{k-1} < f2 <= T_k has f1 >= F(T_k), and every one with f2 > T_K has f1 >= F(T_K) when T_K is the top:
+the corners (F(T_k), T_{k-1}) dominate every solution. Their hypervolume is then at least the true front's,
+and an archive's certified hypervolume gap is the corners' hypervolume less the archive's.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import moocore
+import numpy as np
+
+from ..problem import Problem, Route
+from .branch import GAP, NG_SIZE, RESOLUTION, least_f1
+from .certificate import Certificate, judge
+from .master import _Pool, _unit, certify_at
+
+BOUND_RESOLUTION = 4000  # resource units per T for the bound set's certificates (as `lower_bound`'s)
+
+
+@dataclass
+class FrontResult:
+    points: list[tuple[float, float, list[Route]]]  # (f1, f2, routes), by rising f1
+    complete: bool  # every point proven and no solution below the last one's f2
+    nodes: int = 0
+    seconds: float = 0.0
+
+
+def top_bound(problem: Problem, solutions) -> float:
+    """The largest T worth a look: the flight limit, or the least f1 of `solutions` (no route of a least-f1
+    solution is longer than its f1)."""
+    limit = problem.max_route_length
+    best = min((problem.objectives(r)[0] for r in solutions), default=None)
+    if best is None:
+        if limit is None:
+            raise ValueError("a front needs a solution or a flight limit to start from")
+        return limit
+    return best if limit is None else min(limit, best)
+
+
+def exact_front(
+    problem: Problem,
+    n_uavs: int,
+    time_limit: float,
+    solutions: list[list[Route]] = (),
+    resolution: int = RESOLUTION,
+    ng_size: int = NG_SIZE,
+) -> FrontResult:
+    """The exact front by epsilon-constraint over `branch.least_f1`; `solutions` (feasible, e.g. a
+    heuristic's archive) start each P(T) with an incumbent."""
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
+    pool, points, nodes = _Pool(problem), [], 0
+    seeds = [(problem.objectives(r), r) for r in solutions]
+    bound = Fraction(top_bound(problem, solutions) * (1 + 1e-12))
+    while True:
+        fits = [(f1, r) for (f1, f2), r in seeds if f2 <= float(bound)]
+        incumbent = min(fits, key=lambda x: x[0])[1] if fits else None
+        found = least_f1(problem, n_uavs, bound, pool, incumbent, deadline, resolution, ng_size)
+        nodes += found.nodes
+        if not found.complete:
+            return FrontResult(points, False, nodes, time.perf_counter() - t0)
+        if found.routes is None:
+            return FrontResult(points, True, nodes, time.perf_counter() - t0)
+        f1, f2 = problem.objectives(found.routes)
+        if points and f1 <= points[-1][0] * (1 + GAP):
+            points[-1] = (f1, f2, found.routes)  # the same f1 with less f2
+        else:
+            points.append((f1, f2, found.routes))
+        bound = Fraction(f2 * (1 - GAP))
+
+
+@dataclass
+class BoundSet:
+    steps: list[tuple[float, float]]  # (T, F): every solution with f2 <= T has f1 > F; rising T, monotone
+    lowest: float  # no solution has f2 <= lowest (or < it: the round-trip bound)
+    certificates: list[Certificate] = field(default_factory=list)  # the checked ones, by rising T
+    unchecked: int = 0  # certificates the checker rejected or could not take (left out)
+    seconds: float = 0.0
+
+    def corners(self) -> np.ndarray:
+        """(f1, f2) points that dominate every solution: (F(T_k), T_{k-1}), T_0 = `lowest`."""
+        below = [self.lowest] + [t for t, _ in self.steps[:-1]]
+        return np.array([(f, t) for (_, f), t in zip(self.steps, below)]).reshape(-1, 2)
+
+
+def bound_set(
+    problem: Problem,
+    n_uavs: int,
+    ladder: list[float],
+    top: float,
+    time_limit: float,
+    lowest: float | None = None,
+    ng_size: int = NG_SIZE,
+) -> BoundSet:
+    """Certified F(T) on the `ladder` and at `top` (`top_bound`: the T past which f2 changes nothing; the
+    ladder's T above it are dropped), an equal share of the time each, the pool of routes shared; each
+    certificate is kept only once the independent checker accepts it. `lowest`: a certified bound on f2
+    (default the round-trip bound); ladder T below it are dropped too."""
+    t0 = time.perf_counter()
+    pool, unit, found, unchecked = _Pool(problem), _unit(problem), [], 0
+    low = problem.round_trip if lowest is None else lowest
+    ladder = sorted({t for t in ladder if low < t < top} | {top})
+    for k, t in enumerate(reversed(ladder)):  # from the top: its routes start the lower T's pools
+        deadline = time.perf_counter() + (t0 + time_limit - time.perf_counter()) / (len(ladder) - k)
+        cert, _ = certify_at(problem, n_uavs, Fraction(t), pool, unit, BOUND_RESOLUTION, deadline, ng_size,
+                             exact=True, f1=True)  # fmt: skip
+        if cert is None:
+            continue
+        if judge(problem, cert)[0] == "accepted":
+            found.append(cert)
+        else:
+            unchecked += 1
+    found.sort(key=lambda c: Fraction(c.bound))
+    # f1 <= N_v f2: F >= N_v T shows that no solution has f2 <= T, a bound on f2 instead
+    low = max([low] + [c.value for c in found if Fraction(c.f1) >= n_uavs * Fraction(c.bound)])
+    found = [c for c in found if c.value > low]
+    steps, best = [], -np.inf
+    for cert in reversed(found):  # monotone: F(T) = max over T' >= T
+        best = max(best, cert.f1_value)
+        steps.append((cert.value, best))
+    return BoundSet(steps[::-1], low, found, unchecked, time.perf_counter() - t0)
+
+
+def hypervolume(points: np.ndarray, reference: np.ndarray) -> float:
+    """The hypervolume of the (f1, f2) points below `reference` (minimisation)."""
+    inside = points[(points < reference).all(axis=1)] if len(points) else points
+    return float(moocore.hypervolume(inside, ref=reference)) if len(inside) else 0.0
+
+
+def hypervolume_gap(archive: np.ndarray, bounds: BoundSet) -> dict:
+    """How far the archive's hypervolume can be from the true front's, at most: the corners' hypervolume
+    less the archive's, absolute and as a share of the corners' (reference: 1.1 times the largest f1 and
+    f2 of the archive and the corners)."""
+    corners = bounds.corners()
+    both = np.vstack([archive, corners]) if len(corners) else archive
+    reference = 1.1 * both.max(axis=0)
+    upper, got = hypervolume(corners, reference), hypervolume(archive, reference)
+    return {"reference": reference.tolist(), "bound_hv": upper, "archive_hv": got, "gap": upper - got,
+            "relative_gap": (upper - got) / upper if upper > 0 else None}  # fmt: skip
