@@ -12,6 +12,7 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -351,6 +352,62 @@ def cmd_bound(args) -> int:
     return 0
 
 
+def cmd_front(args) -> int:
+    """The (f1, f2) front: exact with a solver that has one (dp, bnp, ilp-*), else the solver's archive
+    with a certified bound set below it (`solvers.bounds.front`)."""
+    from solvers.bounds.front import bound_set, hypervolume_gap, top_bound
+
+    from .report.analysis import nondominated
+
+    with _library_output_to_stderr() if args.json else contextlib.nullcontext():
+        inst = read_instance(args.file)
+        problem = Problem.from_instance(inst, args.model)
+        solver = get_solver(args.solver)
+        t0 = time.perf_counter()
+        if hasattr(solver, "pareto"):
+            points, exact = solver.pareto(problem, args.uavs, args.time_limit)
+            solutions = [routes for _, _, routes in points]
+        else:
+            found = solver.solve(problem, args.uavs, "max", Budget(time_limit=args.time_limit), args.seed)
+            solutions, exact = found.archive or ([found.routes] if found.routes else []), False
+        seconds = time.perf_counter() - t0
+        reports = [validate(problem, routes, args.uavs) for routes in solutions]
+        bad = [r for r in reports if not r.valid]
+        if bad:  # never trust a solver's front: every point is re-measured
+            raise InputError(
+                args.solver, "front", f"a solution of its front is invalid: {bad[0].violations[0]}"
+            )
+        front = nondominated(np.array([(r.f1, r.f2) for r in reports])) if reports else np.zeros((0, 2))
+        steps, gap, bounds = [], None, None
+        if not exact and args.bound_time > 0 and reports and not problem.dynamic:
+            ladder = [f2 * (1 - 1e-7) for _, f2 in front]  # just below each point: its corner meets it
+            bounds = bound_set(problem, args.uavs, ladder, top_bound(problem, solutions), args.bound_time)
+            steps, gap = bounds.steps, hypervolume_gap(front, bounds)
+    out = {"instance": inst.name, "model": problem.costs.name, "n_uavs": args.uavs, "solver": args.solver,
+           "front": front.tolist(), "exact": bool(exact), "bound_set": [list(s) for s in steps],
+           "f2_lower": None if bounds is None else bounds.lowest, "hv_gap": gap, "seconds": seconds,
+           "bound_seconds": None if bounds is None else bounds.seconds}  # fmt: skip
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    unit = "s" if problem.dynamic else "m"
+    kind = "exact front (proven)" if exact else "front (not proven)"
+    print(f"{inst.name} · {args.solver} · {problem.costs.name} model · N_v = {args.uavs} · {kind}, "
+          f"{len(front)} points, {seconds:.1f} s")  # fmt: skip
+    print(f"  {'f1 (' + unit + ')':>14} {'f2 (' + unit + ')':>14}")
+    for f1, f2 in front:
+        print(f"  {f1:14.4f} {f2:14.4f}")
+    if bounds is not None:
+        print(f"bound set ({len(steps)} certificates accepted by the independent checker, "
+              f"{bounds.seconds:.1f} s; no solution has f2 <= {bounds.lowest:.4f} m):")  # fmt: skip
+        for t, f in steps:
+            print(f"  f2 <= {t:.4f} m  =>  f1 > {f:.4f} m")
+        if gap["relative_gap"] is not None:
+            print(f"certified hypervolume gap: at most {100 * gap['relative_gap']:.2f} % of the bound's "
+                  "hypervolume separates this front from the true one")  # fmt: skip
+    return 0
+
+
 def cmd_perf(args) -> int:
     from .perf import main as perf_main
 
@@ -615,6 +672,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(run=cmd_bound)
+
+    c = sub.add_parser(
+        "front", help="the (f1, f2) Pareto front: exact (dp, bnp, ilp-*) or bounded (certified)"
+    )
+    c.add_argument("file", metavar="FILE")
+    c.add_argument("--uavs", type=_positive(int, MAX_UAVS), required=True, help="fleet size N_v")
+    c.add_argument("--model", choices=MODELS, help="cost model (default: the file's)")
+    c.add_argument("--solver", default="bnp", help="dp, bnp, ilp-*: the exact front; any other: its archive")
+    c.add_argument(
+        "--time-limit", type=_positive(float, MAX_SECONDS), default=120.0, metavar="T", help="seconds (120)"
+    )
+    c.add_argument("--bound-time", type=_nonnegative(float, MAX_SECONDS), default=120.0, metavar="T",
+                   help="seconds for the bound set under a front not proven (120; 0: none)")  # fmt: skip
+    c.add_argument("--seed", type=_nonnegative(int, 2**63 - 1), default=0, help="the heuristic's seed")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(run=cmd_front)
 
     c = sub.add_parser("perf", help="performance benchmarks (what `make perf` runs)")
     c.add_argument(

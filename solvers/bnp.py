@@ -6,18 +6,25 @@ solution with f2 <= U (1 - gap) exists, improving U until none does (status opti
 time runs out (status feasible, `bound` = the round-trip bound). f2 alone is optimised: f1 is whatever the
 proven routes fly. The flight-time limit caps every route (with no feasible start the search looks for
 one, and a complete search without one proves the instance infeasible); eq. 9 is not supported.
+
+`pareto`: the exact (f1, f2) front by epsilon-constraint (`solvers.bounds.front.exact_front`), each point
+min f1 s.t. f2 <= T by the same branch-and-price, with the start's archive as incumbents.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
+from .aco import AcoLsSolver
 from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
+from .bounds.front import exact_front
 from .errors import InputError
 from .greedy import greedy_routes
-from .interface import Budget, Solver, SolveResult, check_param
+from .interface import Budget, Solver, SolveResult, check_param, idle_routes
 from .problem import Problem
-from .starts import start_routes
+from .starts import ACO_ITERATIONS, start_routes
 
 STARTS = ("aco-ls", "greedy")
 DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
@@ -57,3 +64,30 @@ class BnpSolver(Solver):
         f1, f2 = problem.objectives(proof.routes)
         info["gap"] = (f2 - proof.bound) / f2 if f2 > 0 else 0.0
         return SolveResult(proof.routes, proof.status, f1, f2, bound=proof.bound, info=info)
+
+    def pareto(self, problem: Problem, n_uavs: int, time_limit: float | None = None, seed: int = 0):
+        """The exact front, sorted by f1, and whether it is complete (every point proven, nothing below the
+        last f2): (points as (f1, f2, routes), complete)."""
+        if problem.dynamic:
+            raise InputError(
+                self.name, "obstacles", "bnp's fronts are for static missions (f1, f2 in metres)"
+            )
+        if problem.balance:
+            raise InputError(self.name, "balance", "bnp does not take eq. 9 (--balance): use ilp-highs")
+        if not problem.tasks:
+            routes = idle_routes(problem, n_uavs)
+            return [(*problem.objectives(routes), routes)], True
+        limit = time_limit if time_limit is not None else DEFAULT_LIMIT
+        t0 = time.perf_counter()
+        if self.warm == "aco-ls":  # its archive: an incumbent for each T
+            found = AcoLsSolver().solve(problem, n_uavs, "max", Budget(0.1 * limit, ACO_ITERATIONS), seed)
+            seeds = found.archive
+        else:
+            seeds = [start_routes(problem, n_uavs, "max", self.warm, limit, np.random.default_rng(seed))]
+        cap = problem.max_route_length
+        seeds = [r for r in seeds if r and (cap is None or problem.objectives(r)[1] <= cap)]
+        if not seeds and cap is None:
+            seeds = [greedy_routes(problem, n_uavs, np.random.default_rng(seed))]
+        left = max(0.01, 0.95 * limit - (time.perf_counter() - t0))
+        front = exact_front(problem, n_uavs, left, seeds, self.resolution, self.ng_size)
+        return front.points, front.complete

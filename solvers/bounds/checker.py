@@ -61,8 +61,8 @@ once. Two rules drop labels; each drops one that cannot hold a cheaper route tha
 The minimum also covers the idle route (start -> end), priced c(s, e).
 
 Judged: the claim holds iff L(pi, sigma) > N_v T unit (with `f1`: > F unit), that is N_v (min reduced
-cost) > N_v T unit - sum(pi) - sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS labels, MAX_UNITS grains, MAX_TASKS
-tasks, MAX_CUTS cuts.
+cost) > N_v T unit - sum(pi) - sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS
+labels, MAX_UNITS grains, MAX_TASKS tasks, MAX_CUTS cuts.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ class Claim:
 
     @property
     def target(self) -> Fraction:
-        """What L(pi, sigma) must exceed, in metres: F, or N_v T (every solution with f2 <= T has f1 <= N_v T)."""
+        """What L(pi, sigma) must exceed, in metres: F, or N_v T (a solution with f2 <= T has f1 <= N_v T)."""
         return self.n_uavs * self.bound if self.f1 is None else self.f1
 
 
