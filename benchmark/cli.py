@@ -274,8 +274,9 @@ def cmd_bound(args) -> int:
         verdict = checker.verify(problem, claim, args.check, args.uavs)
         if verdict.proved:
             bound = float(claim.bound)
-            print(f"{args.check}: valid: every solution with N_v = {args.uavs} has f2 > {bound:.6f} m "
-                  f"({verdict.reason})")  # fmt: skip
+            what = f"has f2 > {bound:.6f} m" if claim.f1 is None else (
+                f"and f2 <= {bound:.6f} m has f1 > {float(claim.f1):.6f} m")  # fmt: skip
+            print(f"{args.check}: valid: every solution with N_v = {args.uavs} {what} ({verdict.reason})")
             return 0
         witness = ""
         if verdict.witness:

@@ -12,6 +12,7 @@ from conftest import ROOT, SEED, run_cli
 from tiny import tiny_problem
 
 from benchmark.library.generate import generated_problem
+from benchmark.library.readers import read_instance
 from solvers.bounds.certificate import judge
 from solvers.bounds.front import bound_set, exact_front, hypervolume_gap, top_bound
 from solvers.errors import InputError
@@ -161,3 +162,32 @@ def test_front_cli_refuses_bnp_on_dynamic_missions():
     dynamic = sorted((ROOT / "instances" / "dynamic").glob("*.toml"))[0]
     out = run_cli("front", dynamic, "--uavs", "2", "--solver", "bnp")
     assert out.returncode == 2 and "static" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_an_experiment_stores_bound_sets_and_the_report_draws_them(tmp_path):
+    import sqlite3
+
+    import pandas as pd
+
+    exp = tmp_path / "frontcheck.toml"
+    exp.write_text(
+        f'name = "frontcheck"\n[[group]]\ninstances = ["{SEED.relative_to(ROOT)}"]\nfleet = [2]\n'
+        'objectives = ["max"]\nsolvers = [{ name = "aco-ls", repetitions = 2, iterations = 100, '
+        "bound_set = 30.0 }]\n"
+    )
+    r = run_cli("bench", exp, "--results", tmp_path / "results", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    with sqlite3.connect(tmp_path / "results" / "frontcheck.sqlite") as db:
+        rows = pd.read_sql_query("SELECT bound_set FROM results", db)
+    problem = Problem.from_instance(read_instance(SEED))
+    exact, _ = DP.pareto(problem, 2)
+    for text in rows.bound_set:
+        stored = json.loads(text)
+        assert stored["steps"] and stored["lowest"] < exact[-1][1]
+        for t, f in stored["steps"]:
+            assert f < least_f1(exact, t) * (1 + 1e-9)
+    r = run_cli("report", "frontcheck", "--results", tmp_path / "results", "--out", tmp_path / "site")
+    assert r.returncode == 0, r.stderr
+    hv = pd.read_csv(next((tmp_path / "site" / "tables").glob("*hypervolume.csv")))
+    gaps = hv["certified HV gap"]
+    assert len(gaps) and ((gaps >= -1e-9) & (gaps <= 1)).all()

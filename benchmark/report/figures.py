@@ -11,6 +11,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import seaborn as sns  # noqa: E402
 
+from solvers.bounds.front import BoundSet, hypervolume  # noqa: E402
+
 from ..runner.jobs import expand  # noqa: E402
 from .analysis import hv_ratio, mean_ci, nondominated  # noqa: E402
 
@@ -40,7 +42,10 @@ def pareto(rows: pd.DataFrame, path, f2_bound: float | None = None) -> list[dict
     points (ortools, pyvrp, lkh, greedy, the ilp-* and dp single-objective optima, plug-ins); hypervolume
     of each set, normalised to [0, 1] by the ideal and nadir points of all sets, reference point
     (1.1, 1.1); and, where the exact front is known, each solver's median per-run ratio to it. Below a
-    proven lower bound `f2_bound` on f2 lies a shaded band: no solution can be there."""
+    proven lower bound `f2_bound` on f2 lies a shaded band: no solution can be there. Where runs carry a
+    certified bound set (`bound_set` in the solver spec) and no exact front is known, its corners are drawn
+    (dotted) and each set gets its certified HV gap: the corners' hypervolume less its own, over the
+    corners' (the true front's hypervolume lies between the two)."""
     sets = {}
     exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
     if len(exact):
@@ -86,6 +91,18 @@ def pareto(rows: pd.DataFrame, path, f2_bound: float | None = None) -> list[dict
                         ls="--",
                         label=f"{label.split(' ')[0]} median attainment",
                     )
+    bounds = BoundSet.union(list(rows.bound_set)) if "bound_set" in rows else None
+    if bounds is not None and "exact front" not in sets:  # each set's certified gap to the true front
+        corners = bounds.corners()
+        corners = corners[np.argsort(corners[:, 0])]
+        norm = lambda p: (p[:, :2] - lo) / span  # noqa: E731
+        ref = np.maximum(1.1, norm(corners).max(axis=0) + 0.1)
+        upper = hypervolume(norm(corners), ref)
+        for r, pts in zip(out, sets.values()):
+            r["certified HV gap"] = (upper - hypervolume(norm(nondominated(pts)), ref)) / upper
+        ax.step(corners[:, 0], corners[:, 1], where="post", color="grey", lw=1.2, ls=":", zorder=2,
+                label="certified bound set (no solution below)")  # fmt: skip
+        ax.scatter(corners[:, 0], corners[:, 1], marker="+", color="grey", s=30, zorder=2)
     if "exact front" in sets:  # per run: its archive's hypervolume over the exact front's (analysis.hv_ratio)
         for r in out:
             runs = _solutions(rows, r["set"].split(" ")[0])

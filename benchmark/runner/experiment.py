@@ -57,6 +57,7 @@ class _SolverSpec(_Strict):
     time_limit: float | None = Field(None, gt=0, le=MAX_SECONDS)
     max_waypoints: int | None = Field(None, ge=1)  # applicability: skip larger instances
     bound: float | None = Field(None, gt=0, le=MAX_SECONDS)  # seconds for a certified f2 bound a max run
+    bound_set: float | None = Field(None, gt=0, le=MAX_SECONDS)  # seconds for a bound set under its archive
     objectives: Annotated[
         list[Literal["sum", "max", "pareto"]] | None, _non_empty("omit the key for the group's objectives")
     ] = None
@@ -117,6 +118,7 @@ class Job:
     seed: int = 0
     hard_limit: float = 60.0
     bound_time: float | None = None  # `bound`: seconds to certify a lower bound on f2 after a max run
+    bound_set_time: float | None = None  # `bound_set`: seconds for a certified bound set under its archive
 
     @property
     def key(self) -> str:
@@ -135,6 +137,8 @@ class Job:
         ]
         if self.bound_time is not None:  # (keys of jobs without it stay as they were)
             ident.append(self.bound_time)
+        if self.bound_set_time is not None:
+            ident.append({"bound_set": self.bound_set_time})
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
 
     def to_dict(self) -> dict:
@@ -222,7 +226,8 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                             )
                         for rep in range(sol.repetitions):
                             seed = derive_seed(spec.seed, digest, sol.name, grid, m, objective, rep)
-                            hard = (sol.time_limit or 0.0) * 1.25 + (sol.bound or 0.0) * 1.25 + spec.grace
+                            extra = (sol.bound or 0.0) + (sol.bound_set or 0.0)
+                            hard = ((sol.time_limit or 0.0) + extra) * 1.25 + spec.grace
                             jobs.append(
                                 Job(
                                     spec.name,
@@ -241,6 +246,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                                     seed,
                                     hard,
                                     sol.bound if objective == "max" else None,
+                                    sol.bound_set if objective == "max" else None,
                                 )
                             )
     return spec, jobs

@@ -65,6 +65,7 @@ def execute(job: dict) -> dict:
         "bound": bound,
         "gap": info.get("gap"),
         "certified_bound": None,
+        "bound_set": [],
         "history": improvements(history),
         "message": info.get("reason", ""),
         "info": info,
@@ -100,7 +101,21 @@ def execute(job: dict) -> dict:
             out["violations"].append(f"archive member invalid: {rep.violations[0]}")
     if job.get("bound_time") and job["objective"] == "max" and out["valid"]:
         certify(problem, m, out, job["bound_time"])
+    if job.get("bound_set_time") and job["objective"] == "max" and out["valid"] and archive:
+        certify_front(problem, m, archive, out, job["bound_set_time"])
     return out
+
+
+def certify_front(problem: Problem, n_uavs: int, archive, out: dict, seconds: float) -> None:
+    """The solver spec's `bound_set`: certified lower bounds on min f1 s.t. f2 <= T just below each f2 of
+    this run's archive (`solvers.bounds.front`), as {"lowest": no solution has f2 <= it, "steps": [[T, F],
+    ...] (f2 <= T => f1 > F)}."""
+    from solvers.bounds.front import bound_set, top_bound
+
+    if not problem.dynamic:
+        ladder = [problem.objectives(r)[1] * (1 - 1e-7) for r in archive]
+        bounds = bound_set(problem, n_uavs, ladder, top_bound(problem, archive), seconds)
+        out["bound_set"] = {"lowest": bounds.lowest, "steps": [list(s) for s in bounds.steps]}
 
 
 def certify(problem: Problem, n_uavs: int, out: dict, seconds: float) -> None:

@@ -27,13 +27,14 @@ CREATE TABLE IF NOT EXISTS results (
     objective TEXT, repetition INTEGER, seed INTEGER, iterations INTEGER, time_limit REAL,
     status TEXT, f1 REAL, f2 REAL, t_max REAL, wall_time REAL, cpu_time REAL, bound REAL, gap REAL,
     setup_time REAL, certified_bound REAL, distance REAL, hover REAL, energy REAL,
-    valid INTEGER, violations TEXT, message TEXT, routes TEXT, history TEXT, archive TEXT, finished TEXT
+    valid INTEGER, violations TEXT, message TEXT, routes TEXT, history TEXT, archive TEXT, finished TEXT,
+    bound_set TEXT
 );
 CREATE TABLE IF NOT EXISTS runs (
     run_id INTEGER PRIMARY KEY AUTOINCREMENT, experiment TEXT, started TEXT, metadata TEXT
 );
 """
-JSON_COLUMNS = ("params", "violations", "routes", "history", "archive")
+JSON_COLUMNS = ("params", "violations", "routes", "history", "archive", "bound_set")
 HEADER = b"SQLite format 3\x00"
 ADDED_LATER = {
     "results": {
@@ -42,6 +43,7 @@ ADDED_LATER = {
         "distance": "REAL",
         "hover": "REAL",
         "energy": "REAL",
+        "bound_set": "TEXT",
     }
 }  # columns a store from an older uavbench may lack
 HINT = "move it away or pass another --results folder"
@@ -212,7 +214,7 @@ JOB_COLUMNS = ("experiment", "instance", "instance_name", "instance_hash", "n_wa
                "params", "n_uavs", "objective", "repetition", "seed", "iterations", "time_limit")  # fmt: skip
 RESULT_COLUMNS = ("status", "f1", "f2", "t_max", "wall_time", "setup_time", "cpu_time", "bound", "gap",
                   "certified_bound", "distance", "hover", "energy",
-                  "valid", "violations", "message", "routes", "history", "archive")  # fmt: skip
+                  "valid", "violations", "message", "routes", "history", "archive", "bound_set")  # fmt: skip
 
 
 def _check_header(path: Path) -> None:

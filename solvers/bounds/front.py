@@ -96,6 +96,18 @@ class BoundSet:
     unchecked: int = 0  # certificates the checker rejected or could not take (left out)
     seconds: float = 0.0
 
+    @classmethod
+    def union(cls, sets: list[dict]) -> BoundSet | None:
+        """The bound set that several hold ({"lowest", "steps"} each, as the runner stores them): F(T) =
+        the largest of their F(T') with T' >= T, each valid on its own; None if there is none."""
+        sets = [s for s in sets if isinstance(s, dict) and s.get("steps")]
+        if not sets:
+            return None
+        lowest = max(s["lowest"] for s in sets)
+        ladder = sorted({t for s in sets for t, _ in s["steps"] if t > lowest})
+        steps = [(t, max(f for s in sets for u, f in s["steps"] if u >= t)) for t in ladder]
+        return cls(steps, lowest)
+
     def corners(self) -> np.ndarray:
         """(f1, f2) points that dominate every solution: (F(T_k), T_{k-1}), T_0 = `lowest`."""
         below = [self.lowest] + [t for t, _ in self.steps[:-1]]

@@ -384,9 +384,9 @@ def certify_at(
         ng = hood_array(pool.hoods) if ng_size > 1 else None
         master = _Master(data, unit, n_uavs, BIG_M * float(bound))
         master.add_pool(pool, exact, ng if pool.grown else None)  # q-route columns stay until then
-        hoods = pool.hoods if ng_size > 1 and tighten else None
+        growing = pool.hoods if ng_size > 1 and tighten else None
         out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, not f1, exact, tighten,
-                                hoods, math.inf if f1 else None)  # fmt: skip
+                                growing, math.inf if f1 else None)  # fmt: skip
         rounds += out.rounds
         if out.best is not None and (top is None or out.value > top.value):
             top = out.best
