@@ -37,7 +37,8 @@ GAP = 1e-6  # relative: proven when no solution has f2 <= U (1 - GAP); the ILP s
 RESOLUTION = 500  # resource units per T: ng lengths are exact, the resource only shapes pruning bounds
 # (measured on 30 random waypoints, N_v = 3: 500 proves in 12 s, 4000 in 30 s, with the same tree)
 POOL_MIP_SHARE = 0.1  # of the time left, for the min-max MIP over the pooled routes at each root
-CUTS = True
+FRONT_COLUMNS = 100  # columns a pricing adds in least_f1 (random 30 waypoints, N_v = 3, 80 s: 7 front
+# points with 100, 5 with 30 or 300)
 EPS = 1e-6  # an arc flow within EPS of an integer counts as that integer
 
 
@@ -122,8 +123,10 @@ def _search(
 ) -> _Search:  # fmt: skip
     """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
     only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP.
-    `minimise_f1`: the least f1 among those instead, from `incumbent`: every node is priced to convergence
-    and pruned once L(pi) > the incumbent's f1 (1 - GAP), or N_v T while there is none (f1 <= N_v T)."""
+    `minimise_f1`: the least f1 among those instead, from `incumbent`: every node is priced to convergence,
+    with subset-row cuts separated on its LP (on 12 closed tasks, N_v = 3, the hardest T took 1 node with
+    them and 509 without), and pruned once L(pi) > the incumbent's f1 (1 - GAP), or N_v T while there is
+    none (f1 <= N_v T)."""
     root = integer_data(problem, bound, unit, resolution)
     if root is None:
         return _Search(None, False, 0)
@@ -140,8 +143,8 @@ def _search(
         master.add_pool(pool, exact=True)
         if minimise_f1:  # the node's least f1 needs its LP optimum: converge unless L(pi) prunes it
             goal = None if best is None else Fraction(sum_of(best) * (1 - GAP))
-            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, False, True, CUTS,
-                                    target=goal)  # fmt: skip
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, False, True, True,
+                                    target=goal, columns=FRONT_COLUMNS)  # fmt: skip
         else:
             # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
             # branches on the restricted solution at once (converging first only when it still needs slack)

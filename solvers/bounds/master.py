@@ -266,13 +266,15 @@ def column_generation(
     cuts: bool = True,
     hoods: list[list[int]] | None = None,
     target: Fraction | float | None = None,
+    columns: int = COLUMNS_PER_PRICING,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
     smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
     A stall (converged, or restricted master at most the target) first grows the neighbourhoods `hoods`
     (those of `ng`) where the solution's routes have cycles ("grown": the master must be built anew for
     them), else separates subset-row cuts (`cuts`). `target`: the f1 in metres that L(pi) must exceed to
-    certify (None: N_v T; math.inf: never, for the highest L(pi) until convergence)."""
+    certify (None: N_v T; math.inf: never, for the highest L(pi) until convergence); `columns`: the
+    most columns one pricing adds."""
     data, unit = master.data, master.unit
     goal = n_uavs * bound if target is None else target
     target = goal * unit
@@ -313,10 +315,10 @@ def column_generation(
             ceiling = math.ceil(mu * unit) + master.m + 1
             if goal != math.inf:
                 ceiling = max(ceiling, math.floor((target - fixed) / n_uavs) + 1)
-            value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, hood, exact, priced, ceiling)
+            value, routes = data.lagrangian(pi_int, n_uavs, columns, hood, exact, priced, ceiling)
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
-                value, routes = data.lagrangian(pi_int, n_uavs, COLUMNS_PER_PRICING, cuts=priced)
+                value, routes = data.lagrangian(pi_int, n_uavs, columns, cuts=priced)
             rounds += 1
             if value > target:
                 return Priced("certified", pi_int, hood, rounds, priced, value=value)
