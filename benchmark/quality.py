@@ -5,7 +5,9 @@ instances of at most 200 cities), one time-limited run each, in parallel process
 `seed`: the seed map under the grid model, the paper's protocol (20 seeds x 1000 iterations) against the
 exact f2 optimum from `ilp-highs`, for every fleet size; `fronts`: the hypervolume ratio of the solver's
 archive to the exact Pareto front (`dp`) on the seed map (grid and visibility, every fleet size) and on
-generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each; `exact`: on the same maps,
+generated obstacle maps of 10 to 14 waypoints (N_v = 2, 3), 10 seeds each, then on generated maps of 25 to
+40 waypoints (N_v = 3) against `bnp`'s exact front where it is complete within 10 time limits, else the
+certified hypervolume gap to a bound set (`solvers.bounds.front`); `exact`: on the same small maps,
 one time-limited run per objective against the exact optimum (`dp`), for any solver; `bounds`: the
 certified min-max lower bound (`solvers.bounds`) of each MTSPLib case within the time limit, and the gap
 of the best known value above it.
@@ -107,7 +109,7 @@ def dynamic_maps() -> list[tuple[str, Problem, tuple[int, ...]]]:
     return maps
 
 
-def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1000) -> None:
+def fronts_suite(solver: str, params: dict, seconds: float, seeds: int = 10, iterations: int = 1000) -> None:
     print(
         f"fronts: {solver}, {seeds} seeds x {iterations} iterations, hypervolume ratio of the archive to the "
         "exact front (dp), normalised by its ideal and nadir points, reference (1.1, 1.1)"
@@ -129,6 +131,38 @@ def fronts_suite(solver: str, params: dict, seeds: int = 10, iterations: int = 1
                 flush=True,
             )
     print(f"median ratio {statistics.median(ratios):.3f} over {len(ratios)} runs (goal >= 0.95)")
+    large_fronts(solver, params, seeds, iterations, seconds)
+
+
+LARGE_FRONTS = (25, 30, 35, 40)  # waypoints of the `fronts` suite's maps past dp
+
+
+def large_fronts(solver: str, params: dict, seeds: int, iterations: int, seconds: float) -> None:
+    """Past dp: `bnp`'s exact front within 10 `seconds` (the HV ratio to it), else a bound set within 10
+    `seconds` below the pooled archives (each run's certified HV gap, as a share of the bound's HV)."""
+    from solvers.bounds.front import bound_set, hypervolume_gap, top_bound
+
+    print(f"past dp: generated open maps, N_v = 3, bnp's exact front within {10 * seconds:g} s, else a "
+          f"certified bound set within {10 * seconds:g} s · {machine()}")  # fmt: skip
+    print(f"{'map':<28} {'reference':>16} {'median':>8} {'worst':>8}  (HV ratio to the exact front, or "
+          "certified HV gap)")  # fmt: skip
+    for n in LARGE_FRONTS:
+        problem, m = generated_problem(n, 1, False), 3
+        runs = [get_solver(solver, **params).solve(problem, m, "max", Budget(iterations=iterations), seed=k)
+                for k in range(seeds)]  # fmt: skip
+        archives = [np.array([problem.objectives(r) for r in res.archive]) for res in runs]
+        points, complete = get_solver("bnp").pareto(problem, m, 10 * seconds)
+        if complete:
+            exact = np.array([p[:2] for p in points])
+            values, kind = [hv_ratio(a, exact) for a in archives], f"exact, {len(exact)} pts"
+        else:
+            pooled = [r for res in runs for r in res.archive]
+            ladder = [problem.objectives(r)[1] * (1 - 1e-7) for r in pooled]
+            bounds = bound_set(problem, m, ladder, top_bound(problem, pooled), 10 * seconds)
+            values = [hypervolume_gap(a, bounds)["relative_gap"] for a in archives]
+            kind = f"bound set, {len(bounds.steps)}"
+        print(f"{f'generated {n} wp open':<28} {kind:>16} {statistics.median(values):>8.4f} "
+              f"{max(values) if not complete else min(values):>8.4f}", flush=True)  # fmt: skip
 
 
 def exact_suite(solver: str, params: dict, seconds: float, maps=None, name: str = "exact") -> None:
@@ -240,7 +274,7 @@ def main(args) -> int:
     if "seed" in args.suite:
         seed_suite(args.solver, params)
     if "fronts" in args.suite:
-        fronts_suite(args.solver, params)
+        fronts_suite(args.solver, params, args.time_limit)
     if "exact" in args.suite:
         exact_suite(args.solver, params, args.time_limit)
     if "limits" in args.suite:

@@ -41,3 +41,13 @@ def test_dynamic_suite_scores_against_the_exact_dynamic_optimum(capsys):
     assert out.startswith("dynamic: greedy") and "at the optimum" in out
     gaps = [float(g) for g in re.findall(r"^dyn-\S+\s+\d\s+(\S+)\s+(\S+)", out, re.M) for g in g]
     assert len(gaps) == 8 and min(gaps) >= 0 and max(gaps) > 0  # greedy is never below dp, and not optimal
+
+
+def test_fronts_past_dp_score_against_bnp_s_exact_front(monkeypatch, capsys):
+    monkeypatch.setattr(quality, "LARGE_FRONTS", (12,))
+    quality.large_fronts("aco-ls", {}, 2, 200, 12.0)
+    out = capsys.readouterr().out
+    row = re.search(r"^generated 12 wp open\s+exact, (\d+) pts\s+(\S+)\s+(\S+)", out, re.M)
+    assert row, out
+    median, worst = float(row.group(2)), float(row.group(3))
+    assert 0 < worst <= median <= 1 + 1e-9  # a ratio to the exact front's hypervolume
