@@ -192,7 +192,7 @@ solvers = [{{ name = "greedy" }}]
         (lambda t: t.replace("seed = 5", "seed = 5\nseeed = 3"), "seeed: unknown field"),
         (
             lambda t: t.replace('objectives = ["max"]', 'objectives = ["pareto"]'),
-            "pareto needs a solver with an exact front (dp, ilp-cbc, ilp-cvxpy, ilp-highs), not aco",
+            "pareto needs a solver with an exact front (bnp, dp, ilp-cbc, ilp-cvxpy, ilp-highs), not aco",
         ),
         (lambda t: t.replace('name = "bad"', 'name = "../escape"'), "name: must be a plain name"),
         (lambda t: t.replace('name = "bad"', 'name = "a/b"'), "name: must be a plain name"),
