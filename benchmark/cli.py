@@ -86,6 +86,15 @@ def _folder(text: str) -> str:
     return text
 
 
+def _tiles(text: str) -> str:
+    """A base-map tile URL (http or https, with {z}, {x} and {y}) or `none`."""
+    if text == "none":
+        return text
+    if not text.startswith(("http://", "https://")) or not all(k in text for k in ("{z}", "{x}", "{y}")):
+        raise argparse.ArgumentTypeError(f"{text!r}: an http(s) URL with {{z}}, {{x}} and {{y}}, or none")
+    return text
+
+
 def _scheduler(text: str) -> str:
     """A Dask scheduler address: [tcp:// or tls://]HOST:PORT."""
     import re
@@ -498,7 +507,7 @@ def cmd_plan(args) -> int:
 
     import uvicorn
 
-    from .planner.app import Planner, create_app
+    from .planner.app import OSM_TILES, Planner, create_app
     from .planner.mission import from_instance
 
     mission, origin = None, None
@@ -508,7 +517,8 @@ def cmd_plan(args) -> int:
         mission, origin = from_instance(inst), inst.origin
     folder = Path(args.workdir or (Path(args.file).resolve().parent if args.file else Path.cwd()))
     folder.mkdir(exist_ok=True)
-    planner = Planner(mission, origin, folder)
+    tiles = OSM_TILES if args.tiles is None else None if args.tiles == "none" else args.tiles
+    planner = Planner(mission, origin, folder, tiles)
     planner.warm()
     url = f"http://127.0.0.1:{args.port}/"
     print(f"uavbench planner on {url} (writes only inside {folder}; Ctrl-C stops it)", flush=True)
@@ -779,6 +789,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", metavar="FILE", nargs="?", help="a mission to start from (any instance format)")
     c.add_argument("--port", type=_positive(int, 65535), default=8765)
     c.add_argument("--no-browser", action="store_true", help="do not open the page")
+    c.add_argument(
+        "--tiles",
+        type=_tiles,
+        metavar="URL|none",
+        help="base-map tiles of a geographic mission, {z}/{x}/{y} in the URL (default: OpenStreetMap); "
+        "none: a blank grid",
+    )
     c.add_argument(
         "--workdir",
         type=_folder,

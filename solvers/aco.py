@@ -70,6 +70,7 @@ from .timed_search import descend
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
 PAPER_ITERATIONS = 1000
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
+ARCHIVE_TOL = 1e-9  # relative: objective values this close are equal in the archive
 PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
 progress = None  # a callable(iterations, best f1, best f2) the colony calls while it runs (the planner's)
 
@@ -116,9 +117,12 @@ def _score(timed, rt, cnt, length):
             _flown(rt, cnt, length)
 
 
+_progress_scale = 1.0  # reported f1, f2 per colony unit: 1 / speed on a dynamic mission (seconds)
+
+
 def _emit(iterations, f1, f2) -> None:
     if progress is not None:
-        progress(int(iterations), float(f1), float(f2))
+        progress(int(iterations), float(f1) * _progress_scale, float(f2) * _progress_scale)
 
 
 @njit(cache=True)
@@ -477,13 +481,16 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
 
 @njit(cache=True, inline="always")
 def _archive_insert(f1, f2, rt, cnt, arch_f, arch_rt, arch_cnt, size):
-    """Add (f1, f2) to the non-dominated archive; equal vectors are duplicates. Returns the new size."""
+    """Add (f1, f2) to the non-dominated archive, comparing within the relative ARCHIVE_TOL (two sums of
+    the same legs in another order differ by ~1e-15: equal there); equal vectors are duplicates. Returns
+    the new size."""
+    g1, g2 = f1 * (1 + ARCHIVE_TOL), f2 * (1 + ARCHIVE_TOL)
     for k in range(size):
-        if arch_f[k, 0] <= f1 and arch_f[k, 1] <= f2:
+        if arch_f[k, 0] <= g1 and arch_f[k, 1] <= g2:
             return size
     keep = 0
     for k in range(size):
-        if not (f1 <= arch_f[k, 0] and f2 <= arch_f[k, 1]):
+        if not (f1 <= arch_f[k, 0] * (1 + ARCHIVE_TOL) and f2 <= arch_f[k, 1] * (1 + ARCHIVE_TOL)):
             if keep != k:
                 arch_f[keep] = arch_f[k]
                 arch_rt[keep] = arch_rt[k]
@@ -724,13 +731,12 @@ def _descend_in_time(problem: Problem, archive, deadline):
     found = [descend(problem, archive[k], obj, deadline) for k in sorted(starts) for obj in ("sum", "max")]
     pool = archive + found
     values = [problem.objectives(r) for r in pool]
-    keep, seen = [], set()
-    for k, (f1, f2) in enumerate(values):
-        dominated = any((g1 <= f1 and g2 <= f2) and (g1 < f1 or g2 < f2) for g1, g2 in values)
-        if not dominated and (round(f1, 9), round(f2, 9)) not in seen:
-            seen.add((round(f1, 9), round(f2, 9)))
-            keep.append(pool[k])
-    return keep
+    keep: list = []
+    for k in np.lexsort(np.array(values).T[::-1]):  # by f1, then f2: each kept point dominates what follows
+        f1, f2 = values[k]
+        if not any(values[j][1] <= f2 * (1 + ARCHIVE_TOL) for j in keep):
+            keep.append(k)
+    return [pool[k] for k in keep]
 
 
 def _descender(problem: Problem):
@@ -796,7 +802,8 @@ class AcoSolver(Solver):
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
-        global scorer, legs, descender
+        global scorer, legs, descender, _progress_scale
+        _progress_scale = 1 / problem.speed if problem.dynamic else 1.0
         scorer = _flown_scorer(problem) if problem.dynamic else None
         descender = _descender(problem) if problem.dynamic else None
         legs = problem.timed

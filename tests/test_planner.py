@@ -37,6 +37,12 @@ def _wait(client, job, timeout=60.0):
     raise AssertionError("job did not end")
 
 
+def _put(client, mission: dict):
+    """A write of the mission from the version the server holds now (as a page that is up to date)."""
+    version = client.get("/api/state").json()["version"]
+    return client.put("/api/mission", json={"version": version, "mission": mission})
+
+
 def _client(planner) -> TestClient:
     """The app's test client as the planner's page: a local Host and the page's token."""
     app = create_app(planner)
@@ -53,18 +59,18 @@ def seed_client(tmp_path):
 def test_edits_are_checked_like_files_and_never_lost(seed_client):
     client, planner = seed_client
     mission = client.get("/api/mission").json()["mission"]
-    r = client.put("/api/mission", json=mission)
+    r = _put(client, mission)
     assert r.status_code == 200 and "16 waypoints" in r.json()["summary"]
     bad = json.loads(json.dumps(mission))
     bad["waypoints"].append({"id": 3, "x": 2.0, "y": 2.0})  # a repeated id
-    r = client.put("/api/mission", json=bad)
+    r = _put(client, bad)
     assert (
         r.status_code == 422
         and r.json()["error"]["message"] == "mission: waypoints[id=3]: duplicate waypoint id"
     )
     assert client.get("/api/mission").json()["mission"] == bad  # the edit is kept to be fixed
     bad["waypoints"][-1] = {"id": 17, "x": 5.0, "y": 6.0}  # on the point obstacle at (5, 6)
-    r = client.put("/api/mission", json=bad)
+    r = _put(client, bad)
     assert r.status_code == 422 and "waypoints[id=17]" in r.json()["error"]["field"]
     for body in ("not json", json.dumps([1, 2])):
         r = client.put("/api/mission", content=body, headers={"Content-Type": "application/json"})
@@ -83,13 +89,13 @@ def test_a_huge_mission_is_refused_with_the_cli_error(seed_client):
         depots={"start": 1, "end": 1},
         waypoints=[{"id": k + 1, "x": float(k % 1000), "y": float(k // 1000)} for k in range(n)],
     )
-    r = client.put("/api/mission", json=mission)
+    r = _put(client, mission)
     assert r.status_code == 422 and "GiB" in r.json()["error"]["reason"]
 
 
 def test_solve_returns_the_real_paths_and_matches_the_cli(seed_client, tmp_path):
     client, _ = seed_client
-    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    _put(client, client.get("/api/mission").json()["mission"])
     job = client.post(
         "/api/solve", json={"solver": "aco", "n_uavs": 4, "objective": "max", "seed": 3}
     ).json()["job"]
@@ -111,7 +117,7 @@ def test_solve_returns_the_real_paths_and_matches_the_cli(seed_client, tmp_path)
 
 def test_front_and_fleet_advice(seed_client):
     client, _ = seed_client
-    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    _put(client, client.get("/api/mission").json()["mission"])
     r = client.post("/api/front", json={"n_uavs": 2}).json()
     assert r["exact"]
     run = _wait(client, r["job"])["result"]["runs"][0]
@@ -127,7 +133,7 @@ def test_front_and_fleet_advice(seed_client):
 
 def test_cancel_and_a_crashing_solver(seed_client, monkeypatch):
     client, planner = seed_client
-    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    _put(client, client.get("/api/mission").json()["mission"])
     monkeypatch.setenv(
         "UAVBENCH_EXTRA_SOLVERS", "test-crash=faulty_solvers:Crash,test-hang=faulty_solvers:Hang"
     )
@@ -150,16 +156,17 @@ def test_cancel_and_a_crashing_solver(seed_client, monkeypatch):
 
 def test_export_and_add_to_an_experiment(seed_client, tmp_path):
     client, _ = seed_client
-    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    _put(client, client.get("/api/mission").json()["mission"])
     job = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).json()["job"]
-    routes = _wait(client, job)["result"]["runs"][0]["routes"]
-    r = client.post("/api/export", json={"routes": routes})
+    result = _wait(client, job)["result"]
+    routes, v = result["runs"][0]["routes"], result["version"]
+    r = client.post("/api/export", json={"routes": routes, "version": v})
     assert r.status_code == 422 and "--origin" in r.json()["error"]["message"]
-    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p"})
+    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v})
     assert r.status_code == 200 and (tmp_path / "p" / "AutoLoad2.plan").is_file()
-    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p"})
+    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v})
     assert r.status_code == 422 and r.json()["error"]["field"] == "overwrite"  # not without the page's yes
-    body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "overwrite": True}
+    body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "overwrite": True, "version": v}
     assert client.post("/api/export", json=body).status_code == 200
     r = client.post("/api/experiment", json={"name": "drawn"}).json()
     assert Path(r["instance"]) == tmp_path / "drawn.toml" and run_cli("check", r["instance"]).returncode == 0
@@ -293,7 +300,7 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
 
 def test_a_running_colony_streams_its_progress(seed_client):
     client, _ = seed_client
-    client.put("/api/mission", json=client.get("/api/mission").json()["mission"])
+    _put(client, client.get("/api/mission").json()["mission"])
     job = client.post(
         "/api/solve", json={"solver": "aco", "n_uavs": 4, "time_limit": 1.5, "iterations": 10**6}
     )
@@ -418,7 +425,8 @@ def test_the_server_takes_orders_only_from_its_own_page(tmp_path):
         assert _raw(url, "GET", "/api/mission", headers={"Host": host}).status_code == 403  # no token
         rebound = {**own, "Host": "localhost.evil:1"}
         assert _raw(url, "GET", "/api/mission", headers=rebound).status_code == 403
-        export = json.dumps({"routes": [], "origin": [47, 8, 0], "folder": "/tmp/AutoLoad"}).encode()
+        export = {"routes": [], "origin": [47, 8, 0], "folder": "/tmp/AutoLoad", "version": planner.version}
+        export = json.dumps(export).encode()
         assert _raw(url, "POST", "/api/export", export, own).status_code == 422
         experiment = json.dumps({"name": "../x"}).encode()
         assert _raw(url, "POST", "/api/experiment", experiment, own).status_code == 422

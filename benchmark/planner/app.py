@@ -6,9 +6,17 @@ crash or a kill costs only that job). One job runs at a time; a new one, a cance
 (`/api/jobs/{id}/cancel`, sent by the page on unload) kills the running one. Results come back with the
 real obstacle-avoiding path of every leg.
 
-API (JSON): GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
+The mission is versioned: every accepted write (PUT /api/mission with the version it was made from)
+bumps it, and a write made from an older version is refused (409), so two tabs never overwrite each
+other; each page polls GET /api/state (the version and the current job) and reloads what another tab
+changed, reattaches to a running job after a reload, and marks results solved for an older version stale.
+A cancelled or killed worker is replaced by a warm spare at once. Every number a result carries is the
+validator's (`solvers.validator`) for the routes drawn, in the mission's unit (m, or s on a dynamic one).
+
+API (JSON): GET /api/state, GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
 /api/jobs/{id}/cancel, POST /api/front, POST /api/fleet, POST /api/save, POST /api/export, POST
-/api/experiment. Errors are {"error": {"field", "reason"}} with status 422, the CLI's one-line errors.
+/api/experiment, POST /api/project. Errors are {"error": {"field", "reason"}} with status 422 (409 for a
+stale mission write), the CLI's one-line errors.
 
 Threat model: any page the user visits can send requests to 127.0.0.1. `Guard` answers only the
 planner's own page: the Host must be this server (127.0.0.1, localhost or [::1] at its port: a DNS
@@ -31,6 +39,8 @@ import time
 import uuid
 from pathlib import Path
 
+import numpy as np
+
 from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
@@ -40,6 +50,7 @@ from solvers.errors import InputError
 from solvers.interface import OBJECTIVES
 from solvers.problem import Problem
 from solvers.registry import SOLVERS
+from solvers.validator import validate
 
 from ..geo.plans import export_plans, flown_paths
 from ..library.readers import read_instance
@@ -53,6 +64,8 @@ GRACE = 10.0  # seconds past a job's budget before its worker is killed
 MAX_BODY = 8 * 2**20  # bytes of one request body (a 100,000-waypoint mission is ~5 MB)
 TOKEN_HEADER = "x-uavbench-token"
 LOCAL = ("127.0.0.1", "localhost", "[::1]")
+OSM_TILES = "https://tile.openstreetmap.org/{z}/{x}/{y}.png"  # the default base map (`--tiles`)
+OSM_ATTRIBUTION = '&copy; <a href="https://www.openstreetmap.org/copyright">OpenStreetMap</a> contributors'
 
 
 class Guard:
@@ -122,26 +135,53 @@ def _fresh(path: Path, body: dict) -> Path:
 
 
 class _Job:
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, version: int):
         self.id, self.kind, self.state, self.started = uuid.uuid4().hex[:12], kind, "running", time.time()
+        self.version = version  # the mission version it solves
         self.result: dict | None = None
         self.error: dict | None = None
         self.progress: dict = {}
+        self.reason = ""  # why it was cancelled
+
+    def view(self) -> dict:
+        return {"job": self.id, "kind": self.kind, "state": self.state, "elapsed": time.time() - self.started,
+                "version": self.version, "reason": self.reason, "progress": self.progress,
+                "result": self.result, "error": self.error}  # fmt: skip
 
 
 class Planner:
     """The state behind the app: the mission, its origin, the worker and the jobs."""
 
-    def __init__(self, mission: dict | None = None, origin=None, folder: Path | None = None):
+    def __init__(
+        self, mission: dict | None = None, origin=None, folder: Path | None = None, tiles: str | None = OSM_TILES
+    ):
         self.mission = mission or missions.empty()
+        self.version = 1  # bumped by every accepted write of the mission
         self.origin = origin
+        self.tiles = tiles  # base-map tile URL for a geographic mission, or None (a blank grid)
         self.folder = Path(folder or Path.cwd())  # where save, export and experiments write by default
         self.worker = WorkerProcess()
+        self.spare: WorkerProcess | None = None  # warm, to take over from a cancelled or killed worker
+        self.spare_lock = threading.Lock()
+        self.closed = False
         self.lock = threading.Lock()  # one job at a time in the worker
         self.jobs: dict[str, _Job] = {}
         self.current: _Job | None = None
         self.tmp = tempfile.TemporaryDirectory(prefix="uavbench-plan-")
         self.token = secrets.token_urlsafe(32)  # only the served page holds it
+
+    def write(self, version, mission: dict) -> int:
+        """Keep `mission` (valid or not: nothing drawn is lost) if it was made from the current version;
+        the new version."""
+        if version != self.version:
+            raise InputError(
+                "request",
+                "version",
+                f"the mission was changed elsewhere (now version {self.version}, this edit was made on "
+                f"version {version!r}): the page reloads it",
+            )
+        self.mission, self.version = copy.deepcopy(mission), self.version + 1
+        return self.version
 
     # ------------------------------------------------------------ jobs in the worker
 
@@ -153,8 +193,8 @@ class Planner:
     def start(self, kind: str, jobs: list[dict]) -> _Job:
         """Run `jobs` (runner job dicts without the instance) one after the other in the worker."""
         missions.check(self.mission)  # a one-line error before anything starts
-        self.cancel()
-        job = _Job(kind)
+        self.cancel(reason=f"replaced by a new {kind} (from this or another tab)")
+        job = _Job(kind, self.version)
         self.jobs[job.id], self.current = job, job
         path = self._instance_file()
         threading.Thread(target=self._run, args=(job, path, jobs), daemon=True).start()
@@ -180,89 +220,150 @@ class Planner:
                 full["hard_limit"] = (full["time_limit"] or 60.0) + GRACE
                 full["progress"] = True
                 out = self.worker.run(full, job.progress.update)
+                if self.worker.proc is None:  # killed at its hard limit, or it died: the spare takes over
+                    self._replace_worker()
                 if job.state != "running":
                     return
                 results.append(out)
         try:
-            job.result = self._with_paths(path, specs, results)
+            job.result = {"runs": _scored_runs(path, specs, results), "version": job.version}
             job.state = "done"
         except InputError as e:
             job.error, job.state = {"field": e.field, "reason": e.reason}, "error"
 
-    def _with_paths(self, path: Path, specs: list[dict], results: list[dict]) -> dict:
-        """Each result's routes as the polylines actually flown (the cost model's path of every leg)."""
-        problem = Problem.from_instance(read_instance(path))  # the mission as it was solved
-
-        def paths(routes):
-            return [p.tolist() for p in flown_paths(problem, problem.from_ids(routes))]
-
-        runs = []
-        for spec, res in zip(specs, results):
-            run = {
-                k: res.get(k)
-                for k in (
-                    "status",
-                    "f1",
-                    "f2",
-                    "t_max",
-                    "valid",
-                    "violations",
-                    "routes",
-                    "wall_time",
-                    "setup_time",
-                    "message",
-                    "history",
-                )
-            }
-            run["n_uavs"], run["paths"] = spec["n_uavs"], paths(res.get("routes") or [])
-            run["archive"] = [
-                {"f1": a["f1"], "f2": a["f2"], "routes": a["routes"], "paths": paths(a["routes"])}
-                for a in res.get("archive") or []
-            ]
-            runs.append(run)
-        return {"runs": runs}
-
-    def cancel(self, job_id: str | None = None) -> None:
+    def cancel(self, job_id: str | None = None, reason: str = "cancelled") -> None:
         job = self.current if job_id is None else self.jobs.get(job_id)
         if job is not None and job.state == "running":
-            job.state = "cancelled"
-            self.worker.stop()  # kills the child at once; the job thread sees the state and returns
+            job.state, job.reason = "cancelled", reason
+            self._replace_worker()  # kills the child at once; the job thread sees the state and returns
+
+    def _replace_worker(self) -> None:
+        """Put the warm spare (else a fresh worker) in place of the current one, stop that one, and warm
+        the next spare."""
+        with self.spare_lock:
+            old, self.worker, self.spare = self.worker, self.spare or WorkerProcess(), None
+        old.stop()
+        threading.Thread(target=self._make_spare, daemon=True).start()
+
+    def _make_spare(self) -> None:
+        spare = WorkerProcess()
+        self._warm(spare)
+        with self.spare_lock:
+            if self.closed or self.spare is not None:
+                spare.stop()
+            else:
+                self.spare = spare
+
+    def _warm(self, worker: WorkerProcess) -> None:
+        """Start `worker` and load the solvers' compiled code in it (a tiny mission, aco, dp and aco-ls),
+        so that its first job is as fast as the next."""
+        tiny = missions.empty() | {
+            "waypoints": [{"id": k, "x": 10.0 * k, "y": 5.0 * (k % 2)} for k in range(1, 6)],
+            "map": {"model": "euclidean", "bounds": [0.0, 0.0, 100.0, 100.0]},
+        }
+        path = Path(self.tmp.name) / "warm.toml"
+        path.write_text(missions.to_toml(tiny))
+        for solver, objective in (("aco", "max"), ("dp", "pareto"), ("aco-ls", "max")):
+            job = {"instance": str(path), "model": None, "params": {}, "seed": 0, "n_uavs": 2,
+                   "iterations": 5, "time_limit": 5.0, "bound_time": None, "solver": solver,
+                   "objective": objective, "hard_limit": 60.0}  # fmt: skip
+            worker.run(job)
 
     def warm(self) -> None:
-        """Start the worker and load the solvers' compiled code in it (a tiny mission, aco and dp), so the
-        first Solve is as fast as the next."""
+        """Warm the worker, then a spare, in the background."""
 
         def run():
-            tiny = missions.empty() | {
-                "waypoints": [{"id": k, "x": 10.0 * k, "y": 5.0 * (k % 2)} for k in range(1, 6)],
-                "map": {"model": "euclidean", "bounds": [0.0, 0.0, 100.0, 100.0]},
-            }
-            path = Path(self.tmp.name) / "warm.toml"
-            path.write_text(missions.to_toml(tiny))
             with self.lock:
-                for solver, objective in (("aco", "max"), ("dp", "pareto"), ("aco-ls", "max")):
-                    self.worker.run(
-                        {
-                            "instance": str(path),
-                            "model": None,
-                            "params": {},
-                            "seed": 0,
-                            "n_uavs": 2,
-                            "iterations": 5,
-                            "time_limit": 5.0,
-                            "bound_time": None,
-                            "solver": solver,
-                            "objective": objective,
-                            "hard_limit": 60.0,
-                        }
-                    )
+                self._warm(self.worker)
+            self._make_spare()
 
         threading.Thread(target=run, daemon=True).start()
 
     def close(self) -> None:
+        self.closed = True
         self.cancel()
-        self.worker.stop()
+        with self.spare_lock:
+            for worker in (self.worker, self.spare):
+                if worker is not None:
+                    worker.stop()
         self.tmp.cleanup()
+
+
+def _timeline(problem: Problem, route) -> tuple[list[list[float]], list[float]]:
+    """The route as flown from t = 0: (x, y, t) rows (a hover repeats its point) and the arrival time at
+    each of its waypoints. A dynamic mission's rows are its timed path; on a static one the time along
+    each leg's path is its share of the leg's cost over the speed, so arrivals are the validator's."""
+    xy = problem.instance.xy
+    rows, arrivals, t = [[*map(float, xy[route[0]]), 0.0]], [0.0], 0.0
+    for a, b in zip(route, route[1:]):
+        if problem.dynamic:
+            leg = problem.timed.path(a, b, t)
+            rows += leg[1:].tolist()
+            t = float(leg[-1, 2])
+        else:
+            pts = problem.costs.path(a, b)
+            steps = np.hypot(*np.diff(pts, axis=0).T)
+            total = float(steps.sum())
+            cum = np.cumsum(steps) / total if total > 0 else np.ones(len(steps))
+            leg_time = float(problem.costs.matrix[a, b]) / problem.speed
+            rows += [[float(x), float(y), t + leg_time * float(c)] for (x, y), c in zip(pts[1:], cum)]
+            t += leg_time
+        arrivals.append(t)
+    return rows, arrivals
+
+
+def _holds(rows) -> list[list[float]]:
+    """Where the timed path hovers: [x, y, from t, seconds]."""
+    out = []
+    for (x0, y0, t0), (x1, y1, t1) in zip(rows[:-1], rows[1:]):
+        if (x0, y0) == (x1, y1) and t1 > t0:
+            if out and out[-1][:2] == [x0, y0] and abs(out[-1][2] + out[-1][3] - t0) < 1e-9:
+                out[-1][3] += t1 - t0
+            else:
+                out.append([x0, y0, t0, t1 - t0])
+    return out
+
+
+def scored(problem: Problem, routes, n_uavs: int, check_paths: bool = True) -> dict:
+    """One solution as the page shows it, every number from the validator for exactly these routes: f1,
+    f2 (m, or s on a dynamic mission), T_max, validity, and per UAV its length (m), time (s), hover (s),
+    energy (Wh), the flown polyline, the timed path, its holds and its waypoint arrival times."""
+    rep = validate(problem, routes, n_uavs, check_paths=check_paths)
+    uavs = []
+    for k, route in enumerate(routes):
+        rows, arrivals = _timeline(problem, route) if len(route) else ([], [])
+        uavs.append({
+            "length": rep.route_lengths[k], "time": rep.arrivals[k], "hover": rep.hovers[k],
+            "energy": rep.energies[k] / 3600, "timed": rows, "holds": _holds(rows),
+            "stops": [[int(problem.instance.ids[w]), t] for w, t in zip(route, arrivals)],
+        })  # fmt: skip
+    return {
+        "f1": rep.f1, "f2": rep.f2, "t_max": rep.t_max, "valid": rep.valid, "violations": rep.violations,
+        "routes": problem.to_ids(routes), "uavs": uavs,
+        "paths": [p.tolist() for p in flown_paths(problem, routes)],
+    }  # fmt: skip
+
+
+def _scored_runs(path: Path, specs: list[dict], results: list[dict]) -> list[dict]:
+    """Each worker result rescored for the page (`scored`) on the mission as it was solved; a run without
+    routes keeps its status and message (a solve stopped at its hard limit says so)."""
+    problem = Problem.from_instance(read_instance(path))
+    unit = "s" if problem.dynamic else "m"
+    runs = []
+    for spec, res in zip(specs, results):
+        routes = problem.from_ids(res.get("routes") or [])
+        run = {"status": res.get("status"), "message": res.get("message", ""), "unit": unit,
+               "n_uavs": spec["n_uavs"], "wall_time": res.get("wall_time"), "history": res.get("history"),
+               "f1": None, "f2": None, "t_max": None, "valid": None, "violations": [], "routes": [],
+               "uavs": [], "paths": []}  # fmt: skip
+        if routes:
+            run |= scored(problem, routes, spec["n_uavs"])
+        run["archive"] = [
+            scored(problem, problem.from_ids(a["routes"]), spec["n_uavs"], check_paths=False)
+            for a in res.get("archive") or []
+        ]
+        runs.append(run)
+    return runs
 
 
 def _number(body: dict, key: str, default, kind=float, low=None, high=None):
@@ -320,10 +421,7 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
     @app.exception_handler(InputError)
     async def input_error(request: Request, e: InputError):
-        return JSONResponse(
-            {"error": {"source": e.source, "field": e.field, "reason": e.reason, "message": str(e)}},
-            status_code=422,
-        )
+        return JSONResponse({"error": _error(e)}, status_code=422)
 
     @app.exception_handler(OSError)
     async def os_error(request: Request, e: OSError):  # a file the user named cannot be written
@@ -344,21 +442,38 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         return FileResponse(STATIC / "favicon.svg", media_type="image/svg+xml")
 
     @app.get("/api/mission")
-    def get_mission():
-        return {"mission": planner.mission, "origin": planner.origin, "solvers": sorted(SOLVERS)}
+    async def get_mission():
+        mission, version = planner.mission, planner.version
+        try:
+            problem = await run_in_threadpool(missions.check, mission)
+            check = {"ok": True, "summary": _summary(problem)}
+        except InputError as e:
+            check = {"ok": False, "error": _error(e)}
+        return {"mission": mission, "version": version, "check": check, "origin": planner.origin,
+                "solvers": sorted(SOLVERS), "tiles": planner.tiles,
+                "attribution": OSM_ATTRIBUTION if planner.tiles == OSM_TILES else ""}  # fmt: skip
+
+    @app.get("/api/state")
+    def state():
+        """What a page polls: the mission's version and the current job (to reattach to it)."""
+        j = planner.current
+        return {"version": planner.version, "job": None if j is None else {
+            "job": j.id, "kind": j.kind, "state": j.state, "version": j.version}}  # fmt: skip
 
     @app.put("/api/mission")
     async def put_mission(request: Request):
         body = await _json(request)
-        if not isinstance(body, dict):
-            raise InputError("request", "mission", "expected a JSON object")
-        planner.mission = copy.deepcopy(body)  # kept even when invalid: nothing the user drew is lost
-        problem = await run_in_threadpool(missions.check, planner.mission)  # off the event loop
-        return {
-            "ok": True,
-            "summary": f"{problem.n} waypoints, {len(problem.instance.obstacles)} obstacles, "
-            f"{problem.costs.name} model",
-        }
+        if not isinstance(body, dict) or not isinstance(body.get("mission"), dict):
+            raise InputError("request", "mission", 'expected {"version": N, "mission": {...}}')
+        try:
+            version = planner.write(body.get("version"), body["mission"])
+        except InputError as e:
+            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
+        try:
+            problem = await run_in_threadpool(missions.check, planner.mission)  # off the event loop
+        except InputError as e:
+            return JSONResponse({"error": _error(e), "version": version}, status_code=422)
+        return {"ok": True, "version": version, "summary": _summary(problem)}
 
     @app.post("/api/solve")
     async def solve(request: Request):
@@ -390,19 +505,11 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         j = planner.jobs.get(job_id)
         if j is None:
             raise InputError("request", "job", f"no job {job_id!r}")
-        return {
-            "job": j.id,
-            "kind": j.kind,
-            "state": j.state,
-            "elapsed": time.time() - j.started,
-            "progress": j.progress,
-            "result": j.result,
-            "error": j.error,
-        }
+        return j.view()
 
     @app.post("/api/jobs/{job_id}/cancel")
     def cancel(job_id: str):
-        planner.cancel(job_id)
+        planner.cancel(job_id, "cancelled on the page")
         return {"job": job_id, "state": planner.jobs[job_id].state if job_id in planner.jobs else "unknown"}
 
     @app.post("/api/project")
@@ -438,6 +545,13 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     @app.post("/api/export")
     async def export(request: Request):
         body = await _json(request)
+        if body.get("version") != planner.version:  # routes solved before an edit fly another mission
+            raise InputError(
+                "request",
+                "version",
+                f"these routes were solved for mission version {body.get('version')!r}, the mission is "
+                f"now version {planner.version}: solve again before exporting",
+            )
         problem = await run_in_threadpool(missions.check, planner.mission)
         try:
             routes = problem.from_ids(body.get("routes") or [])
@@ -464,6 +578,14 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         return {"instance": str(inst), "experiment": str(exp), "run": f"uavbench bench {exp}"}
 
     return app
+
+
+def _summary(problem: Problem) -> str:
+    return f"{problem.n} waypoints, {len(problem.instance.obstacles)} obstacles, {problem.costs.name} model"
+
+
+def _error(e: InputError) -> dict:
+    return {"source": e.source, "field": e.field, "reason": e.reason, "message": str(e)}
 
 
 async def _json(request: Request):
