@@ -162,11 +162,12 @@ def test_export_and_add_to_an_experiment(seed_client, tmp_path):
     routes, v = result["runs"][0]["routes"], result["version"]
     r = client.post("/api/export", json={"routes": routes, "version": v})
     assert r.status_code == 422 and "--origin" in r.json()["error"]["message"]
-    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v})
+    body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v}
+    r = client.post("/api/export", json=body)
     assert r.status_code == 200 and (tmp_path / "p" / "AutoLoad2.plan").is_file()
-    r = client.post("/api/export", json={"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v})
+    r = client.post("/api/export", json=body)
     assert r.status_code == 422 and r.json()["error"]["field"] == "overwrite"  # not without the page's yes
-    body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "overwrite": True, "version": v}
+    body["overwrite"] = True
     assert client.post("/api/export", json=body).status_code == 200
     r = client.post("/api/experiment", json={"name": "drawn"}).json()
     assert Path(r["instance"]) == tmp_path / "drawn.toml" and run_cli("check", r["instance"]).returncode == 0

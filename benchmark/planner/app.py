@@ -40,7 +40,6 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-
 from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
@@ -152,9 +151,7 @@ class _Job:
 class Planner:
     """The state behind the app: the mission, its origin, the worker and the jobs."""
 
-    def __init__(
-        self, mission: dict | None = None, origin=None, folder: Path | None = None, tiles: str | None = OSM_TILES
-    ):
+    def __init__(self, mission=None, origin=None, folder: Path | None = None, tiles: str | None = OSM_TILES):
         self.mission = mission or missions.empty()
         self.version = 1  # bumped by every accepted write of the mission
         self.origin = origin
