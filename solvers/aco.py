@@ -711,6 +711,9 @@ def _colony(
         hist[it, 0] = elapsed
         hist[it, 1] = arch_f[:size, 0].min() if size else np.inf
         hist[it, 2] = arch_f[:size, 1].min() if size else np.inf
+        if it > 0:  # best so far: a replacement within ARCHIVE_TOL may raise an archive minimum by ~1e-15
+            hist[it, 1] = min(hist[it, 1], hist[it - 1, 1])
+            hist[it, 2] = min(hist[it, 2], hist[it - 1, 2])
         done = it + 1
         if elapsed - reported >= PROGRESS_EVERY:
             _report(done, hist[it, 1], hist[it, 2])

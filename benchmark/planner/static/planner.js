@@ -100,9 +100,11 @@ function grow(x, y) {
   const m = mission.map, b = m.bounds;
   if (!b || (x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3])) return;
   const r = m.model === "grid" && m.resolution > 0 ? m.resolution : 0.01, pad = Math.max(r, 1);
-  const down = (v, v0) => v0 - Math.ceil((v0 - v) / r) * r, up = (v, v0) => v0 + Math.ceil((v - v0) / r) * r;
-  m.bounds = [Math.min(b[0], down(x - pad, b[0])), Math.min(b[1], down(y - pad, b[1])),
-              Math.max(b[2], up(x + pad, b[0])), Math.max(b[3], up(y + pad, b[1]))].map(round);
+  const down = (v, v0) => Math.floor(1000 * (v0 - Math.ceil((v0 - v) / r) * r)) / 1000;
+  const up = (v, v0) => Math.ceil(1000 * (v0 + Math.ceil((v - v0) / r) * r)) / 1000;
+  // only the sides passed move (outward, to the mm); the others keep their exact values
+  m.bounds = [x < b[0] ? down(x - pad, b[0]) : b[0], y < b[1] ? down(y - pad, b[1]) : b[1],
+              x > b[2] ? up(x + pad, b[0]) : b[2], y > b[3] ? up(y + pad, b[1]) : b[3]];
 }
 
 function edited() {
