@@ -2,9 +2,9 @@
 
 The server holds the mission being edited (every edit is kept, valid or not, so nothing is lost) and runs
 every solve in the runner's isolated worker process (`benchmark.runner.worker`: a hard time limit, a
-crash or a kill costs only that job). One job runs at a time; a new one, a cancel, or the page closing
-(`/api/jobs/{id}/cancel`, sent by the page on unload) kills the running one. Results come back with the
-real obstacle-avoiding path of every leg.
+crash or a kill costs only that job). One job runs at a time; a new one or a cancel
+(`/api/jobs/{id}/cancel`) kills the running one, and a job outlives the page that started it (a reload
+reattaches). Results come back with the real obstacle-avoiding path of every leg.
 
 The mission is versioned: every accepted write (PUT /api/mission with the version it was made from)
 bumps it, and a write made from an older version is refused (409), so two tabs never overwrite each
