@@ -240,7 +240,8 @@ class Planner:
         with self.spare_lock:
             old, self.worker, self.spare = self.worker, self.spare or WorkerProcess(), None
         old.stop()
-        threading.Thread(target=self._make_spare, daemon=True).start()
+        if not self.closed:
+            threading.Thread(target=self._make_spare, daemon=True).start()
 
     def _make_spare(self) -> None:
         spare = WorkerProcess()
