@@ -260,7 +260,9 @@ def test_flight_time_limit_respected_by_construction(seed_problem):
 
 
 def test_time_budget_stops_the_loop(seed_problem):
-    r = get_solver("aco").solve(seed_problem, 4, "max", Budget(time_limit=0.2), seed=0)
+    solver = get_solver("aco")
+    solver.setup()  # this process's one-off compile or cache load, timed apart as the harness does
+    r = solver.solve(seed_problem, 4, "max", Budget(time_limit=0.2), seed=0)
     assert 0.2 <= r.wall_time < 0.5 and r.info["iterations"] > 10
 
 
