@@ -51,7 +51,7 @@ from solvers.problem import Problem
 from solvers.registry import SOLVERS
 from solvers.validator import validate
 
-from ..geo.plans import export_plans, flown_paths
+from ..geo.plans import export_plans
 from ..library.readers import read_instance
 from ..runner.worker import WorkerProcess
 from . import mission as missions
@@ -327,9 +327,11 @@ def scored(problem: Problem, routes, n_uavs: int, check_paths: bool = True) -> d
     f2 (m, or s on a dynamic mission), T_max, validity, and per UAV its length (m), time (s), hover (s),
     energy (Wh), the flown polyline, the timed path, its holds and its waypoint arrival times."""
     rep = validate(problem, routes, n_uavs, check_paths=check_paths)
-    uavs = []
+    uavs, paths = [], []
     for k, route in enumerate(routes):
         rows, arrivals = _timeline(problem, route) if len(route) else ([], [])
+        # the polyline drawn: the timed path's points, a hover's repeats dropped
+        paths.append([[x, y] for j, (x, y, _) in enumerate(rows) if j == 0 or rows[j - 1][:2] != [x, y]])
         uavs.append({
             "length": rep.route_lengths[k], "time": rep.arrivals[k], "hover": rep.hovers[k],
             "energy": rep.energies[k] / 3600, "timed": rows, "holds": _holds(rows),
@@ -337,8 +339,7 @@ def scored(problem: Problem, routes, n_uavs: int, check_paths: bool = True) -> d
         })  # fmt: skip
     return {
         "f1": rep.f1, "f2": rep.f2, "t_max": rep.t_max, "valid": rep.valid, "violations": rep.violations,
-        "routes": problem.to_ids(routes), "uavs": uavs,
-        "paths": [p.tolist() for p in flown_paths(problem, routes)],
+        "routes": problem.to_ids(routes), "uavs": uavs, "paths": paths,
     }  # fmt: skip
 
 
@@ -423,11 +424,8 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
     @app.exception_handler(OSError)
     async def os_error(request: Request, e: OSError):  # a file the user named cannot be written
-        error = InputError(e.filename or "request", "", e.strerror or str(e))
-        return JSONResponse(
-            {"error": {"source": error.source, "field": "", "reason": error.reason, "message": str(error)}},
-            status_code=422,
-        )
+        return JSONResponse({"error": _error(InputError(e.filename or "request", "", e.strerror or str(e)))},
+                            status_code=422)  # fmt: skip
 
     page = (STATIC / "index.html").read_text().replace("@TOKEN@", planner.token)
 

@@ -67,17 +67,13 @@ class WorkerProcess:
             lines.put(line)
         lines.put(None)  # EOF: the worker died
 
-    def start(self) -> None:
-        """Start the child now if none is alive (a spare made ready before it is needed)."""
-        if self.proc is None or self.proc.poll() is not None:
-            self._start()
-
     def run(self, job: dict, on_progress=None) -> dict:
         """The job's result; `stop` from another thread (the planner's cancel) ends it as a dead worker."""
-        try:
-            self.start()
-        except RuntimeError as e:
-            return {"status": "error", "message": str(e), "wall_time": 0.0}
+        if self.proc is None or self.proc.poll() is not None:
+            try:
+                self._start()
+            except RuntimeError as e:
+                return {"status": "error", "message": str(e), "wall_time": 0.0}
         proc, lines, t0 = self.proc, self.lines, time.perf_counter()
         try:
             proc.stdin.write(json.dumps(job) + "\n")
