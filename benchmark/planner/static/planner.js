@@ -14,7 +14,7 @@ let mission = null, version = 0, lastJSON = null, draft = [];
 const undo = [];  // missions before each edit, newest last
 let shown = null;  // the solution drawn: {run, version}
 let charted = null;  // the front or fleet chart: {version}
-let attached = null;  // the job this page follows
+let attached = null, followed = null;  // the job this page follows now, and the last one it took up
 let saving = Promise.resolve(), pending = 0, saves = 0;  // mission writes, one at a time
 let playing = null;
 const geoOf = new Map();  // "x,y" -> L.latLng, for a geographic mission
@@ -337,7 +337,7 @@ async function startJob(path, body) {
 
 async function follow(id) {
   // poll a job until it ends and show its result; another job (from this or another tab) takes over
-  attached = id;
+  attached = followed = id;
   const t0 = performance.now();
   try {
     for (;;) {
@@ -390,7 +390,8 @@ async function poll() {
       const s = await api("GET", "/api/state");
       if (pending || saves !== before) continue;
       if (s.version !== version) await reload(`reloaded version ${s.version}: the mission was changed in another tab`);
-      if (s.job && s.job.state === "running" && attached !== s.job.job) follow(s.job.job);
+      // the server's current job, once, even when it ended between two polls (its result is shown)
+      if (s.job && s.job.job !== followed) follow(s.job.job);
     } catch (err) { $("sync").textContent = "server unreachable: " + (err.reason || err.message); }
   }
 }
