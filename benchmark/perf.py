@@ -16,8 +16,10 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 
 from .library.readers import read_instance
-from .library.references import SEED_MAP
+from .library.references import INSTANCES, SEED_MAP
 from .runner.metadata import machine
+
+GATES = INSTANCES / "dynamic" / "gates-n10-s1.toml"
 
 
 def random_obstacle_map(n_waypoints: int, n_obstacles: int, size: float, seed: int = 0) -> Instance:
@@ -201,12 +203,39 @@ def dynamic_figures(repeats: int) -> None:
     print()
 
 
+def colony_in_time(repeats: int) -> None:
+    """The paper's colony on a dynamic mission against the same map without its dynamic obstacles:
+    `gates-n10-s1`, aco, N_v = 3, 200 iterations, after compilation. Cold: the first solve of the mission
+    in the process (its legs' tables and SIPP memo built); warm: later solves (the memo kept)."""
+    from dataclasses import replace
+
+    inst = read_instance(GATES)
+    aco, budget = get_solver("aco"), Budget(iterations=200)
+    static = Problem.from_instance(replace(inst, dynamic=()))
+    aco.solve(static, 3, "max", Budget(iterations=2))  # compile / load the cache
+    aco.solve(Problem.from_instance(inst), 3, "max", Budget(iterations=2))
+    t_static, _ = _median_time(lambda: aco.solve(static, 3, "max", budget), repeats)
+    cold = []
+    for _ in range(repeats):
+        dynamic = Problem.from_instance(inst)
+        assert dynamic.timed is not None  # the legs as loading the mission builds them (reachability checked)
+        cold.append(_median_time(lambda p=dynamic: aco.solve(p, 3, "max", budget), 1)[0])
+    t_warm, _ = _median_time(lambda: aco.solve(dynamic, 3, "max", budget), repeats)
+    t_cold = statistics.median(cold)
+    print(f"Colony in time: {GATES.stem}, aco, N_v = 3, 200 iterations, one core, after compilation")
+    print(f"  static map (no dynamic obstacles) {t_static * 1e3:8.1f} ms")
+    print(f"  dynamic, first solve (cold memo)  {t_cold * 1e3:8.1f} ms   {t_cold / t_static:5.1f} x static")
+    print(f"  dynamic, later solves (warm memo) {t_warm * 1e3:8.1f} ms   {t_warm / t_static:5.1f} x static")
+    print("  target: <= 3 x static\n")
+
+
 def main(args) -> int:
     repeats = args.repeats
     print(f"uavbench perf · {machine()} · medians of {repeats} runs\n")
     aco_figures(repeats)
     dp_figures()
     dynamic_figures(repeats)
+    colony_in_time(repeats)
     exact_frontier(args.exact_limit, args.exact_instances)
     inst = random_obstacle_map(100, 50, 500.0)
     obstacles = Obstacles(inst.obstacles)

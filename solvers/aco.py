@@ -40,12 +40,14 @@ relocate / swap between routes, first improvement, aimed at the active objective
 
 Dynamic missions (moving or blinking obstacles, `solvers.costs.sipp`): the ants construct in time. An
 ant's partial cost (eq. 11) is its clock, and eta of a link i -> k in eq. 12 is 1 / (A_ik(t) - t) at the
-ant's time t (the leg's flight time then, waiting included), from the memoised SIPP legs; each UAV leaves
+ant's time t (the leg's flight time then, waiting included), from the compiled legs (`solvers.costs.sipp`
+`known_leg`, else `leg_time`: the free path's tables, the mission's SIPP memo, SIPP); each UAV leaves
 a waypoint on arrival. The archive and eqs. 14-15 use the flown f1 (sum of arrival times) and f2
 (makespan); inside the colony times are kept x speed, one unit with its distances. The repair and the
 descents of `aco-ls` (relocate, swap, 2-opt) work on the free-world lengths (the static obstacles only:
 a lower bound of every leg's flight time x speed), and what they find is flown before it is offered to
-the archive; a flown route that breaks a limit keeps its solution out. Each time the archive's best of
+the archive; a flown route that breaks a limit keeps its solution out (with a battery, its energy is
+checked in Python, `scorer`, as it needs the distances flown). Each time the archive's best of
 the active objective improves, `aco-ls` runs a descent in time (`solvers.timed_search`) from it, and it
 ends with one from its best-f1 and best-f2 solutions.
 
@@ -61,6 +63,7 @@ import time
 import numpy as np
 from numba import njit, objmode
 
+from .costs.sipp import known_leg, leg_time
 from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult, check_param
@@ -75,27 +78,12 @@ PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (
 progress = None  # a callable(iterations, best f1, best f2) the colony calls while it runs (the planner's)
 
 
-scorer = None  # dynamic missions: a callable(rt, cnt, length) that overwrites length with flown values
-legs = None  # dynamic missions: the problem's TimedLegs, for the ants' A_ik(t) queries
-
-
-def _arrivals(i, t, ks, out) -> None:
-    for f in range(len(ks)):
-        out[f] = legs.arrive(int(i), int(ks[f]), float(t))
-
-
-@njit(cache=True)
-def _leg_times(i, t, ks, out):
-    """out[f] = A(i, ks[f], t): the earliest arrivals from i left at t (memoised in `legs`)."""
-    with objmode():
-        _arrivals(i, t, ks, out)
+scorer = None  # dynamic missions with a battery: a callable(rt, cnt, length) that overwrites length
+descender = None  # dynamic missions, aco-ls: a callable(rt, cnt, max_mode) improving the routes in time
 
 
 def _flown(rt, cnt, length) -> None:
     scorer(rt, cnt, length)
-
-
-descender = None  # dynamic missions, aco-ls: a callable(rt, cnt, max_mode) improving the routes in time
 
 
 def _descend_routes(rt, cnt, max_mode) -> None:
@@ -110,11 +98,39 @@ def _descend(rt, cnt, max_mode):
 
 
 @njit(cache=True)
-def _score(timed, rt, cnt, length):
-    """On a dynamic mission, replace the free-world route lengths by the routes flown in time."""
-    if timed:
-        with objmode():
-            _flown(rt, cnt, length)
+def _fly(s, e, rt, cnt, length, which, legs, scratch, t_cap, v, energy):
+    """On a dynamic mission (`legs` not None), replace the free-world route lengths of the solutions g
+    with which[g] (rt: solutions x UAVs x tasks; cnt, length: solutions x UAVs) by their routes flown in
+    time from t = 0 (A_ij(t) by `known_leg` / `leg_time`, compiled), x speed; inf past the flight-time cap
+    t_cap. One call for a whole iteration's groups. With a battery (`energy`), the flights' energy needs
+    their distances: `scorer` flies them in Python."""
+    if legs is None:
+        return
+    known = legs[0]
+    for g in range(len(which)):
+        if not which[g]:
+            continue
+        if energy:
+            with objmode():
+                _flown(rt[g], cnt[g], length[g])
+            continue
+        for a in range(cnt.shape[1]):
+            at, i = 0.0, s
+            for q in range(cnt[g, a] + 1):
+                j = rt[g, a, q] if q < cnt[g, a] else e
+                arrival = known_leg(i, j, at, known)
+                at = arrival if arrival >= 0.0 else leg_time(i, j, at, legs, scratch)
+                i = j
+            length[g, a] = at * v if at <= t_cap else np.inf
+
+
+@njit(cache=True)
+def _fly_one(s, e, rt, cnt, length, legs, scratch, t_cap, v, energy):
+    """`_fly` for one solution (rt: UAVs x tasks)."""
+    m, width = rt.shape
+    one = np.ones(1, dtype=np.bool_)
+    _fly(s, e, rt.reshape((1, m, width)), cnt.reshape((1, m)), length.reshape((1, m)), one, legs, scratch,
+         t_cap, v, energy)  # fmt: skip
 
 
 _progress_scale = 1.0  # reported f1, f2 per colony unit: 1 / speed on a dynamic mission (seconds)
@@ -182,17 +198,25 @@ def _weight(eta_b, tau1, tau2, i, k, a1, a2):
     )
 
 
+@njit(cache=True, inline="always")
+def _power(x, beta):
+    """x^beta, by one product for the paper's beta = 2 (the same double as pow, a fifth of its time)."""
+    return x * x if beta == 2.0 else x**beta
+
+
 @njit(cache=True, inline="always")  # a call per group would cost more than its work
-def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, timed, v, beta):
+def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, legs, scratch, v, beta):
     """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck.
     ph = (eta^beta, weights, tau1, tau2); prm = (q0, q1, alpha1, alpha2, p0, rho, tau0_1, tau0_2, limit);
-    `work` holds scratch arrays (free task list in index order, values, positions, able ants, arrivals,
-    one task); rs the generator's state. `timed` (a dynamic mission): length is each ant's clock x speed
-    v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t (`legs`)."""
+    `work` holds scratch arrays (free task list in index order, values, positions, able ants, arrivals);
+    rs the generator's state. On a dynamic mission (`legs`, `scratch` of `leg_time`, not None): length
+    is each ant's clock x speed v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t."""
     eta_b, w, tau1, tau2 = ph
     q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit = prm
+    if legs is not None:
+        known = legs[0]  # once: `known_leg` answers most queries, `leg_time` the rest
     nt = len(tasks)
-    free, values, pos, can, arr, one = work
+    free, values, pos, can, arr = work
     free[:nt] = tasks  # the unassigned tasks, in index order
     n_free = nt
     pos[:] = s
@@ -231,12 +255,15 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, timed, v, 
                     k -= 1
         i = pos[a]
         wi, arg = w[i], -1
-        if timed:  # the links' values at this ant's time: tau part of w times eta(t)^beta
-            _leg_times(i, length[a] / v, free[:n_free], arr)
+        if legs is not None:  # the links' values at this ant's time: tau part of w times eta(t)^beta
+            at = length[a] / v
             for f in range(n_free):
                 k = free[f]
-                dt = max((arr[f] - length[a] / v) * v, 1e-9)
-                values[f] = wi[k] / eta_b[i, k] * (1.0 / dt) ** beta if arr[f] < np.inf else 0.0
+                arr[f] = known_leg(i, k, at, known)
+                if arr[f] < 0.0:
+                    arr[f] = leg_time(i, k, at, legs, scratch)
+                dt = max((arr[f] - at) * v, 1e-9)
+                values[f] = wi[k] / eta_b[i, k] * _power(1.0 / dt, beta) if arr[f] < np.inf else 0.0
         else:
             for f in range(n_free):
                 values[f] = wi[free[f]]
@@ -266,7 +293,10 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, timed, v, 
         w[i, k] = _weight(eta_b, tau1, tau2, i, k, a1, a2)
         rt[a, cnt[a]] = k
         cnt[a] += 1
-        length[a] = arr[arg] * v if timed else length[a] + c[i, k]
+        if legs is not None:
+            length[a] = arr[arg] * v
+        else:
+            length[a] += c[i, k]
         pos[a] = k
         n_free -= 1
         for f in range(arg, n_free):
@@ -274,10 +304,9 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, timed, v, 
             arr[f] = arr[f + 1]
     for a in range(m):
         i = pos[a]
-        if timed:
-            one[0] = t
-            _leg_times(i, length[a] / v, one, arr)
-            length[a] = arr[0] * v
+        if legs is not None:
+            arrival = known_leg(i, t, length[a] / v, known)
+            length[a] = (arrival if arrival >= 0.0 else leg_time(i, t, length[a] / v, legs, scratch)) * v
         else:
             length[a] += c[i, t]
         tau1[i, t] = (1 - rho) * tau1[i, t] + rho * tau0_1
@@ -556,10 +585,14 @@ def _colony(
     init_rt,
     init_cnt,
     archive_size,
-    timed,
+    legs,
+    scratch,
     speed,
+    t_cap,
+    energy,
 ):
     rs = _seed_state(seed)
+    timed = legs is not None
     n, nt = c.shape[0], len(tasks)
     eta_b = np.empty_like(c)
     for i in range(n):
@@ -570,7 +603,7 @@ def _colony(
     for a in range(m):
         init_len[a] = _route_len(c, s, t, init_rt, a, init_cnt[a])
     f2_static = init_len.max()
-    _score(timed, init_rt, init_cnt, init_len)
+    _fly_one(s, t, init_rt, init_cnt, init_len, legs, scratch, t_cap, speed, energy)
     f1_0, f2_0 = init_len.sum(), init_len.max()
     if f2_0 == np.inf:  # tau0 needs a finite scale
         f1_0, f2_0 = m * f2_static, f2_static
@@ -588,7 +621,6 @@ def _colony(
         np.empty(m, dtype=np.int64),
         np.empty(m, dtype=np.bool_),
         np.empty(max(nt, 1)),
-        np.empty(1, dtype=np.int64),
     )
     d1, d2 = np.zeros((n, n)), np.zeros((n, n))
     arch_f = np.empty((archive_size, 2))
@@ -612,7 +644,7 @@ def _colony(
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(
-                c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs, timed, speed, beta
+                c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs, legs, scratch, speed, beta
             )
             if not ok[g]:  # repair: min-max descent (moves out of the longest route) on the completed one
                 if timed:  # the descent works on free-world lengths
@@ -631,7 +663,7 @@ def _colony(
                 for a in range(m):
                     x_len[a] = _route_len(c, s, t, x_rt, a, x_cnt[a])
                 _local_search(c, s, t, m, x_rt, x_cnt, x_len, ls_mode == 2, limit, np.inf, *tmp)
-                _score(timed, x_rt, x_cnt, x_len)
+                _fly_one(s, t, x_rt, x_cnt, x_len, legs, scratch, t_cap, speed, energy)
                 if x_len.max() <= keep:
                     size = _archive_insert(
                         x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
@@ -640,9 +672,10 @@ def _colony(
                 _local_search(
                     c, s, t, m, g_rt[best], g_cnt[best], g_len[best], ls_mode == 2, limit, np.inf, *tmp
                 )
+        if timed:
+            _fly(s, t, g_rt, g_cnt, g_len, ok, legs, scratch, t_cap, speed, energy)
         for g in range(n_groups):
             if ok[g] and timed:
-                _score(timed, g_rt[g], g_cnt[g], g_len[g])
                 ok[g] = g_len[g].max() <= keep
             if ok[g]:
                 size = _archive_insert(
@@ -679,7 +712,7 @@ def _colony(
                 )
                 fits = x_len.max() <= limit + 1e-9
                 if fits and timed:
-                    _score(timed, x_rt, x_cnt, x_len)
+                    _fly_one(s, t, x_rt, x_cnt, x_len, legs, scratch, t_cap, speed, energy)
                     fits = x_len.max() <= keep
                 if fits:
                     size = _archive_insert(
@@ -695,7 +728,7 @@ def _colony(
                 descended = arch_f[k, ls_mode - 1]
                 x_rt[:], x_cnt[:] = arch_rt[k], arch_cnt[k]
                 _descend(x_rt, x_cnt, ls_mode == 2)
-                _score(timed, x_rt, x_cnt, x_len)
+                _fly_one(s, t, x_rt, x_cnt, x_len, legs, scratch, t_cap, speed, energy)
                 if x_len.max() <= keep:
                     size = _archive_insert(
                         x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
@@ -756,7 +789,8 @@ def _descender(problem: Problem):
 
 
 def _flown_scorer(problem: Problem):
-    """`scorer` for a dynamic mission: each route's arrival time x speed, inf when it breaks a limit."""
+    """`scorer` for a dynamic mission with a battery: each route's arrival time x speed, inf when it breaks
+    a limit."""
     s, e, v = problem.start, problem.end, problem.speed
 
     def score(rt, cnt, length):
@@ -805,20 +839,25 @@ class AcoSolver(Solver):
         p = self.params
         iterations = budget.iterations or (PAPER_ITERATIONS if budget.time_limit is None else 10**9)
         init = greedy_routes(problem, n_uavs, rng)  # P(0)
-        global scorer, legs, descender, _progress_scale
-        _progress_scale = 1 / problem.speed if problem.dynamic else 1.0
-        scorer = _flown_scorer(problem) if problem.dynamic else None
-        descender = _descender(problem) if problem.dynamic else None
-        legs = problem.timed
+        global scorer, descender, _progress_scale
+        fleet, dynamic = problem.instance.fleet, problem.dynamic
+        _progress_scale = 1 / problem.speed if dynamic else 1.0
+        energy = dynamic and fleet.battery is not None
+        scorer = _flown_scorer(problem) if energy else None
+        descender = _descender(problem) if dynamic else None
+        legs = scratch = None
+        if dynamic:
+            legs, scratch = problem.timed.compiled
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         init_rt = np.zeros((n_uavs, max(len(tasks), 1)), dtype=np.int64)
         init_cnt = np.array([len(r) - 2 for r in init], dtype=np.int64)
         for a, r in enumerate(init):
             init_rt[a, : len(r) - 2] = r[1:-1]
         limit = problem.max_route_length
-        if problem.dynamic:  # an ant's clock x speed bounds its flight time, not its energy (the scorer's)
-            t_max = problem.instance.fleet.max_flight_time
+        t_max = fleet.max_flight_time
+        if dynamic:  # an ant's clock x speed bounds its flight time, not its energy (the scorer's)
             limit = None if t_max is None else t_max * problem.speed
+        t_cap = np.inf if t_max is None else t_max * (1 + 1e-6)  # `Problem.violation`'s tolerance
         deadline = None
         time_limit = float(budget.time_limit or 0.0)
         if problem.dynamic and self.local_search and time_limit:  # a tenth for the descent in time
@@ -847,8 +886,11 @@ class AcoSolver(Solver):
             init_rt,
             init_cnt,
             p["archive_size"],
-            problem.dynamic,
+            legs,
+            scratch,
             problem.speed,
+            t_cap,
+            energy,
         )
         if problem.dynamic:  # the colony ran on flown times x speed (one unit with its distances)
             arch_f, hist = (

@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from .costs import check_memory
-from .costs.sipp import leg_time
+from .costs.sipp import known_leg, leg_time
 from .errors import InputError
 from .interface import Budget, Solver, SolveResult, check_param, idle_routes
 from .problem import Problem
@@ -63,7 +63,8 @@ def _leg(c, a, b, t, legs, scratch):
     A_ab(t) on a dynamic one (`legs` not None: `solvers.costs.sipp.leg_time`)."""
     if legs is None:
         return t + c[a, b]
-    return leg_time(a, b, t, legs, scratch)
+    arrival = known_leg(a, b, t, legs[0])  # most queries: no call (`leg_time`) with all of legs
+    return arrival if arrival >= 0.0 else leg_time(a, b, t, legs, scratch)
 
 
 @njit(cache=True)
@@ -293,7 +294,7 @@ class DpSolver(Solver):
         c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
         legs = scratch = None
         if problem.dynamic:
-            legs, scratch = problem.timed.compiled([problem.start, problem.end, *problem.tasks])
+            legs, scratch = problem.timed.compiled
         path, best = _held_karp(c, problem.start, problem.end, tasks, legs, scratch)
         return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s, legs, scratch).tolist()
 

@@ -99,10 +99,9 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5):
         np.empty(m, np.int64),
         np.empty(m, np.bool_),
         np.empty(len(tasks)),
-        np.empty(1, np.int64),
     )
     aco._construct.py_func(
-        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, aco._seed_state(0), False, 1.0, 2.0
+        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, aco._seed_state(0), None, None, 1.0, 2.0
     )
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 

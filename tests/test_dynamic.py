@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from conftest import ROOT
 from tiny import enumerated
 
 from benchmark.library.generate import generated_problem
@@ -153,16 +154,77 @@ def test_compiled_leg_memo_equals_a_fresh_search(seed):
     while inst is None:
         inst = _grid_instance(rng, _random_schedules(rng, 7, 4), n=7, tasks=3)
     p = Problem.from_instance(inst, cache=False)
-    legs, scratch = p.timed.compiled(list(range(p.n)))
-    *work, m_t, m_a, m_n = p.timed.compiled(list(range(p.n)))[1]
-    no_memo = (*work, m_t[:, :0], m_a[:, :0], m_n)  # room for no answer
+    legs, scratch = p.timed.compiled
+    fl, ix, n, _, offsets = legs[0]
+    no_memo = ((fl.copy(), ix.copy(), n, 0, offsets), *legs[1:])  # room for no answer
+    own = tuple(x.copy() for x in scratch)
     queries = [(a, b, t) for a in range(p.n) for b in range(p.n) if a != b for t in np.arange(0, 12, 0.05)]
     for k in rng.permutation(len(queries)):
         a, b, t = queries[k]
         fresh = p.timed._timed(a, b, float(t))[1][0]
-        assert leg_time(a, b, float(t), legs, scratch) == pytest.approx(fresh, abs=1e-9)
-        assert leg_time(a, b, float(t), legs, no_memo) == pytest.approx(fresh, abs=1e-9)
-    assert 0 < scratch[8][0] < no_memo[8][0]  # searches run
+        assert leg_time(a, b, float(t), legs, scratch) == fresh
+        assert leg_time(a, b, float(t), no_memo, own) == fresh
+    assert 0 < scratch[8][0] < own[8][0]  # searches run
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_known_leg_tables_are_conservative_at_the_ends_of_blocked_departures(seed):
+    """`known_leg` answers a clear free path from its duration alone when the departure lies outside
+    every widened blocked interval, and goes to the memo only well inside a narrowed one. Try to fool it
+    where it could err: departures a few ulps either side of every exact end (lo - end[q], hi - end[q-1])
+    of every leg. Each answer it gives equals the exact conflict test's (`free_flight`), and a departure
+    the exact test finds blocked is never answered as clear."""
+    from solvers.costs.sipp import free_flight, known_leg
+
+    rng = np.random.default_rng(500 + seed)
+    inst = None
+    while inst is None:
+        inst = _grid_instance(rng, _random_schedules(rng, 7, 4), n=7, tasks=4)
+    p = Problem.from_instance(inst, cache=False)
+    legs, _ = p.timed.compiled  # a fresh memo: nothing is answered from it
+    timed, tried = p.timed, 0
+    for a in range(p.n):
+        for b in range(p.n):
+            if a == b or timed.nodes[a] == timed.nodes[b]:
+                continue
+            cm, end = timed.free_moves(a, b)
+            ends = []
+            for q in range(len(cm)):
+                for k in range(timed.mv_ptr[cm[q]], timed.mv_ptr[cm[q] + 1]):
+                    lo, hi = timed.mv_iv[k]
+                    ends += [lo - end[q], hi - (end[q - 1] if q else 0.0)]
+            lead = timed.connector[a] / timed.speed
+            for x in ends:
+                if not np.isfinite(x):
+                    continue
+                for t1 in x + np.array([-3, -2, -1, 0, 1, 2, 3]) * np.spacing(max(abs(x), 1.0)):
+                    t = t1 - lead
+                    exact = free_flight(cm, end, 0, len(cm), t + lead, timed.mv_ptr, timed.mv_iv)
+                    got = known_leg(a, b, float(t), legs[0])
+                    if got >= 0:  # the memo is empty: an answer is a clear free path's
+                        assert exact < np.inf and got == exact + timed.connector[b] / timed.speed
+                    tried += 1
+    assert tried > 50
+
+
+@pytest.mark.parametrize("name", ["aco", "aco-ls"])
+def test_the_colony_flies_its_routes_as_the_problem_does(name):
+    """On a dynamic mission the colony scores its routes by the compiled legs (`known_leg`, `leg_time`):
+    its own best f1 and f2 (the history's last row) equal those of its archive flown in Python (aco-ls's
+    final descents in time can only improve on them), and the archive is valid. A second solve (the legs'
+    memo kept) gives the same archive."""
+    p = Problem.from_instance(read_instance(ROOT / "instances/dynamic/gates-n10-s1.toml"))
+    runs = [get_solver(name).solve(p, 3, "max", Budget(iterations=60), seed=2) for _ in range(2)]
+    r = runs[0]
+    values = [p.objectives(routes) for routes in r.archive]
+    for routes, (f1, f2) in zip(r.archive, values):
+        assert validate(p, routes, 3, f1, f2).valid
+    for k, best in ((0, r.history[-1][1]), (1, r.history[-1][2])):
+        flown = min(v[k] for v in values)
+        if name == "aco":
+            assert flown == pytest.approx(best, rel=1e-12)
+        assert flown <= best * (1 + 1e-12)
+    assert runs[1].archive == r.archive
 
 
 def test_validator_catches_a_path_through_a_moving_obstacle():

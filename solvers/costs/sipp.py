@@ -19,6 +19,7 @@ leaving at once is optimal on every leg of a route.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -137,75 +138,157 @@ def _trace(node_ptr, n, goal_state, g, parent, pdep):
 
 
 @njit(cache=True)
-def free_flight(path, t, ny, r, speed, n, mv_ptr, mv_iv):
-    """The arrival flying the node path from t without waiting, or inf if a move meets a conflict. When
-    the path is a shortest path of the static grid and it is clear, this is A(t) exactly: no flight is
-    shorter (SIPP is not needed)."""
+def path_moves(path, ny, r, speed, n):
+    """(canonical move id, time at its end from the path's start) of each move along a node path, as
+    `sipp` numbers and times the moves; the end times are sums in path order."""
+    cm, end = np.empty(max(len(path) - 1, 0), np.int64), np.empty(max(len(path) - 1, 0))
+    at = 0.0
     for q in range(len(path) - 1):
         u, v = path[q], path[q + 1]
         di, dj = v // ny - u // ny, v % ny - u % ny
         m = 0
         while DI[m] != di or DJ[m] != dj:
             m += 1
-        cm = m * n + u if m < 4 else (m - 4) * n + v
-        d = (r * SQRT2 if (m & 3) >= 2 else r) / speed
-        for k in range(mv_ptr[cm], mv_ptr[cm + 1]):
-            if t + d <= mv_iv[k, 0]:
+        cm[q] = m * n + u if m < 4 else (m - 4) * n + v
+        at += (r * SQRT2 if (m & 3) >= 2 else r) / speed
+        end[q] = at
+    return cm, end
+
+
+@njit(cache=True)
+def free_flight(cm, end, p0, p1, t, mv_ptr, mv_iv):
+    """The arrival flying a path's moves cm[p0:p1] (`path_moves`; move q flown from t + end[q - 1] to
+    t + end[q]) from t without waiting, or inf if a move meets a conflict. When the path is a shortest
+    path of the static grid and it is clear, this is A(t) exactly: no flight is shorter (no SIPP)."""
+    start = t
+    for q in range(p0, p1):
+        finish = t + end[q]
+        for k in range(mv_ptr[cm[q]], mv_ptr[cm[q] + 1]):  # conflicts sorted and disjoint
+            if finish <= mv_iv[k, 0]:
                 break
-            if t < mv_iv[k, 1]:
+            if start < mv_iv[k, 1]:
                 return INF
-        t += d
-    return t
+        start = finish
+    return start
+
+
+@njit(cache=True)
+def blocked_departures(cm, end, mv_ptr, mv_iv, widen):
+    """Sorted disjoint intervals (x, y) of departure times that meet a conflict along the moves: move q
+    meets a conflict (lo, hi) iff t + end[q] > lo and t + end[q - 1] < hi, i.e. t in (lo - end[q],
+    hi - end[q - 1]). Each is widened (`widen` = 1) or narrowed (-1) by 1e-9 relative, far more than the
+    rounding of those sums: a departure outside all the widened ones is clear, one inside a narrowed one
+    is blocked, and only one between the two needs the conflict tests of `free_flight`."""
+    count = 0
+    for q in range(len(cm)):
+        count += mv_ptr[cm[q] + 1] - mv_ptr[cm[q]]
+    iv = np.empty((count, 2))
+    e = 0
+    for q in range(len(cm)):
+        start = end[q - 1] if q > 0 else 0.0
+        for k in range(mv_ptr[cm[q]], mv_ptr[cm[q] + 1]):
+            lo, hi = mv_iv[k, 0], mv_iv[k, 1]
+            iv[e, 0] = lo - end[q] - widen * (1e-9 * (1.0 + abs(lo) + end[q]) if lo > -INF else 0.0)
+            iv[e, 1] = hi - start + widen * (1e-9 * (1.0 + abs(hi) + start) if hi < INF else 0.0)
+            e += iv[e, 0] < iv[e, 1]
+    iv = iv[:e][np.argsort(iv[:e, 0])]
+    out = np.empty((len(iv), 2))
+    size = 0
+    for e in range(len(iv)):
+        if size and iv[e, 0] < out[size - 1, 1]:
+            out[size - 1, 1] = max(out[size - 1, 1], iv[e, 1])
+        else:
+            out[size] = iv[e]
+            size += 1
+    return out[:size]
+
+
+@njit(cache=True, inline="always")
+def _inside(fl, lo, hi, base, t):
+    """t lies in one of the sorted disjoint intervals k in [lo, hi), (fl[base + 2k], fl[base + 2k + 1])."""
+    first = lo
+    while lo < hi:  # the first interval starting at or after t
+        mid = (lo + hi) // 2
+        if fl[base + 2 * mid] < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo > first and t < fl[base + 2 * lo - 1]
 
 
 MEMO = 1 << 22  # SIPP answers `leg_time` keeps (64 MiB), shared evenly among the legs; the rest are not kept
 
 
-@njit(cache=True)
-def _memo_find(times, count, t):
-    """The number of kept departures <= t (a binary search in times[:count])."""
+@njit(cache=True, inline="always")
+def _memo_find(fl, base, count, t):
+    """The number of kept departures <= t (a binary search in fl[base : base + count])."""
     lo, hi = 0, count
     while lo < hi:
         mid = (lo + hi) // 2
-        if times[mid] <= t:
+        if fl[base + mid] <= t:
             lo = mid + 1
         else:
             hi = mid
     return lo
 
 
-@njit(cache=True)
-def leg_time(a, b, t, legs, scratch):
-    """A_ab(t) from compiled code: connectors, the free path when it is clear, else SIPP. `legs` and
-    `scratch` are `TimedLegs.compiled()`. SIPP answers are kept per leg: by FIFO, t' <= t <= t'' gives
-    A(t') <= A(t) <= A(t''), so a t between two kept departures with equal arrivals (a stretch where the
-    UAV waits for a window anyway) has that arrival, exactly, without a search."""
-    free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, nodes, conn, fp_ptr, fp_nodes, npts = legs
-    g, stamp, shut, parent, pdep, hf, hg, hn, gen, m_t, m_a, m_n = scratch
+# `known`: two flat arrays fl (float64) and ix (int64) and the offsets of their parts (`TimedLegs.compiled`);
+# a hot loop that touched a dozen arrays per query paid numba's atomic reference counts on each
+SPAN, MAY_PTR, MAY, SURE_PTR, SURE, MEMO_N, MEMO_T, MEMO_A = range(8)
+
+
+@njit(cache=True, inline="always")
+def known_leg(a, b, t, known):
+    """A_ab(t) when no search is needed, else -1.0 (then `leg_time`); `known` is `legs[0]` of
+    `TimedLegs.compiled`. The leg's connectors and free path, by its duration alone when t lies outside
+    every departure interval that may meet a conflict (`blocked_departures`), else, when t lies well
+    inside one, the memo of SIPP answers. These are kept per leg: by FIFO, t' <= t <= t'' gives
+    A(t') <= A(t) <= A(t''), so a t between two kept departures with equal arrivals (a stretch where the UAV
+    waits for a window anyway) has that arrival, exactly."""
+    fl, ix, n, per_leg, o = known
     if a == b:
         return t
-    t1 = t + conn[a] / speed
-    na, nb = nodes[a], nodes[b]
-    if na == nb:
-        return t1 + conn[b] / speed
-    n = free.shape[1] * ny
-    q = a * npts + b
-    fast = free_flight(fp_nodes[fp_ptr[q] : fp_ptr[q + 1]], t1, ny, r, speed, n, mv_ptr, mv_iv)
-    if fast < INF:
-        return fast + conn[b] / speed
-    count = m_n[q]
-    i = _memo_find(m_t[q], count, t)
-    if i > 0 and (m_t[q, i - 1] == t or (i < count and m_a[q, i - 1] == m_a[q, i])):
-        return m_a[q, i - 1]
+    t1 = t + fl[a]  # fl[:n]: connector / speed
+    q = a * n + b
+    if not _inside(fl, ix[o[MAY_PTR] + q], ix[o[MAY_PTR] + q + 1], o[MAY], t1):
+        return t1 + fl[o[SPAN] + q] + fl[b]  # free_flight's sum; the span is 0 between equal nodes
+    if not _inside(fl, ix[o[SURE_PTR] + q], ix[o[SURE_PTR] + q + 1], o[SURE], t1):
+        return -1.0  # too near an end to tell without free_flight's conflict tests
+    base, arrivals, count = o[MEMO_T] + q * per_leg, o[MEMO_A] + q * per_leg, ix[o[MEMO_N] + q]
+    i = _memo_find(fl, base, count, t)
+    if i > 0 and (fl[base + i - 1] == t or (i < count and fl[arrivals + i - 1] == fl[arrivals + i])):
+        return fl[arrivals + i - 1]
+    return -1.0
+
+
+@njit(cache=True)
+def leg_time(a, b, t, legs, scratch):
+    """A_ab(t) from compiled code: `known_leg`, else the free path if it is clear after all, the memo, or
+    SIPP, whose answer joins the memo. `legs` and `scratch` are `TimedLegs.compiled`."""
+    arrival = known_leg(a, b, t, legs[0])
+    if arrival >= 0.0:
+        return arrival
+    known, free, ny, r, speed, node_ptr, node_iv, nodes, fp_ptr, fp_cm, fp_end, mv_ptr, mv_iv = legs
+    fl, ix, n, per_leg, o = known
+    t1, q = t + fl[a], a * n + b
+    arrival = free_flight(fp_cm, fp_end, fp_ptr[q], fp_ptr[q + 1], t1, mv_ptr, mv_iv)
+    if arrival < INF:
+        return arrival + fl[b]
+    base, arrivals, count = o[MEMO_T] + q * per_leg, o[MEMO_A] + q * per_leg, ix[o[MEMO_N] + q]
+    i = _memo_find(fl, base, count, t)
+    if i > 0 and (fl[base + i - 1] == t or (i < count and fl[arrivals + i - 1] == fl[arrivals + i])):
+        return fl[arrivals + i - 1]
+    g, stamp, shut, parent, pdep, hf, hg, hn, gen = scratch
     gen[0] += 1
     graph = (free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv)
-    arr, _ = sipp(*graph, na, t1, nb, g, stamp, shut, parent, pdep, hf, hg, hn, gen[0])
-    arr += conn[b] / speed
-    if count < m_t.shape[1]:
-        m_t[q, i + 1 : count + 1] = m_t[q, i:count].copy()
-        m_a[q, i + 1 : count + 1] = m_a[q, i:count].copy()
-        m_t[q, i], m_a[q, i], m_n[q] = t, arr, count + 1
-    return arr
+    work = (g, stamp, shut, parent, pdep, hf, hg, hn, gen[0])
+    arrival, _ = sipp(*graph, nodes[a], t1, nodes[b], *work)
+    arrival += fl[b]
+    if count < per_leg:
+        fl[base + i + 1 : base + count + 1] = fl[base + i : base + count].copy()
+        fl[arrivals + i + 1 : arrivals + count + 1] = fl[arrivals + i : arrivals + count].copy()
+        fl[base + i], fl[arrivals + i], ix[o[MEMO_N] + q] = t, arrival, count + 1
+    return arrival
 
 
 def intervals(grid, mv: Moving):
@@ -322,6 +405,16 @@ def check_state_space(instance) -> int:
     return need
 
 
+def _csr(chunks: dict, size: int, empty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ptr, flat): the arrays chunks[q] (q < size) laid end to end, chunk q at flat[ptr[q] : ptr[q + 1]]."""
+    ptr = np.zeros(size + 1, dtype=np.int64)
+    for q, x in chunks.items():
+        ptr[q + 1] = len(x)
+    np.cumsum(ptr, out=ptr)
+    flat = np.concatenate([empty, *(chunks[q] for q in sorted(chunks))]).astype(empty.dtype)
+    return ptr, flat
+
+
 class TimedLegs:
     """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
 
@@ -344,6 +437,7 @@ class TimedLegs:
         self._gen = 0
         self._cache: dict = {}
         self._free_paths: dict = {}
+        self._free_moves: dict = {}
         self._check_reachable()
 
     def _check_reachable(self) -> None:
@@ -377,30 +471,57 @@ class TimedLegs:
         p = self._free_paths[key]
         return p if a <= b else p[::-1].copy()
 
-    def compiled(self, waypoints) -> tuple:
-        """(legs, scratch) for `leg_time`, with the free paths between `waypoints` (indices)."""
-        npts = self.instance.n
-        ptr = np.zeros(npts * npts + 1, dtype=np.int64)
-        chunks = {}
-        for a in waypoints:
-            for b in waypoints:
+    def free_moves(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """(move ids, end times) along `free_path(a, b)` (`path_moves`, memoised)."""
+        key = (a, b)
+        if key not in self._free_moves:
+            g = self.grid
+            self._free_moves[key] = path_moves(self.free_path(a, b), g.ny, g.r, self.speed, g.n_nodes)
+        return self._free_moves[key]
+
+    @cached_property
+    def compiled(self) -> tuple:
+        """(legs, scratch) for `leg_time`, built once. legs[0] is `known` (what `known_leg` reads), two flat
+        arrays and the offsets o of their parts, by leg q = a * n + b: fl holds each waypoint's connector /
+        speed, the free paths' durations (o[SPAN] + q), the departure intervals that may meet a conflict
+        (o[MAY], pairs, leg q's from ix[o[MAY_PTR] + q] to the next) and those that surely do (SURE), and
+        the memo of SIPP answers (departures at o[MEMO_T] + q * per_leg, arrivals at o[MEMO_A] + ..., their
+        count at ix[o[MEMO_N] + q]). The memo is kept for every solve of this mission in this process,
+        like its cost matrix: A_ij(t) is the mission's, whichever solver asks."""
+        n = self.instance.n
+        moves = {}
+        for a in range(n):
+            for b in range(n):
                 if a != b and self.nodes[a] != self.nodes[b]:
-                    chunks[a * npts + b] = self.free_path(int(a), int(b))
-        sizes = np.zeros(npts * npts, dtype=np.int64)
-        for q, p in chunks.items():
-            sizes[q] = len(p)
-        np.cumsum(sizes, out=ptr[1:])
-        flat = np.zeros(max(ptr[-1], 1), dtype=np.int64)
-        for q, p in chunks.items():
-            flat[ptr[q] : ptr[q + 1]] = p
+                    moves[a * n + b] = self.free_moves(a, b)
+        fp_ptr, fp_cm = _csr({q: cm for q, (cm, _) in moves.items()}, n * n, np.empty(0, np.int64))
+        fp_end = _csr({q: end for q, (_, end) in moves.items()}, n * n, np.empty(0))[1]
+        span = np.zeros(n * n)
+        for q, (_, end) in moves.items():
+            span[q] = end[-1]
+        mv = (self.mv_ptr, self.mv_iv)
+        may_ptr, may = _csr(
+            {q: blocked_departures(*m, *mv, 1) for q, m in moves.items()}, n * n, np.empty((0, 2))
+        )
+        sure_ptr, sure = _csr({q: blocked_departures(*m, *mv, -1) for q, m in moves.items()}, n * n,
+                              np.empty((0, 2)))  # fmt: skip
+        per_leg = max(64, MEMO // n**2)
+        parts = (self.connector / self.speed, span, may.ravel(), sure.ravel())
+        starts = np.cumsum([0, *(len(x) for x in parts)])
+        fl = np.zeros(starts[-1] + 2 * n * n * per_leg)  # the memo's part stays untouched pages until used
+        for x, at in zip(parts, starts):
+            fl[at : at + len(x)] = x
+        ix = np.concatenate([may_ptr, sure_ptr, np.zeros(n * n, np.int64)])
+        memo_t = int(starts[-1])
+        # SPAN, MAY_PTR, MAY, SURE_PTR, SURE, MEMO_N, MEMO_T, MEMO_A
+        o = (int(starts[1]), 0, int(starts[2]), n * n + 1, int(starts[3]), 2 * (n * n + 1), memo_t,
+             memo_t + n * n * per_leg)  # fmt: skip
+        known = (fl, ix, n, per_leg, o)
         grid = self.grid
-        legs = (grid.free, grid.ny, grid.r, self.speed, self.node_ptr, self.node_iv, self.mv_ptr, self.mv_iv,
-                self.nodes, self.connector, ptr, flat, npts)  # fmt: skip
+        graph = (grid.free, grid.ny, grid.r, self.speed, self.node_ptr, self.node_iv)
+        legs = (known, *graph, self.nodes, fp_ptr, fp_cm, fp_end, *mv)
         scratch = tuple(np.zeros_like(x) for x in (*self._scratch, *self._heap))  # its own: no shared stamps
-        per_leg = max(64, MEMO // max(1, len(waypoints)) ** 2)
-        pairs = npts * npts
-        memo = (np.zeros((pairs, per_leg)), np.zeros((pairs, per_leg)), np.zeros(pairs, np.int64))
-        return legs, (*scratch, np.zeros(1, dtype=np.int64), *memo)
+        return legs, (*scratch, np.zeros(1, dtype=np.int64))
 
     def _search(self, s: int, t0: float, goal: int):
         self._gen += 1
@@ -410,9 +531,8 @@ class TimedLegs:
             self._scratch[2][:] = 0
         g, stamp, shut, parent, pdep = self._scratch
         graph = (self.grid.free, self.grid.ny, self.grid.r, self.speed, self.node_ptr, self.node_iv)
-        return sipp(
-            *graph, self.mv_ptr, self.mv_iv, s, t0, goal, g, stamp, shut, parent, pdep, *self._heap, self._gen
-        )
+        work = (g, stamp, shut, parent, pdep, *self._heap, self._gen)
+        return sipp(*graph, self.mv_ptr, self.mv_iv, s, t0, goal, *work)
 
     def leg(self, a: int, b: int, t: float) -> tuple[float, float, float]:
         """(arrival, distance flown, hover seconds) for the leg a -> b left at time t."""
@@ -434,22 +554,14 @@ class TimedLegs:
         v, ca, cb = self.speed, self.connector[a], self.connector[b]
         na, nb = int(self.nodes[a]), int(self.nodes[b])
         t1 = t + ca / v
-        grid = self.grid
-        free = self.free_path(a, b) if na != nb else None
-        fast = (
-            INF
-            if free is None
-            else free_flight(free, t1, grid.ny, grid.r, v, grid.n_nodes, self.mv_ptr, self.mv_iv)
-        )
+        if na != nb:
+            cm, end = self.free_moves(a, b)
+            fast = free_flight(cm, end, 0, len(cm), t1, self.mv_ptr, self.mv_iv)
         if na == nb:
             nodes, arrive, depart = np.array([na]), np.array([t1]), np.array([t1])
         elif fast < INF:  # the shortest path, flown without waiting, is clear
-            nodes, arrive = free, np.empty(len(free))
-            pts, arrive[0] = grid.node_xy(free), t1
-            for q in range(1, len(free)):  # the same sums as free_flight, to the last bit
-                arrive[q] = (
-                    arrive[q - 1] + (grid.r * math.sqrt(2.0) if np.all(pts[q] != pts[q - 1]) else grid.r) / v
-                )
+            nodes = self.free_path(a, b)
+            arrive = t1 + np.r_[0.0, self.free_moves(a, b)[1]]  # free_flight's sums, to the last bit
             depart = arrive
         else:
             _, st = self._search(na, t1, nb)
