@@ -237,19 +237,34 @@ def main(args) -> int:
     dynamic_figures(repeats)
     colony_in_time(repeats)
     exact_frontier(args.exact_limit, args.exact_instances)
+    return 0 if grid_figures(repeats) else 1
+
+
+def grid_figures(repeats: int) -> bool:
+    """Grid cost matrices: A* pairwise and Dijkstra per source on a 501 x 501 grid (they must agree),
+    and Dijkstra on a 1001 x 1001 grid with 800 waypoints on every core. True if the methods agree."""
+    import numba
+
+    threads = numba.get_num_threads()
     inst = random_obstacle_map(100, 50, 500.0)
     obstacles = Obstacles(inst.obstacles)
     t_grid, grid = _median_time(lambda: Grid.build(inst.bounds, 1.0, obstacles), repeats)
     nodes = grid.nearest_node(inst.xy)
     astar_matrix(grid, nodes[:3])  # compile (cached on disk after the first run)
+    dijkstra_matrix(grid, nodes[:3])
     t_astar, a = _median_time(lambda: astar_matrix(grid, nodes), 1)  # ~20 s: one run is enough to compare
     t_dijk, d = _median_time(lambda: dijkstra_matrix(grid, nodes), repeats)
     t_total, _ = _median_time(lambda: GridCosts.compute(inst), repeats)
     agree = np.allclose(a, d, rtol=1e-12, atol=1e-9)
     print("Cost matrix: 100 waypoints, 501 x 501 grid (1 m), 50 random obstacles (25 walls, 25 boxes)")
-    print(f"  obstacle test of all moves      {t_grid:8.3f} s")
-    print(f"  A* pairwise (numba, 2 threads)  {t_astar:8.3f} s   (1 run)")
-    print(f"  Dijkstra per source (scipy)     {t_dijk:8.3f} s")
-    print(f"  whole cost model (Dijkstra)     {t_total:8.3f} s   target <= 5 s")
+    print(f"  obstacle test of all moves          {t_grid:8.3f} s")
+    print(f"  A* pairwise (numba, {threads} threads)      {t_astar:8.3f} s   (1 run)")
+    print(f"  Dijkstra per source ({threads} threads)     {t_dijk:8.3f} s")
+    print(f"  whole cost model (Dijkstra)         {t_total:8.3f} s   target <= 5 s")
     print(f"  A* and Dijkstra agree: {agree} (max diff {np.abs(a - d).max():.2e})")
-    return 0 if agree else 1
+    big = random_obstacle_map(800, 200, 1000.0, seed=1)
+    grid = Grid.build(big.bounds, 1.0, Obstacles(big.obstacles))
+    t_big, _ = _median_time(lambda: dijkstra_matrix(grid, grid.nearest_node(big.xy)), 1)
+    print("Cost matrix: 800 waypoints, 1001 x 1001 grid (1 m), 200 random obstacles")
+    print(f"  Dijkstra per source ({threads} threads)     {t_big:8.1f} s   (1 run) target <= 60 s, 2 cores\n")
+    return agree

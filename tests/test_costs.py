@@ -52,6 +52,31 @@ def test_astar_equals_dijkstra_everywhere(seed, clearance):
     )
 
 
+@pytest.mark.parametrize("case", range(4))
+def test_dijkstra_matrix_is_scipys_to_the_last_bit_on_any_number_of_threads(case):
+    """The compiled Dijkstra (every core) against scipy's csgraph Dijkstra, an independent implementation:
+    the same matrix bit for bit, on one thread and on all; with walls that cut nodes off (inf), waypoints
+    sharing a node, and a clearance."""
+    import numba
+    from scipy.sparse.csgraph import dijkstra
+
+    inst = random_obstacle_map(30, 40, 120.0, seed=10 + case)
+    grid = Grid.build(inst.bounds, 1.0 if case % 2 else 0.7, Obstacles(inst.obstacles, 0.5 * (case > 1)))
+    nodes = grid.nearest_node(np.vstack([inst.xy, inst.xy[:2]]))  # two repeated
+    rng = np.random.default_rng(case)
+    nodes = np.r_[nodes, rng.integers(0, grid.n_nodes, 10)]  # any nodes, some boxed in by obstacles
+    want = dijkstra(grid.csr(), directed=False, indices=nodes)[:, nodes]
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = dijkstra_matrix(grid, nodes)
+    finally:
+        numba.set_num_threads(threads)
+    every = dijkstra_matrix(grid, nodes)
+    assert np.array_equal(one, want) and np.array_equal(every, want)
+    assert case < 3 or np.isinf(want).any()  # the last map boxes nodes in
+
+
 @pytest.mark.parametrize("model", ["grid", "visibility"])
 def test_every_leg_path_is_clear_and_as_long_as_its_cost(seed, model):
     p = Problem.from_instance(seed, model)

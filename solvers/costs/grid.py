@@ -6,8 +6,10 @@ and is allowed only if the closed move segment keeps `clearance` from every obst
 connector, which must be clear too. The octile heuristic is consistent, so A* paths are shortest paths
 of the grid graph.
 
-The matrix is computed by scipy's csgraph Dijkstra from each waypoint (the default, `method="dijkstra"`)
-or by pairwise A* in numba (`method="astar"`); they agree to 1e-9. `make perf` measures both: for 100
+The matrix is computed by Dijkstra from each waypoint (the default, `method="dijkstra"`; numba, one
+search per source on every core, with an indexed binary heap and a mask of each node's free moves: the
+same matrix to the last bit as scipy's csgraph Dijkstra, tested, and as on one core) or by pairwise A*
+in numba (`method="astar"`); they agree to 1e-9. `make perf` measures both: for 100
 waypoints on a 501 x 501 grid, one Dijkstra per source (100 searches) beats 4950 pairwise A* searches
 by about 8x, since A* with obstacles still expands a large share of the grid per pair. Leg paths are
 found on demand by A* (a few milliseconds each).
@@ -17,10 +19,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 from . import CostModel, available_memory, check_memory
@@ -30,7 +33,13 @@ from .geometry import Obstacles
 DI = np.array([1, 0, 1, -1, -1, 0, -1, 1], dtype=np.int64)
 DJ = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 SQRT2 = math.sqrt(2.0)
-BYTES_PER_NODE = 160  # move flags, A*/Dijkstra work arrays and heap, CSR edges: measured upper bound
+BYTES_PER_NODE = 160  # move flags and masks, the CSR graph of the connectivity check: measured upper bound
+SEARCH_BYTES_PER_NODE = 24  # each thread's Dijkstra: distances, heap places, heap keys and nodes
+
+
+def bytes_per_node() -> int:
+    """The grid model's memory per node, with a Dijkstra's work arrays on each of numba's threads."""
+    return BYTES_PER_NODE + SEARCH_BYTES_PER_NODE * numba.get_num_threads()
 
 
 class Grid:
@@ -114,12 +123,12 @@ def check_grid_memory(bounds, resolution: float, n_waypoints: int, source: str) 
     """Refuse a grid whose work arrays (with the n x n matrix) would not fit in half the available memory,
     naming a resolution that would fit."""
     nx, ny = grid_shape(bounds, resolution)
-    need = nx * ny * BYTES_PER_NODE + 8 * n_waypoints**2
+    need = nx * ny * bytes_per_node() + 8 * n_waypoints**2
     room = available_memory() // 2 - 8 * n_waypoints**2
     if room <= 0:
         return  # the matrix alone is too big: the check of every model's matrix names the waypoints
     xmin, ymin, xmax, ymax = bounds
-    fit = math.sqrt((xmax - xmin) * (ymax - ymin) / max(room // BYTES_PER_NODE, 1))
+    fit = math.sqrt((xmax - xmin) * (ymax - ymin) / max(room // bytes_per_node(), 1))
     hint = f"resolution {float(f'{fit * 1.05:.2g}'):g} m would fit"
     check_memory(
         need,
@@ -262,13 +271,124 @@ def astar_matrix(grid: Grid, nodes: np.ndarray) -> np.ndarray:
     return np.triu(out, 1) + np.triu(out, 1).T
 
 
-def dijkstra_matrix(grid: Grid, nodes: np.ndarray, chunk: int = 16) -> np.ndarray:
-    """Node-to-node grid distances by scipy's Dijkstra from each node (chunked to bound memory)."""
-    graph, nodes = grid.csr(), np.asarray(nodes, dtype=np.int64)
-    out = np.empty((len(nodes), len(nodes)))
-    for c in range(0, len(nodes), chunk):
-        out[c : c + chunk] = dijkstra(graph, directed=False, indices=nodes[c : c + chunk])[:, nodes]
+@njit(cache=True)
+def _move_masks(free, ny):
+    """mask[u]: bit m set when move m (DI, DJ) from node u stays on the grid and is free."""
+    nx = free.shape[1]
+    mask = np.zeros(nx * ny, np.uint8)
+    for ui in range(nx):
+        for uj in range(ny):
+            bits = 0
+            for m in range(8):
+                vi, vj = ui + DI[m], uj + DJ[m]
+                if 0 <= vi < nx and 0 <= vj < ny and (free[m, ui, uj] if m < 4 else free[m - 4, vi, vj]):
+                    bits |= 1 << m
+            mask[ui * ny + uj] = bits
+    return mask
+
+
+@njit(cache=True)
+def _dijkstra_row(mask, ny, r, s, targets, dist, pos, hk, hn, out):
+    """out[k] = the grid distance s -> targets[k], by Dijkstra with an indexed binary heap (pos[u]: u's
+    place in the heap, -1 unseen, -2 settled); stops once every target is settled."""
+    step = DI * ny + DJ  # node offset of each move
+    diag = r * SQRT2
+    pos[:] = -1
+    left = 0
+    for k in range(len(targets)):
+        if pos[targets[k]] == -1:
+            pos[targets[k]] = -3  # a target, unseen
+            left += 1
+    dist[s] = 0.0
+    size = _heap_set(hk, hn, pos, 0, 0.0, s, pos[s] == -3)
+    while size > 0 and left > 0:
+        u, du = hn[0], hk[0]
+        size = _heap_pop(hk, hn, pos, size)
+        left -= pos[u] == -4
+        pos[u] = -2
+        bits = mask[u]
+        for m in range(8):
+            if not (bits >> m) & 1:
+                continue
+            v = u + step[m]
+            if pos[v] == -2:
+                continue
+            dv = du + (diag if (m & 3) >= 2 else r)
+            if pos[v] < 0:  # unseen (-1) or an unseen target (-3)
+                dist[v] = dv
+                size = _heap_set(hk, hn, pos, size, dv, v, pos[v] == -3)
+            elif dv < dist[v]:
+                dist[v] = dv
+                _heap_up(hk, hn, pos, pos[v] >> 1, dv)
+    for k in range(len(targets)):
+        out[k] = dist[targets[k]] if pos[targets[k]] == -2 else np.inf
+
+
+# the heap keeps pos[u] = 2 * place + (1 if u is a target), so that settling a target is one test
+@njit(cache=True, inline="always")
+def _heap_set(hk, hn, pos, size, key, u, target):
+    hn[size] = u
+    pos[u] = 2 * size + (1 if target else 0)
+    _heap_up(hk, hn, pos, size, key)
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _heap_up(hk, hn, pos, i, key):
+    u = hn[i]
+    while i > 0:
+        p = (i - 1) // 2
+        if hk[p] <= key:
+            break
+        hk[i], hn[i] = hk[p], hn[p]
+        pos[hn[i]] = 2 * i + (pos[hn[i]] & 1)
+        i = p
+    hk[i], hn[i] = key, u
+    pos[u] = 2 * i + (pos[u] & 1)
+
+
+@njit(cache=True, inline="always")
+def _heap_pop(hk, hn, pos, size):
+    """Remove the root; pos of the root becomes -4 if it was a target, else -2 (the caller settles it)."""
+    root = hn[0]
+    pos[root] = -4 if pos[root] & 1 else -2
+    size -= 1
+    if size == 0:
+        return 0
+    key, u = hk[size], hn[size]
+    i = 0
+    while True:
+        a = 2 * i + 1
+        if a >= size:
+            break
+        if a + 1 < size and hk[a + 1] < hk[a]:
+            a += 1
+        if hk[a] >= key:
+            break
+        hk[i], hn[i] = hk[a], hn[a]
+        pos[hn[i]] = 2 * i + (pos[hn[i]] & 1)
+        i = a
+    hk[i], hn[i] = key, u
+    pos[u] = 2 * i + (pos[u] & 1)
+    return size
+
+
+@njit(cache=True, parallel=True)
+def _dijkstra_matrix(free, ny, r, nodes):
+    k, mask = len(nodes), _move_masks(free, ny)
+    n = len(mask)
+    out = np.empty((k, k))
+    for row in prange(k):  # each row's search is the same whichever thread runs it
+        dist, pos = np.empty(n), np.empty(n, np.int32)
+        hk, hn = np.empty(n), np.empty(n, np.int32)
+        _dijkstra_row(mask, ny, r, nodes[row], nodes, dist, pos, hk, hn, out[row])
     return out
+
+
+def dijkstra_matrix(grid: Grid, nodes: np.ndarray) -> np.ndarray:
+    """Node-to-node grid distances by Dijkstra from each node (numba, one search per source on every
+    core: a row does not depend on which thread computes it, so the matrix is the same on any number)."""
+    return _dijkstra_matrix(grid.free, grid.ny, grid.r, np.asarray(nodes, dtype=np.int64))
 
 
 def astar_path(grid: Grid, s: int, t: int) -> np.ndarray:
@@ -291,7 +411,7 @@ class GridCosts(CostModel):
             from .sipp import check_state_space
 
             timed = check_state_space(instance)
-        return nx * ny * BYTES_PER_NODE + 8 * instance.n**2 + timed
+        return nx * ny * bytes_per_node() + 8 * instance.n**2 + timed
 
     @classmethod
     def compute(cls, instance, method: str = "dijkstra") -> dict:
