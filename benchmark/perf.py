@@ -229,6 +229,26 @@ def colony_in_time(repeats: int) -> None:
     print("  target: <= 3 x static\n")
 
 
+def candidate_figures() -> None:
+    """aco with and without candidate lists (`candidates` 15 / 0), 1000 iterations, N_v = 10, objective
+    max, seed 1, one core, after compilation: seconds and f2's gap to the reference (instances/mils)."""
+    import csv
+
+    with (INSTANCES / "references.csv").open() as f:
+        refs = {r["instance"]: float(r["value"]) for r in csv.DictReader(f)}
+    print("Candidate lists: aco, 1000 iterations, N_v = 10, max, seed 1, one core, after compilation")
+    print(f"  {'instance':<12} {'cities':>6} {'lists':>5} {'s':>7} {'f2':>10} {'gap %':>6}")
+    for name in ("kroa200_10", "att532_10", "pcb1173_10"):
+        problem = Problem.from_instance(read_instance(INSTANCES / "mils" / f"{name}.txt"))
+        for k in (0, 15):
+            solver = get_solver("aco", candidates=k)
+            solver.solve(problem, 10, "max", Budget(iterations=2))
+            t, r = _median_time(lambda s=solver, p=problem: s.solve(p, 10, "max", Budget(iterations=1000)), 1)
+            gap = 100 * (r.f2 / refs[name] - 1)
+            print(f"  {name:<12} {problem.n:>6} {k:>5} {t:>7.2f} {r.f2:>10.1f} {gap:>6.1f}", flush=True)
+    print("  lists are on by default from aco.CANDIDATES_FROM tasks; target: 1000 cities <= 10 s\n")
+
+
 def main(args) -> int:
     repeats = args.repeats
     print(f"uavbench perf · {machine()} · medians of {repeats} runs\n")
@@ -236,6 +256,7 @@ def main(args) -> int:
     dp_figures()
     dynamic_figures(repeats)
     colony_in_time(repeats)
+    candidate_figures()
     exact_frontier(args.exact_limit, args.exact_instances)
     return 0 if grid_figures(repeats) else 1
 

@@ -73,6 +73,8 @@ from .timed_search import descend
 PAPER = dict(n_groups=24, q0=0.9, q1=0.05, alpha1=1.0, alpha2=1.0, beta=2.0, p0=0.9, rho=0.5)  # Table 3
 PAPER_ITERATIONS = 1000
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
+CANDIDATES = 15  # candidate list length (Dorigo & Gambardella 1997 use 15)
+CANDIDATES_FROM = 200  # tasks from which the lists are on by default (`make perf`'s candidate-list rows)
 ARCHIVE_TOL = 1e-9  # relative: objective values this close are equal in the archive
 PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
 progress = None  # a callable(iterations, best f1, best f2) the colony calls while it runs (the planner's)
@@ -205,20 +207,26 @@ def _power(x, beta):
 
 
 @njit(cache=True, inline="always")  # a call per group would cost more than its work
-def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, legs, scratch, v, beta):
+def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, cand, rs, legs, scratch, v, beta):
     """One group's solution (Step 2, eqs. 10-13). Fills rt/cnt/length; False if the limit made it stuck.
     ph = (eta^beta, weights, tau1, tau2); prm = (q0, q1, alpha1, alpha2, p0, rho, tau0_1, tau0_2, limit);
-    `work` holds scratch arrays (free task list in index order, values, positions, able ants, arrivals);
-    rs the generator's state. On a dynamic mission (`legs`, `scratch` of `leg_time`, not None): length
-    is each ant's clock x speed v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t."""
+    `work` holds scratch arrays (free task list, values, positions, able ants, arrivals, options, each
+    task's place in the free list); rs the generator's state. cand[i]: the candidate list of node i, its
+    nearest tasks (Dorigo & Gambardella's ACS): eq. 12 runs over the free ones among them, over every free
+    task when none is left (or none fits the limit); with no columns, over every free task (kept in index
+    order, first on ties). On a dynamic mission (`legs`, `scratch` of `leg_time`, not None): length is
+    each ant's clock x speed v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t."""
     eta_b, w, tau1, tau2 = ph
     q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit = prm
     if legs is not None:
         known = legs[0]  # once: `known_leg` answers most queries, `leg_time` the rest
-    nt = len(tasks)
-    free, values, pos, can, arr = work
+    nt, lists = len(tasks), cand.shape[1] > 0
+    free, values, pos, can, arr, near, where = work
     free[:nt] = tasks  # the unassigned tasks, in index order
     n_free = nt
+    if lists:
+        where[:] = -1
+        where[tasks] = np.arange(nt)
     pos[:] = s
     length[:] = 0.0
     cnt[:] = 0
@@ -254,40 +262,54 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, legs, scra
                         break
                     k -= 1
         i = pos[a]
-        wi, arg = w[i], -1
-        if legs is not None:  # the links' values at this ant's time: tau part of w times eta(t)^beta
-            at = length[a] / v
-            for f in range(n_free):
-                k = free[f]
-                arr[f] = known_leg(i, k, at, known)
-                if arr[f] < 0.0:
-                    arr[f] = leg_time(i, k, at, legs, scratch)
-                dt = max((arr[f] - at) * v, 1e-9)
-                values[f] = wi[k] / eta_b[i, k] * _power(1.0 / dt, beta) if arr[f] < np.inf else 0.0
-        else:
-            for f in range(n_free):
-                values[f] = wi[free[f]]
-        if _random(rs) < p0:  # eq. 12: the free task of largest tau1^a1 tau2^a2 eta^beta (first on ties)
-            vmax = -1.0
-            for f in range(n_free):
-                k = free[f]
-                if (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit) and values[f] > vmax:
-                    vmax, arg = values[f], f
-        else:  # eq. 12: one drawn in proportion to that value
-            total = 0.0
-            for f in range(n_free):
-                k = free[f]
-                if not (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit):
-                    values[f] = 0.0
-                total += values[f]
-            x = _random(rs) * total
-            for f in range(n_free):
-                if values[f] > 0.0:
-                    arg = f
-                    x -= values[f]
-                    if x <= 0.0:
-                        break
-        k = free[arg]
+        arg = -1
+        opts, n_opt, narrowed = free, n_free, False  # the tasks eq. 12 chooses from
+        if lists:
+            n_near = 0
+            for j in range(cand.shape[1]):
+                k = cand[i, j]
+                if where[k] >= 0:
+                    near[n_near] = k
+                    n_near += 1
+            if n_near:
+                opts, n_opt, narrowed = near, n_near, True
+        for _ in range(2):  # a second pass over every free task if no candidate fits the limit
+            if legs is not None:  # the links' values at this ant's time: tau part of w times eta(t)^beta
+                at = length[a] / v
+                for f in range(n_opt):
+                    k = opts[f]
+                    arr[f] = known_leg(i, k, at, known)
+                    if arr[f] < 0.0:
+                        arr[f] = leg_time(i, k, at, legs, scratch)
+                    dt = max((arr[f] - at) * v, 1e-9)
+                    values[f] = w[i, k] / eta_b[i, k] * _power(1.0 / dt, beta) if arr[f] < np.inf else 0.0
+            else:
+                for f in range(n_opt):
+                    values[f] = w[i, opts[f]]
+            if _random(rs) < p0:  # eq. 12: the option of largest tau1^a1 tau2^a2 eta^beta (first on ties)
+                vmax = -1.0
+                for f in range(n_opt):
+                    k = opts[f]
+                    if (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit) and values[f] > vmax:
+                        vmax, arg = values[f], f
+            else:  # eq. 12: one drawn in proportion to that value
+                total = 0.0
+                for f in range(n_opt):
+                    k = opts[f]
+                    if not (limit == np.inf or length[a] + c[i, k] + c[k, t] <= limit):
+                        values[f] = 0.0
+                    total += values[f]
+                x = _random(rs) * total
+                for f in range(n_opt):
+                    if values[f] > 0.0:
+                        arg = f
+                        x -= values[f]
+                        if x <= 0.0:
+                            break
+            if arg >= 0 or not narrowed:
+                break
+            opts, n_opt, narrowed = free, n_free, False
+        k = opts[arg]
         tau1[i, k] = (1 - rho) * tau1[i, k] + rho * tau0_1  # eq. 13
         tau2[i, k] = (1 - rho) * tau2[i, k] + rho * tau0_2
         w[i, k] = _weight(eta_b, tau1, tau2, i, k, a1, a2)
@@ -299,9 +321,12 @@ def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, rs, legs, scra
             length[a] += c[i, k]
         pos[a] = k
         n_free -= 1
-        for f in range(arg, n_free):
-            free[f] = free[f + 1]
-            arr[f] = arr[f + 1]
+        if lists:  # the last free task takes k's place
+            f = where[k]
+            free[f], where[free[n_free]], where[k] = free[n_free], f, -1
+        else:
+            for f in range(arg, n_free):
+                free[f] = free[f + 1]
     for a in range(m):
         i = pos[a]
         if legs is not None:
@@ -585,6 +610,7 @@ def _colony(
     init_rt,
     init_cnt,
     archive_size,
+    cand,
     legs,
     scratch,
     speed,
@@ -621,6 +647,8 @@ def _colony(
         np.empty(m, dtype=np.int64),
         np.empty(m, dtype=np.bool_),
         np.empty(max(nt, 1)),
+        np.empty(max(cand.shape[1], 1), dtype=np.int64),
+        np.empty(n, dtype=np.int64),
     )
     d1, d2 = np.zeros((n, n)), np.zeros((n, n))
     arch_f = np.empty((archive_size, 2))
@@ -644,7 +672,23 @@ def _colony(
     for it in range(iterations):
         for g in range(n_groups):
             ok[g] = _construct(
-                c, tasks, s, t, m, ph, prm, g_rt[g], g_cnt[g], g_len[g], work, rs, legs, scratch, speed, beta
+                c,
+                tasks,
+                s,
+                t,
+                m,
+                ph,
+                prm,
+                g_rt[g],
+                g_cnt[g],
+                g_len[g],
+                work,
+                cand,
+                rs,
+                legs,
+                scratch,
+                speed,
+                beta,
             )
             if not ok[g]:  # repair: min-max descent (moves out of the longest route) on the completed one
                 if timed:  # the descent works on free-world lengths
@@ -756,6 +800,19 @@ def _colony(
     return arch_f[:size].copy(), arch_rt[:size].copy(), arch_cnt[:size].copy(), hist[:done].copy()
 
 
+def candidate_lists(problem: Problem, length: int) -> np.ndarray:
+    """(n, length) array: row i lists the `length` tasks nearest to node i (by the cost matrix, nearest
+    first, ties by index), never i itself; (n, 0) for no lists."""
+    tasks = np.asarray(problem.tasks, dtype=np.int64)
+    length = min(length, len(tasks) - 1) if length > 0 else 0
+    if length <= 0:
+        return np.zeros((problem.n, 0), dtype=np.int64)
+    d = np.asarray(problem.matrix, dtype=float)[:, tasks].copy()
+    d[tasks, np.arange(len(tasks))] = np.inf  # a task is not its own candidate
+    order = np.argsort(d, axis=1, kind="stable")[:, :length]
+    return np.ascontiguousarray(tasks[order])
+
+
 def _descend_in_time(problem: Problem, archive, deadline):
     """The archive plus the descents in time (both objectives) from its best-f1 and best-f2 members, with
     the dominated solutions dropped."""
@@ -822,6 +879,7 @@ class AcoSolver(Solver):
         deposit_probability: float = 1.0,
         reinforce_depot_links: bool = True,
         archive_size: int = 1000,
+        candidates: int | None = None,
     ):
         self.params = {k: v for k, v in locals().items() if k != "self"}  # the arguments, by name
         check_param(self.name, "n_groups", n_groups, 1, 10_000, integer=True)
@@ -832,6 +890,13 @@ class AcoSolver(Solver):
         for field in ("alpha1", "alpha2", "beta"):  # exponents of pheromone and heuristic
             check_param(self.name, field, self.params[field], 0.0, 100.0)
         check_param(self.name, "archive_size", archive_size, 1, 10**6, integer=True)
+        if candidates is not None:
+            check_param(self.name, "candidates", candidates, 0, 10**6, integer=True)
+
+    def _list_length(self, n_tasks: int) -> int:
+        """Candidate list length: the `candidates` parameter, else CANDIDATES past CANDIDATES_FROM tasks."""
+        k = self.params["candidates"]
+        return k if k is not None else (CANDIDATES if n_tasks >= CANDIDATES_FROM else 0)
 
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
@@ -886,6 +951,7 @@ class AcoSolver(Solver):
             init_rt,
             init_cnt,
             p["archive_size"],
+            candidate_lists(problem, self._list_length(len(tasks))),
             legs,
             scratch,
             problem.speed,

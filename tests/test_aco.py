@@ -1,6 +1,8 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
-from conftest import SEED, run_cli
+from conftest import ROOT, SEED, run_cli
 from tiny import enumerated, tiny_problem
 
 from benchmark.library.readers import read_instance
@@ -80,7 +82,7 @@ def _line_problem():
     return Problem.from_instance(inst, cache=False)
 
 
-def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5):
+def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5, cand=None):
     c = p.matrix
     tau1 = np.full(c.shape, tau_scale)
     tau2 = np.full(c.shape, tau_scale)
@@ -99,9 +101,12 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5):
         np.empty(m, np.int64),
         np.empty(m, np.bool_),
         np.empty(len(tasks)),
+        np.empty(1, np.int64),
+        np.empty(p.n, np.int64),
     )
+    cand = np.zeros((p.n, 0), dtype=np.int64) if cand is None else cand
     aco._construct.py_func(
-        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, aco._seed_state(0), None, None, 1.0, 2.0
+        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, cand, aco._seed_state(0), None, None, 1.0, 2.0
     )
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 
@@ -122,6 +127,48 @@ def test_eq10_q1_one_extends_the_largest_cost_ant():
 def test_eq12_pheromone_steers_the_argmax():
     routes, _, _ = _construct(_line_problem(), 2, q0=1.0, q1=0.0, p0=1.0, bias=(0, 3))
     assert routes[0][0] == 3  # tau1[depot, x=3] = 100 beats the nearer tasks
+
+
+def test_candidate_lists_hold_each_nodes_nearest_tasks():
+    """Row i of `candidate_lists`: the k tasks nearest to node i, nearest first, never i or a depot;
+    against sorting every row by hand."""
+    p = Problem.from_instance(read_instance(SEED), "grid")
+    for k in (1, 4, 40):
+        lists = aco.candidate_lists(p, k)
+        assert lists.shape == (p.n, min(k, len(p.tasks) - 1))
+        for i in range(p.n):
+            others = sorted((p.matrix[i, j], j) for j in p.tasks if j != i)
+            assert [p.matrix[i, j] for j in lists[i]] == [d for d, _ in others[: lists.shape[1]]]
+            assert i not in lists[i] and p.start not in lists[i] and p.end not in lists[i]
+    assert aco.candidate_lists(p, 0).shape == (p.n, 0)
+
+
+def test_eq12_with_candidate_lists_chooses_among_free_candidates_first():
+    """With candidate lists, eq. 12 looks only at the free candidates of the ant's node: pheromone on a
+    link to a non-candidate does not steer it while a candidate is free (without lists it does)."""
+    p = _line_problem()
+    cand = np.array([[1], [2], [3], [2]], dtype=np.int64)  # each node's one candidate: 0->1, 1->2, 2->3
+    routes, _, _ = _construct(p, 1, q0=1.0, q1=0.0, p0=1.0, bias=(0, 3), cand=cand)
+    assert routes == [[1, 2, 3]]  # the candidates, in turn, despite tau1[0, 3] = 100
+    routes, _, _ = _construct(p, 1, q0=1.0, q1=0.0, p0=1.0, bias=(0, 3))
+    assert routes[0][0] == 3
+
+
+@pytest.mark.parametrize("limit", [None, 1.05])
+def test_colony_with_candidate_lists_keeps_every_task_once_and_the_limit(limit):
+    """Lists forced on a small map (and a flight-time limit that makes the candidates run out): every
+    route valid, every task once, the limit kept; the same seed gives the same routes."""
+    p = Problem.from_instance(read_instance(ROOT / "instances/mils/kroa200_5.txt"))
+    if limit is not None:
+        fleet = replace(p.instance.fleet, max_flight_time=limit * p.round_trip * 3 / p.speed)
+        p = Problem(replace(p.instance, fleet=fleet), p.costs)
+    runs = [
+        get_solver("aco", candidates=5).solve(p, 5, "max", Budget(iterations=40), seed=3) for _ in range(2)
+    ]
+    r = runs[0]
+    assert r.status == "feasible" and runs[1].routes == r.routes
+    assert validate(p, r.routes, 5, r.f1, r.f2).valid
+    assert sorted(k for route in r.routes for k in route[1:-1]) == sorted(p.tasks)
 
 
 def test_eq13_local_update_on_used_links_only():
