@@ -74,7 +74,7 @@ class Solver(ABC):
             )
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise InputError("--seed", "seed", f"must be an integer >= 0, got {seed!r}")
-        setup_time = self.setup()
+        setup_time = self.setup(problem.dynamic and self.time_dependent)
         rng = np.random.default_rng(seed)
         t0 = time.perf_counter()
         unreachable = _beyond_the_limit(problem)
@@ -127,16 +127,17 @@ class Solver(ABC):
         r.info.update(info, static_variant=best)
         return r
 
-    def setup(self) -> float:
-        """Pay this process's one-off costs for the solver class by solving a tiny problem once; the
+    def setup(self, dynamic: bool = False) -> float:
+        """Pay this process's one-off costs for the solver class by solving a tiny problem once (a tiny
+        dynamic mission too, when it is to solve one: numba compiles its code in time apart); the
         seconds it took, 0.0 when already done."""
-        cls = type(self)
-        if cls.__dict__.get("_set_up"):
-            return 0.0
-        cls._set_up = True
-        t0 = time.perf_counter()
-        self._solve(_tiny(), 2, "max", Budget(time_limit=0.01, iterations=2), np.random.default_rng(0))
-        return time.perf_counter() - t0
+        cls, t0 = type(self), time.perf_counter()
+        kinds = [k for k in ("static", "dynamic")[: 1 + dynamic] if k not in cls.__dict__.get("_set_up", ())]
+        for kind in kinds:
+            cls._set_up = (*cls.__dict__.get("_set_up", ()), kind)
+            problem = _tiny_dynamic() if kind == "dynamic" else _tiny()
+            self._solve(problem, 2, "max", Budget(time_limit=0.01, iterations=2), np.random.default_rng(0))
+        return time.perf_counter() - t0 if kinds else 0.0
 
     @abstractmethod
     def _solve(
@@ -196,10 +197,24 @@ def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:
     result.info["reason"] = "; ".join(filter(None, [result.info.get("reason"), reason]))
 
 
+_TINY_XY = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.0], [3.0, 2.0], [4.0, 0.0]])
+
+
 def _tiny() -> Problem:
-    """Five waypoints in a row, start != end: the warm-up problem of `Solver.setup`."""
+    """Five waypoints in a zigzag, start != end: the warm-up problem of `Solver.setup`."""
     from .instance import Fleet, Instance
 
-    xy = np.array([[0.0, 0.0], [1.0, 2.0], [2.0, 0.0], [3.0, 2.0], [4.0, 0.0]])
-    inst = Instance(name="setup", ids=(1, 2, 3, 4, 5), xy=xy, start=0, end=4, fleet=Fleet((2,)))
+    inst = Instance(name="setup", ids=(1, 2, 3, 4, 5), xy=_TINY_XY, start=0, end=4, fleet=Fleet((2,)))
+    return Problem.from_instance(inst, cache=False)
+
+
+def _tiny_dynamic() -> Problem:
+    """The same waypoints on a 1-m grid with one blinking box between them: the dynamic warm-up."""
+    import shapely
+
+    from .instance import Fleet, Instance, Schedule
+
+    box = Schedule(shapely.box(1.8, 0.8, 2.2, 1.2), active=((0.5, 1.5),))
+    inst = Instance(name="setup-dynamic", ids=(1, 2, 3, 4, 5), xy=_TINY_XY, start=0, end=4, fleet=Fleet((2,)),
+                    model="grid", bounds=(0.0, 0.0, 4.0, 2.0), dynamic=(box,))  # fmt: skip
     return Problem.from_instance(inst, cache=False)

@@ -15,6 +15,7 @@ from tiny import enumerated
 
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
+from benchmark.library.references import SEED_MAP
 from solvers.energy import Airframe
 from solvers.errors import InputError
 from solvers.instance import Fleet, Instance, Schedule
@@ -225,6 +226,27 @@ def test_the_colony_flies_its_routes_as_the_problem_does(name):
             assert flown == pytest.approx(best, rel=1e-12)
         assert flown <= best * (1 + 1e-12)
     assert runs[1].archive == r.archive
+
+
+def test_the_first_dynamic_solve_pays_its_compile_in_setup_time_not_wall_time():
+    """numba compiles a time-dependent solver's code in time apart from its static code: the first
+    dynamic solve of a process reports that one-off cost as setup_time (the harness keeps it out of the
+    run's time), later ones report none; a static-only process never pays it."""
+    from solvers.greedy import GreedySolver
+
+    p = Problem.from_instance(read_instance(ROOT / "instances/dynamic/gates-n10-s1.toml"))
+    solver = get_solver("greedy")
+    saved = GreedySolver.__dict__.get("_set_up", ())
+    try:
+        GreedySolver._set_up = ("static",)  # as in a process that solved static missions only
+        first = solver.solve(p, 2, "max")
+        assert GreedySolver._set_up == ("static", "dynamic") and first.setup_time > 0
+        assert solver.solve(p, 2, "max").setup_time == 0.0
+        GreedySolver._set_up = ()
+        solver.solve(Problem.from_instance(read_instance(SEED_MAP)), 2, "max")
+        assert GreedySolver._set_up == ("static",)
+    finally:
+        GreedySolver._set_up = saved
 
 
 def test_validator_catches_a_path_through_a_moving_obstacle():
@@ -627,7 +649,7 @@ def test_the_memory_check_honours_the_process_limit(write_toml):
     import subprocess
     import sys
 
-    path = write_toml(_box_mission((2000, 2000), 0.5, 1))
+    path = write_toml(_box_mission((1700, 1700), 0.5, 1))  # the grid fits in 3 GiB, its states do not
     code = (
         "import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (6 << 30, 6 << 30)); "
         "from benchmark.cli import main; sys.exit(main(['check', sys.argv[1]]))"
@@ -635,6 +657,6 @@ def test_the_memory_check_honours_the_process_limit(write_toml):
     r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     assert (
-        "obstacles: the time-dependent grid of 16,008,001 nodes" in r.stderr and "Traceback" not in r.stderr
+        "obstacles: the time-dependent grid of 11,566,801 nodes" in r.stderr and "Traceback" not in r.stderr
     )
     assert "GiB available" in r.stderr

@@ -38,7 +38,7 @@ def execute(job: dict) -> dict:
     problem = Problem.from_instance(read_instance(path if path.is_absolute() else ROOT / path), job["model"])
     solver = get_solver(job["solver"], **job["params"])
     m = job["n_uavs"]
-    setup_time = solver.setup()  # timed apart: not part of the job's wall or CPU time
+    setup_time = solver.setup(problem.dynamic and solver.time_dependent)  # timed apart, not the job's
     cpu0 = time.process_time()
     if job["objective"] == "pareto":
         t0 = time.perf_counter()

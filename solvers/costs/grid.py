@@ -334,17 +334,21 @@ def _heap_set(hk, hn, pos, size, key, u, target):
 
 
 @njit(cache=True, inline="always")
+def _heap_place(hk, hn, pos, i, key, u):
+    hk[i], hn[i] = key, u
+    pos[u] = 2 * i + (pos[u] & 1)
+
+
+@njit(cache=True, inline="always")
 def _heap_up(hk, hn, pos, i, key):
     u = hn[i]
     while i > 0:
         p = (i - 1) // 2
         if hk[p] <= key:
             break
-        hk[i], hn[i] = hk[p], hn[p]
-        pos[hn[i]] = 2 * i + (pos[hn[i]] & 1)
+        _heap_place(hk, hn, pos, i, hk[p], hn[p])
         i = p
-    hk[i], hn[i] = key, u
-    pos[u] = 2 * i + (pos[u] & 1)
+    _heap_place(hk, hn, pos, i, key, u)
 
 
 @njit(cache=True, inline="always")
@@ -365,11 +369,9 @@ def _heap_pop(hk, hn, pos, size):
             a += 1
         if hk[a] >= key:
             break
-        hk[i], hn[i] = hk[a], hn[a]
-        pos[hn[i]] = 2 * i + (pos[hn[i]] & 1)
+        _heap_place(hk, hn, pos, i, hk[a], hn[a])
         i = a
-    hk[i], hn[i] = key, u
-    pos[u] = 2 * i + (pos[u] & 1)
+    _heap_place(hk, hn, pos, i, key, u)
     return size
 
 
