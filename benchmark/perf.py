@@ -218,7 +218,7 @@ def colony_in_time(repeats: int) -> None:
     cold = []
     for _ in range(repeats):
         dynamic = Problem.from_instance(inst)
-        assert dynamic.timed is not None  # the legs as loading the mission builds them (reachability checked)
+        _ = dynamic.timed  # built as loading the mission builds them (reachability checked), untimed
         cold.append(_median_time(lambda p=dynamic: aco.solve(p, 3, "max", budget), 1)[0])
     t_warm, _ = _median_time(lambda: aco.solve(dynamic, 3, "max", budget), repeats)
     t_cold = statistics.median(cold)

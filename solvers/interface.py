@@ -132,7 +132,8 @@ class Solver(ABC):
         dynamic mission too, when it is to solve one: numba compiles its code in time apart); the
         seconds it took, 0.0 when already done."""
         cls, t0 = type(self), time.perf_counter()
-        kinds = [k for k in ("static", "dynamic")[: 1 + dynamic] if k not in cls.__dict__.get("_set_up", ())]
+        wanted = ("static", "dynamic") if dynamic else ("static",)
+        kinds = [k for k in wanted if k not in cls.__dict__.get("_set_up", ())]
         for kind in kinds:
             cls._set_up = (*cls.__dict__.get("_set_up", ()), kind)
             problem = _tiny_dynamic() if kind == "dynamic" else _tiny()
