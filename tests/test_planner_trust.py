@@ -223,6 +223,14 @@ def _until(page, element: str, text: str, timeout: float = 30000) -> None:
     )
 
 
+def _server_until(holds, timeout: float = 30.0) -> None:
+    """Wait until the server's state satisfies `holds()`: the browser's edit reaches it by a request."""
+    deadline = time.monotonic() + timeout
+    while not holds():
+        assert time.monotonic() < deadline, "the server never saw the edit"
+        time.sleep(0.05)
+
+
 def _shot(page, name: str) -> dict:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / f"planner-{name}.png"))
@@ -291,8 +299,7 @@ def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page)
         # undo brings the mission back, on the server too
         page.click("#undo")
         page.wait_for_function(f"layers.obstacles.getLayers().length === {len(seed['obstacles']) + 1}")
-        page.wait_for_timeout(300)
-        assert len(planner.mission["obstacles"]) == len(seed["obstacles"])
+        _server_until(lambda: len(planner.mission["obstacles"]) == len(seed["obstacles"]))
         browser.close()
     assert errors == [] and failed == []
 
@@ -530,7 +537,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     x0 = planner.mission["waypoints"][0]["x"]
                     first.locator("input.item-a").fill(f"{lon + 0.001:.7f}")
                     first.locator("input.item-a").dispatch_event("change")
-                    page.wait_for_timeout(500)
+                    _server_until(lambda: planner.mission["waypoints"][0]["x"] != x0)
                     assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(
                         0.001 * 111320 * np.cos(np.radians(inst.origin[0])), rel=0.02)  # fmt: skip
                     browser.close()
