@@ -396,7 +396,9 @@ def cmd_front(args) -> int:
     out = {"instance": inst.name, "model": problem.costs.name, "n_uavs": args.uavs, "solver": args.solver,
            "front": front.tolist(), "exact": bool(exact), "bound_set": [list(s) for s in steps],
            "f2_lower": None if bounds is None else bounds.lowest, "hv_gap": gap, "seconds": seconds,
-           "bound_seconds": None if bounds is None else bounds.seconds}  # fmt: skip
+           "f1_beyond": None if bounds is None else bounds.beyond,
+           "bound_seconds": None if bounds is None else bounds.seconds,
+           "check_seconds": None if bounds is None else bounds.check_seconds}  # fmt: skip
     if args.json:
         print(json.dumps(out))
         return 0
@@ -408,10 +410,18 @@ def cmd_front(args) -> int:
     for f1, f2 in front:
         print(f"  {f1:14.4f} {f2:14.4f}")
     if bounds is not None:
-        print(f"bound set ({len(steps)} certificates accepted by the independent checker, "
-              f"{bounds.seconds:.1f} s; no solution has f2 <= {bounds.lowest:.4f} m):")  # fmt: skip
+        print(f"bound set ({len(steps)} certificates accepted by the independent checker, found in "
+              f"{bounds.seconds:.1f} s, checked in {bounds.check_seconds:.1f} s; no solution has "
+              f"f2 <= {bounds.lowest:.4f} m):")  # fmt: skip
         for t, f in steps:
             print(f"  f2 <= {t:.4f} m  =>  f1 > {f:.4f} m")
+        past = steps[-1][0] if steps else bounds.lowest
+        if bounds.beyond is not None:
+            print(
+                f"  f2 >  {past:.4f} m  =>  f1 > {bounds.beyond:.4f} m (the top: past it f2 changes nothing)"
+            )
+        else:
+            print(f"  f2 >  {past:.4f} m  =>  f1 > {past:.4f} m (only f1 >= f2: the top was not certified)")
         if gap["relative_gap"] is not None:
             print(f"certified hypervolume gap: at most {100 * gap['relative_gap']:.2f} % of the bound's "
                   "hypervolume separates this front from the true one")  # fmt: skip

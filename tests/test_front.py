@@ -14,7 +14,7 @@ from tiny import tiny_problem
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
 from solvers.bounds.certificate import judge
-from solvers.bounds.front import bound_set, exact_front, hypervolume_gap, top_bound
+from solvers.bounds.front import BoundSet, bound_set, exact_front, hypervolume_gap, top_bound
 from solvers.errors import InputError
 from solvers.problem import Problem
 from solvers.registry import front_solvers, get_solver
@@ -82,8 +82,15 @@ def test_bound_sets_lie_below_the_exact_front_and_are_checked(case):
     exact, _ = DP.pareto(problem, 3)
     ladder = [f2 * (1 - 1e-7) for _, f2, _ in exact] + [f2 for _, f2, _ in exact]
     bounds = bound_set(problem, 3, ladder, top_bound(problem, [r for *_, r in exact]), 120)
-    assert bounds.unchecked == 0 and len(bounds.steps) >= len(exact)
+    assert bounds.unchecked == 0 and len(bounds.steps) >= 2
+    top = top_bound(problem, [r for *_, r in exact])
+    assert bounds.steps[-1] == (top, bounds.beyond)  # the top certified: its F holds past it
     assert bounds.lowest < exact[-1][1]  # no solution has f2 <= lowest: the min-max optimum is above it
+    # lowest is a checked f2 certificate's, well above the round trip: `lower_bound`'s, or an f1 claim
+    # F >= N_v T (f1 <= N_v f2, so no solution has f2 <= T)
+    low = bounds.f2_certificate
+    assert low is not None and bounds.lowest == low.value and judge(problem, low)[0] == "accepted"
+    assert bounds.lowest > problem.round_trip and (not low.f1 or Fraction(low.f1) >= 3 * Fraction(low.bound))
     values = [f for _, f in bounds.steps]
     assert values == sorted(values, reverse=True)  # monotone: F does not grow with T
     for t, f in bounds.steps:
@@ -96,6 +103,15 @@ def test_bound_sets_lie_below_the_exact_front_and_are_checked(case):
         assert ((corners[:, 0] <= f1 * (1 + 1e-9)) & (corners[:, 1] <= f2 * (1 + 1e-9))).any()
     gap = hypervolume_gap(np.array([p[:2] for p in exact]), bounds)
     assert gap["gap"] >= -1e-9 * gap["bound_hv"]
+    # without the top's certificate (as when it is not found in time) they still dominate every point
+    for cut in (BoundSet(bounds.steps[:-1], bounds.lowest), BoundSet([], bounds.lowest)):
+        corners = cut.corners()
+        for f1, f2, _ in exact:
+            assert ((corners[:, 0] <= f1 * (1 + 1e-9)) & (corners[:, 1] <= f2 * (1 + 1e-9))).any()
+    # stored and joined as the runner keeps them, nothing is lost
+    stored = {"lowest": bounds.lowest, "steps": bounds.steps, "beyond": bounds.beyond}
+    joined = BoundSet.union([stored, {"lowest": bounds.lowest, "steps": bounds.steps[:-1]}])
+    assert np.array_equal(joined.corners(), bounds.corners())
 
 
 def test_forged_f1_claims_are_refused():

@@ -537,7 +537,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     x0 = planner.mission["waypoints"][0]["x"]
                     first.locator("input.item-a").fill(f"{lon + 0.001:.7f}")
                     first.locator("input.item-a").dispatch_event("change")
-                    _server_until(lambda: planner.mission["waypoints"][0]["x"] != x0)
+                    _server_until(lambda p=planner, x=x0: p.mission["waypoints"][0]["x"] != x)
                     assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(
                         0.001 * 111320 * np.cos(np.radians(inst.origin[0])), rel=0.02)  # fmt: skip
                     browser.close()

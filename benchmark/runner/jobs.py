@@ -109,13 +109,14 @@ def execute(job: dict) -> dict:
 def certify_front(problem: Problem, n_uavs: int, archive, out: dict, seconds: float) -> None:
     """The solver spec's `bound_set`: certified lower bounds on min f1 s.t. f2 <= T just below each f2 of
     this run's archive (`solvers.bounds.front`), as {"lowest": no solution has f2 <= it, "steps": [[T, F],
-    ...] (f2 <= T => f1 > F)}."""
+    ...] (f2 <= T => f1 > F), "beyond": f2 above the last T => f1 > it (null: unknown)}."""
     from solvers.bounds.front import bound_set, top_bound
 
     if not problem.dynamic:
         ladder = [problem.objectives(r)[1] * (1 - 1e-7) for r in archive]
         bounds = bound_set(problem, n_uavs, ladder, top_bound(problem, archive), seconds)
-        out["bound_set"] = {"lowest": bounds.lowest, "steps": [list(s) for s in bounds.steps]}
+        out["bound_set"] = {"lowest": bounds.lowest, "steps": [list(s) for s in bounds.steps],
+                            "beyond": bounds.beyond}  # fmt: skip
 
 
 def certify(problem: Problem, n_uavs: int, out: dict, seconds: float) -> None:

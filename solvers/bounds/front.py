@@ -13,9 +13,10 @@ f2 for its f1, to GAP.
 
 `bound_set`: certified lower bounds F(T_k) <= P(T_k) on a ladder T_1 < ... < T_K. P does not increase with
 T, so max over T' >= T of F(T') bounds P(T) too: the staircase is made monotone that way. With T_0 a
-certified bound on f2 (no solution has f2 <= T_0, or below the round-trip bound), every solution with
-T_{k-1} < f2 <= T_k has f1 >= F(T_k), and every one with f2 > T_K has f1 >= F(T_K) when T_K is the top:
-the corners (F(T_k), T_{k-1}) dominate every solution. Their hypervolume is then at least the true front's,
+certified bound on f2 (no solution has f2 <= T_0: `lower_bound`'s, or below the round-trip bound), every
+solution with T_{k-1} < f2 <= T_k has f1 >= F(T_k), and every one with f2 > T_K has f1 >= F(T_K) when T_K
+is the top, else only f1 >= f2 > T_K: the corners (F(T_k), T_{k-1}) and (F(T_K) or T_K, T_K) dominate every
+solution. Their hypervolume is then at least the true front's,
 and an archive's certified hypervolume gap is the corners' hypervolume less the archive's.
 """
 
@@ -31,9 +32,11 @@ import numpy as np
 from ..problem import Problem, Route
 from .branch import GAP, NG_SIZE, RESOLUTION, least_f1
 from .certificate import Certificate, judge
-from .master import _Pool, _unit, certify_at
+from .master import _Pool, _unit, certify_at, lower_bound
 
 BOUND_RESOLUTION = 4000  # resource units per T for the bound set's certificates (as `lower_bound`'s)
+SAME = 1e-6  # relative: ladder T this close below the top are left to the top's certificate
+F2_SHARE = 0.2  # of a bound set's time: the min-max bound below its ladder (`lowest`), when none is given
 
 
 @dataclass
@@ -92,26 +95,35 @@ def exact_front(
 class BoundSet:
     steps: list[tuple[float, float]]  # (T, F): every solution with f2 <= T has f1 > F; rising T, monotone
     lowest: float  # no solution has f2 <= lowest (or < it: the round-trip bound)
-    certificates: list[Certificate] = field(default_factory=list)  # the checked ones, by rising T
+    certificates: list[Certificate] = field(default_factory=list)  # the steps', checked, by rising T
     unchecked: int = 0  # certificates the checker rejected or could not take (left out)
-    seconds: float = 0.0
+    seconds: float = 0.0  # finding them (the f2 bound's check included)
+    f2_certificate: Certificate | None = None  # the checked one of `lowest` (None: round trip, or given);
+    # `lower_bound`'s, or an f1 certificate with F >= N_v T
+    check_seconds: float = 0.0  # the independent checker's on the steps' certificates
+    beyond: float | None = None  # every solution with f2 above the last step's T has f1 > beyond (the top's
+    # F when the top is certified: P(T) is constant past it); None: only f1 >= f2 bounds them
 
     @classmethod
     def union(cls, sets: list[dict]) -> BoundSet | None:
-        """The bound set that several hold ({"lowest", "steps"} each, as the runner stores them): F(T) =
-        the largest of their F(T') with T' >= T, each valid on its own; None if there is none."""
+        """The bound set that several hold ({"lowest", "steps", "beyond"} each, as the runner stores
+        them): F(T) = the largest of their F(T') with T' >= T, each valid on its own; `beyond` the largest
+        of theirs (each holds past its own last T, so past the union's); None if there is none."""
         sets = [s for s in sets if isinstance(s, dict) and s.get("steps")]
         if not sets:
             return None
         lowest = max(s["lowest"] for s in sets)
         ladder = sorted({t for s in sets for t, _ in s["steps"] if t > lowest})
         steps = [(t, max(f for s in sets for u, f in s["steps"] if u >= t)) for t in ladder]
-        return cls(steps, lowest)
+        beyond = max((s["beyond"] for s in sets if s.get("beyond") is not None), default=None)
+        return cls(steps, lowest, beyond=beyond)
 
     def corners(self) -> np.ndarray:
-        """(f1, f2) points that dominate every solution: (F(T_k), T_{k-1}), T_0 = `lowest`."""
-        below = [self.lowest] + [t for t, _ in self.steps[:-1]]
-        return np.array([(f, t) for (_, f), t in zip(self.steps, below)]).reshape(-1, 2)
+        """(f1, f2) points that dominate every solution: (F(T_k), T_{k-1}), T_0 = `lowest`, and past the
+        last T_K, (max(beyond, T_K), T_K): f1 >= f2 > T_K there, whatever else is known."""
+        below = [self.lowest] + [t for t, _ in self.steps]
+        past = below[-1] if self.beyond is None else max(self.beyond, below[-1])
+        return np.array([(f, t) for (_, f), t in zip(self.steps, below)] + [(past, below[-1])]).reshape(-1, 2)
 
 
 def bound_set(
@@ -124,32 +136,50 @@ def bound_set(
     ng_size: int = NG_SIZE,
 ) -> BoundSet:
     """Certified F(T) on the `ladder` and at `top` (`top_bound`: the T past which f2 changes nothing; the
-    ladder's T above it are dropped), an equal share of the time each, the pool of routes shared; each
-    certificate is kept only once the independent checker accepts it. `lowest`: a certified bound on f2
-    (default the round-trip bound); ladder T below it are dropped too."""
+    ladder's T above it are dropped), from the lowest T up, each an equal share of the time left: the
+    pool of routes is shared (a lower T's routes all fit the next), and each T's column generation is
+    smoothed towards the duals of the T below it. After the search, from the top down, each certificate
+    that raises the monotone staircase is kept once the independent checker accepts it (after the time
+    limit: `check_seconds`). `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
+    within F2_SHARE of the time, on the same pool (the round-trip bound if it certifies nothing higher).
+    Ladder T at or below it are dropped."""
     t0 = time.perf_counter()
-    pool, unit, found, unchecked = _Pool(problem), _unit(problem), [], 0
-    low = problem.round_trip if lowest is None else lowest
-    ladder = sorted({t for t in ladder if low < t < top} | {top})
-    for k, t in enumerate(reversed(ladder)):  # from the top: its routes start the lower T's pools
+    pool, unit, found, unchecked, f2_cert, start = _Pool(problem), _unit(problem), [], 0, None, None
+    if lowest is None:
+        f2 = lower_bound(problem, n_uavs, min(ladder, default=top), F2_SHARE * time_limit, ng_size=ng_size,
+                         pool=pool)  # fmt: skip
+        low, f2_cert, unchecked = f2.value, f2.certificate, f2.unchecked + f2.rejected
+        start = None if f2_cert is None else np.asarray(f2_cert.pi) / unit
+    else:
+        low = lowest
+    # T within SAME of the top add no corner worth its share of the time
+    ladder = sorted({t for t in ladder if low < t < top * (1 - SAME)} | {top})
+    found = []  # by rising T
+    for k, t in enumerate(ladder):
         deadline = time.perf_counter() + (t0 + time_limit - time.perf_counter()) / (len(ladder) - k)
         cert, _ = certify_at(problem, n_uavs, Fraction(t), pool, unit, BOUND_RESOLUTION, deadline, ng_size,
-                             exact=True, f1=True)  # fmt: skip
-        if cert is None:
+                             start, exact=True, f1=True)  # fmt: skip
+        if cert is not None:
+            found.append(cert)
+            start = np.asarray(cert.pi) / unit
+    seconds, kept, best = time.perf_counter() - t0, [], -np.inf
+    for cert in reversed(found):  # monotone, F(T) = max over T' >= T: only a rise adds a corner to check
+        if cert.f1_value <= best:
             continue
         if judge(problem, cert)[0] == "accepted":
-            found.append(cert)
+            kept.append(cert)
+            best = cert.f1_value
         else:
             unchecked += 1
-    found.sort(key=lambda c: Fraction(c.bound))
+    kept.reverse()
     # f1 <= N_v f2: F >= N_v T shows that no solution has f2 <= T, a bound on f2 instead
-    low = max([low] + [c.value for c in found if Fraction(c.f1) >= n_uavs * Fraction(c.bound)])
-    found = [c for c in found if c.value > low]
-    steps, best = [], -np.inf
-    for cert in reversed(found):  # monotone: F(T) = max over T' >= T
-        best = max(best, cert.f1_value)
-        steps.append((cert.value, best))
-    return BoundSet(steps[::-1], low, found, unchecked, time.perf_counter() - t0)
+    for cert in kept:
+        if Fraction(cert.f1) >= n_uavs * Fraction(cert.bound) and cert.value > low:
+            low, f2_cert = cert.value, cert
+    kept = [c for c in kept if c.value > low]
+    steps = [(c.value, c.f1_value) for c in kept]
+    beyond = kept[-1].f1_value if kept and kept[-1].value == top else None
+    return BoundSet(steps, low, kept, unchecked, seconds, f2_cert, time.perf_counter() - t0 - seconds, beyond)
 
 
 def hypervolume(points: np.ndarray, reference: np.ndarray) -> float:

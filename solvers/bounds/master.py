@@ -434,13 +434,15 @@ def lower_bound(
     refine: int = 4,
     tolerance: float = 1e-4,
     ng_size: int = NG_SIZE,
+    pool: _Pool | None = None,
 ) -> BoundResult:
     """The largest T that this relaxation certifies (f2 > T for every solution) within `time_limit`,
     by bisection between the round-trip bound and `upper` (a solution's f2: nothing above it can be
     certified): first with `resolution` resource units per T to within 0.1 %, then with exact lengths
     and `refine` times as many units near the T found (they relax the route length less, so they
     certify more). Within 0.2 % of `upper` after either, T = upper (1 - PROOF_GAP) is tried: certified, it
-    proves `upper` optimal (`BoundResult.proves`)."""
+    proves `upper` optimal (`BoundResult.proves`). `pool`: the columns and cuts to start from and add to
+    (valid at every T; a fresh one by default)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     rt = problem.round_trip
@@ -449,7 +451,7 @@ def lower_bound(
         return result
     cap = problem.max_route_length
     top = upper if upper is not None else (cap if cap is not None else _one_route(problem))
-    pool, unit = _Pool(problem), _unit(problem)
+    pool, unit = pool if pool is not None else _Pool(problem), _unit(problem)
     found: list[Certificate] = []  # by rising T
 
     def attempt(t: Fraction, units: int, exact: bool, tighten: bool) -> bool | None:
