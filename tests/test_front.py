@@ -123,6 +123,7 @@ def test_forged_f1_claims_are_refused():
     bounds = bound_set(problem, 3, [t], top_bound(problem, [r for *_, r in exact]), 60)
     cert = next(c for c in bounds.certificates if c.value == pytest.approx(t))
     assert judge(problem, cert)[0] == "accepted"
+    assert judge(problem, cert, max_labels=1)[0] == "beyond"  # past its label budget: refused
     optimum = Fraction(least_f1(exact, t))
     for forged in (optimum, optimum * Fraction(1001, 1000), Fraction(cert.f1) + optimum):
         kind, reason = judge(problem, replace(cert, f1=str(forged)))

@@ -200,12 +200,12 @@ def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
     return np.where(np.isfinite(out), out, INF).astype(np.int64)
 
 
-def judge(problem: Problem, cert: Certificate) -> tuple[str, str]:
+def judge(problem: Problem, cert: Certificate, max_labels: int = checker.MAX_LABELS) -> tuple[str, str]:
     """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem, as
-    (kind, reason): "accepted", "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more labels
-    than it may create)."""
+    (kind, reason): "accepted", "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more than
+    `max_labels` labels)."""
     try:
-        verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"))
+        verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"), max_labels=max_labels)
     except InputError as e:
         return "beyond", str(e)
     return ("accepted", "") if verdict.proved else ("wrong", verdict.reason)

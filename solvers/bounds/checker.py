@@ -257,9 +257,11 @@ def matrix_digest(matrix) -> str:
     return hashlib.sha256(np.ascontiguousarray(matrix, dtype="<f8").tobytes()).hexdigest()
 
 
-def verify(problem, claim: Claim, source="certificate", n_uavs: int | None = None) -> Verdict:
+def verify(
+    problem, claim: Claim, source="certificate", n_uavs: int | None = None, max_labels: int = MAX_LABELS
+) -> Verdict:
     """Judge the claim on this problem. InputError when it does not fit the problem (another matrix,
-    fleet or task count) or is beyond this checker; a Verdict otherwise."""
+    fleet or task count) or is beyond this checker (more than `max_labels` labels); a Verdict otherwise."""
     if n_uavs is not None and claim.n_uavs != n_uavs:
         raise InputError(source, "n_uavs", f"the certificate is for N_v = {claim.n_uavs}, not {n_uavs}")
     if getattr(problem, "dynamic", False):
@@ -287,7 +289,7 @@ def verify(problem, claim: Claim, source="certificate", n_uavs: int | None = Non
     duals = sum(claim.pi) + sum(cut.dual for cut in claim.cuts)
     target = claim.target * claim.unit - duals  # claim: N_v min > target
     cutoff = math.floor(target / claim.n_uavs)  # a route of reduced cost <= cutoff refutes the claim
-    best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source, claim.cuts)
+    best, witness = least_reduced_cost(d, claim.pi, hoods, cutoff, source, claim.cuts, max_labels)
     kind = "ng-routes" if claim.ng else "q-routes"
     what = "N_v T" if claim.f1 is None else "F"
     if best <= cutoff:
@@ -371,10 +373,12 @@ def _completion_bounds(d: _Floored, pi):
     return b1, s1, b2
 
 
-def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate", cuts=()):
+def least_reduced_cost(
+    d: _Floored, pi, hoods, cutoff=None, source="certificate", cuts=(), max_labels: int = MAX_LABELS
+):
     """(the least reduced cost c_r - sum pi a_r - sum sigma alpha_r over the relaxed routes and the idle
     route, exact when it is <= `cutoff` (None: always), else some value > `cutoff`; the cheapest route
-    found as task positions, None for the idle route). Raises InputError past MAX_LABELS labels."""
+    found as task positions, None for the idle route). Raises InputError past `max_labels` labels."""
     m, units = d.m, d.units
     tables = _completion_bounds(d, pi)
     hood = [0] * m  # N_j as a bit mask of task positions
@@ -450,8 +454,8 @@ def least_reduced_cost(d: _Floored, pi, hoods, cutoff=None, source="certificate"
             if hopeless(k, j, u2, v2) or _dominated(kept[k], memory2 | 1 << j, v2):
                 continue  # the same two rules, applied early
             created += 1
-            if created > MAX_LABELS:
-                raise InputError(source, "", f"too big for the checker: more than {MAX_LABELS} labels")
+            if created > max_labels:
+                raise InputError(source, "", f"too big for the checker: more than {max_labels} labels")
             heapq.heappush(heap, (u2, created, v2, k, memory2, j, counters2, label))
     route = []
     while best_route is not None:

@@ -36,6 +36,8 @@ from .master import _Pool, _unit, certify_at, lower_bound
 
 BOUND_RESOLUTION = 4000  # resource units per T for the bound set's certificates (as `lower_bound`'s)
 SAME = 1e-6  # relative: ladder T this close below the top are left to the top's certificate
+CHECK_SHARE = 0.3  # of a bound set's time: the independent checker on its steps, after the search
+CHECK_LABELS = 1_000_000  # the most labels a step's check may take (a minute of the plain-Python checker)
 F2_SHARE = 0.2  # of a bound set's time: the min-max bound below its ladder (`lowest`), when none is given
 
 
@@ -138,9 +140,10 @@ def bound_set(
     """Certified F(T) on the `ladder` and at `top` (`top_bound`: the T past which f2 changes nothing; the
     ladder's T above it are dropped), from the lowest T up, each an equal share of the time left: the
     pool of routes is shared (a lower T's routes all fit the next), and each T's column generation is
-    smoothed towards the duals of the T below it. After the search, from the top down, each certificate
-    that raises the monotone staircase is kept once the independent checker accepts it (after the time
-    limit: `check_seconds`). `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
+    smoothed towards the duals of the T below it, until (1 - CHECK_SHARE) of the time. Then each certificate
+    that raises the monotone staircase (from the top down) is kept once the independent checker accepts
+    it, from the lowest T up (within CHECK_LABELS labels each, until the time is up: the rest are left out,
+    as unchecked). `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
     within F2_SHARE of the time, on the same pool (the round-trip bound if it certifies nothing higher).
     Ladder T at or below it are dropped."""
     t0 = time.perf_counter()
@@ -154,31 +157,32 @@ def bound_set(
         low = lowest
     # T within SAME of the top add no corner worth its share of the time
     ladder = sorted({t for t in ladder if low < t < top * (1 - SAME)} | {top})
-    found = []  # by rising T
+    found, search_end, check_end = [], t0 + (1 - CHECK_SHARE) * time_limit, t0 + time_limit  # by rising T
     for k, t in enumerate(ladder):
-        deadline = time.perf_counter() + (t0 + time_limit - time.perf_counter()) / (len(ladder) - k)
+        deadline = time.perf_counter() + (search_end - time.perf_counter()) / (len(ladder) - k)
         cert, _ = certify_at(problem, n_uavs, Fraction(t), pool, unit, BOUND_RESOLUTION, deadline, ng_size,
                              start, exact=True, f1=True)  # fmt: skip
         if cert is not None:
             found.append(cert)
             start = np.asarray(cert.pi) / unit
-    seconds, kept, best = time.perf_counter() - t0, [], -np.inf
-    for cert in reversed(found):  # monotone, F(T) = max over T' >= T: only a rise adds a corner to check
-        if cert.f1_value <= best:
-            continue
-        if judge(problem, cert)[0] == "accepted":
-            kept.append(cert)
+    seconds, rising, best = time.perf_counter() - t0, [], -np.inf
+    for cert in reversed(found):  # F(T) = max over T' >= T is monotone: only a rise adds a corner
+        if cert.f1_value > best:
+            rising.append(cert)
             best = cert.f1_value
-        else:
+    kept = []  # checked from the lowest T up: short routes, the quickest checks, the corners near the knee
+    for cert in reversed(rising):
+        if time.perf_counter() < check_end and judge(problem, cert, CHECK_LABELS)[0] == "accepted":
+            kept.append(cert)
+        else:  # rejected, beyond CHECK_LABELS or out of time: left out (fewer corners, still valid ones)
             unchecked += 1
-    kept.reverse()
     # f1 <= N_v f2: F >= N_v T shows that no solution has f2 <= T, a bound on f2 instead
     for cert in kept:
         if Fraction(cert.f1) >= n_uavs * Fraction(cert.bound) and cert.value > low:
             low, f2_cert = cert.value, cert
     kept = [c for c in kept if c.value > low]
-    steps = [(c.value, c.f1_value) for c in kept]
-    beyond = kept[-1].f1_value if kept and kept[-1].value == top else None
+    steps = [(c.value, c.f1_value) for c in kept]  # a part of a monotone staircase: monotone
+    beyond = steps[-1][1] if steps and steps[-1][0] == top else None
     return BoundSet(steps, low, kept, unchecked, seconds, f2_cert, time.perf_counter() - t0 - seconds, beyond)
 
 
