@@ -398,7 +398,8 @@ def cmd_front(args) -> int:
            "f2_lower": None if bounds is None else bounds.lowest, "hv_gap": gap, "seconds": seconds,
            "f1_beyond": None if bounds is None else bounds.beyond,
            "bound_seconds": None if bounds is None else bounds.seconds,
-           "check_seconds": None if bounds is None else bounds.check_seconds}  # fmt: skip
+           "check_seconds": None if bounds is None else bounds.check_seconds,
+           "unchecked": None if bounds is None else bounds.unchecked}  # fmt: skip
     if args.json:
         print(json.dumps(out))
         return 0
@@ -411,8 +412,8 @@ def cmd_front(args) -> int:
         print(f"  {f1:14.4f} {f2:14.4f}")
     if bounds is not None:
         print(f"bound set ({len(steps)} certificates accepted by the independent checker, found in "
-              f"{bounds.seconds:.1f} s, checked in {bounds.check_seconds:.1f} s; no solution has "
-              f"f2 <= {bounds.lowest:.4f} m):")  # fmt: skip
+              f"{bounds.seconds:.1f} s, checked in {bounds.check_seconds:.1f} s, {bounds.unchecked} left "
+              f"out unchecked; no solution has f2 <= {bounds.lowest:.4f} m):")  # fmt: skip
         for t, f in steps:
             print(f"  f2 <= {t:.4f} m  =>  f1 > {f:.4f} m")
         past = steps[-1][0] if steps else bounds.lowest
