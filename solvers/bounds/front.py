@@ -140,14 +140,12 @@ def bound_set(
     """Certified F(T) on the `ladder` and at `top` (`top_bound`: the T past which f2 changes nothing; the
     ladder's T above it are dropped), from the lowest T up, each an equal share of the time left: the
     pool of routes is shared (a lower T's routes all fit the next), and each T's column generation is
-    smoothed towards the duals of the T below it, until (1 - CHECK_SHARE) of the time. Then each certificate
-    that raises the monotone staircase (from the top down) is kept once the independent checker accepts
-    it, from the lowest T up (within CHECK_LABELS labels each, until the time is up: the rest are left out,
-    as unchecked). `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
+    smoothed towards the duals of the T below it, until (1 - CHECK_SHARE) of the time; the rest is the
+    independent checker's (`_checked_staircase`): only the certificates it accepts are kept. `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
     within F2_SHARE of the time, on the same pool (the round-trip bound if it certifies nothing higher).
     Ladder T at or below it are dropped."""
     t0 = time.perf_counter()
-    pool, unit, found, unchecked, f2_cert, start = _Pool(problem), _unit(problem), [], 0, None, None
+    pool, unit, unchecked, f2_cert, start = _Pool(problem), _unit(problem), 0, None, None
     if lowest is None:
         f2 = lower_bound(problem, n_uavs, min(ladder, default=top), F2_SHARE * time_limit, ng_size=ng_size,
                          pool=pool)  # fmt: skip
@@ -165,25 +163,33 @@ def bound_set(
         if cert is not None:
             found.append(cert)
             start = np.asarray(cert.pi) / unit
-    seconds, rising, best = time.perf_counter() - t0, [], -np.inf
-    for cert in reversed(found):  # F(T) = max over T' >= T is monotone: only a rise adds a corner
-        if cert.f1_value > best:
-            rising.append(cert)
-            best = cert.f1_value
-    kept = []  # checked from the lowest T up: short routes, the quickest checks, the corners near the knee
-    for cert in reversed(rising):
-        if time.perf_counter() < check_end and judge(problem, cert, CHECK_LABELS)[0] == "accepted":
-            kept.append(cert)
-        else:  # rejected, beyond CHECK_LABELS or out of time: left out (fewer corners, still valid ones)
-            unchecked += 1
+    seconds = time.perf_counter() - t0
+    kept, left_out = _checked_staircase(problem, found, check_end)
+    unchecked += left_out
     # f1 <= N_v f2: F >= N_v T shows that no solution has f2 <= T, a bound on f2 instead
     for cert in kept:
         if Fraction(cert.f1) >= n_uavs * Fraction(cert.bound) and cert.value > low:
             low, f2_cert = cert.value, cert
     kept = [c for c in kept if c.value > low]
-    steps = [(c.value, c.f1_value) for c in kept]  # a part of a monotone staircase: monotone
+    steps = [(c.value, c.f1_value) for c in kept]
     beyond = steps[-1][1] if steps and steps[-1][0] == top else None
     return BoundSet(steps, low, kept, unchecked, seconds, f2_cert, time.perf_counter() - t0 - seconds, beyond)
+
+
+def _checked_staircase(problem: Problem, found: list[Certificate], check_end: float):
+    """The certificates (by rising T) that raise the monotone staircase F(T) = max over T' >= T (only a rise
+    adds a corner) and that the independent checker accepts, checked from the lowest T up (short routes,
+    the quickest checks; the corners near the archive's knee) within CHECK_LABELS labels each until
+    `check_end`; and how many were left out (refused, beyond the labels, or out of time: fewer corners,
+    each still valid). A part of a monotone staircase is monotone."""
+    rising, best = [], -np.inf
+    for cert in reversed(found):
+        if cert.f1_value > best:
+            rising.append(cert)
+            best = cert.f1_value
+    kept = [c for c in reversed(rising) if time.perf_counter() < check_end
+            and judge(problem, c, CHECK_LABELS)[0] == "accepted"]  # fmt: skip
+    return kept, len(rising) - len(kept)
 
 
 def hypervolume(points: np.ndarray, reference: np.ndarray) -> float:
