@@ -141,9 +141,9 @@ def bound_set(
     ladder's T above it are dropped), from the lowest T up, each an equal share of the time left: the
     pool of routes is shared (a lower T's routes all fit the next), and each T's column generation is
     smoothed towards the duals of the T below it, until (1 - CHECK_SHARE) of the time; the rest is the
-    independent checker's (`_checked_staircase`): only the certificates it accepts are kept. `lowest`: a certified bound on f2; by default `lower_bound`'s below the ladder,
-    within F2_SHARE of the time, on the same pool (the round-trip bound if it certifies nothing higher).
-    Ladder T at or below it are dropped."""
+    independent checker's (`_checked_staircase`): only the certificates it accepts are kept. `lowest`: a
+    certified bound on f2; by default `lower_bound`'s below the ladder, within F2_SHARE of the time, on the
+    same pool (the round-trip bound if it certifies nothing higher). Ladder T at or below it are dropped."""
     t0 = time.perf_counter()
     pool, unit, unchecked, f2_cert, start = _Pool(problem), _unit(problem), 0, None, None
     if lowest is None:
