@@ -200,10 +200,10 @@ def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
     return np.where(np.isfinite(out), out, INF).astype(np.int64)
 
 
-def judge(problem: Problem, cert: Certificate, max_labels: int = checker.MAX_LABELS) -> tuple[str, str]:
+def judge(problem: Problem, cert: Certificate, max_labels: int | None = None) -> tuple[str, str]:
     """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem, as
     (kind, reason): "accepted", "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more than
-    `max_labels` labels)."""
+    `max_labels` labels, default the checker's MAX_LABELS)."""
     try:
         verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"), max_labels=max_labels)
     except InputError as e:

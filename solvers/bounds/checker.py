@@ -258,10 +258,11 @@ def matrix_digest(matrix) -> str:
 
 
 def verify(
-    problem, claim: Claim, source="certificate", n_uavs: int | None = None, max_labels: int = MAX_LABELS
+    problem, claim: Claim, source="certificate", n_uavs: int | None = None, max_labels: int | None = None
 ) -> Verdict:
     """Judge the claim on this problem. InputError when it does not fit the problem (another matrix,
-    fleet or task count) or is beyond this checker (more than `max_labels` labels); a Verdict otherwise."""
+    fleet or task count) or is beyond this checker (more than `max_labels` labels, default MAX_LABELS); a
+    Verdict otherwise."""
     if n_uavs is not None and claim.n_uavs != n_uavs:
         raise InputError(source, "n_uavs", f"the certificate is for N_v = {claim.n_uavs}, not {n_uavs}")
     if getattr(problem, "dynamic", False):
@@ -374,12 +375,13 @@ def _completion_bounds(d: _Floored, pi):
 
 
 def least_reduced_cost(
-    d: _Floored, pi, hoods, cutoff=None, source="certificate", cuts=(), max_labels: int = MAX_LABELS
+    d: _Floored, pi, hoods, cutoff=None, source="certificate", cuts=(), max_labels: int | None = None
 ):
     """(the least reduced cost c_r - sum pi a_r - sum sigma alpha_r over the relaxed routes and the idle
     route, exact when it is <= `cutoff` (None: always), else some value > `cutoff`; the cheapest route
-    found as task positions, None for the idle route). Raises InputError past `max_labels` labels."""
-    m, units = d.m, d.units
+    found as task positions, None for the idle route). Raises InputError past `max_labels` labels (None:
+    MAX_LABELS)."""
+    m, units, max_labels = d.m, d.units, MAX_LABELS if max_labels is None else max_labels
     tables = _completion_bounds(d, pi)
     hood = [0] * m  # N_j as a bit mask of task positions
     for j, row in enumerate(hoods):
