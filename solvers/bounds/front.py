@@ -147,8 +147,10 @@ def bound_set(
     t0 = time.perf_counter()
     pool, unit, unchecked, f2_cert, start = _Pool(problem), _unit(problem), 0, None, None
     if lowest is None:
-        f2 = lower_bound(problem, n_uavs, min(ladder, default=top), F2_SHARE * time_limit, ng_size=ng_size,
-                         pool=pool)  # fmt: skip
+        share = F2_SHARE * time_limit  # its search and its checks split as the bound set's
+        f2 = lower_bound(problem, n_uavs, min(ladder, default=top), (1 - CHECK_SHARE) * share,
+                         ng_size=ng_size, pool=pool, max_labels=CHECK_LABELS,
+                         check_time=CHECK_SHARE * share)  # fmt: skip
         low, f2_cert, unchecked = f2.value, f2.certificate, f2.unchecked + f2.rejected
         start = None if f2_cert is None else np.asarray(f2_cert.pi) / unit
     else:

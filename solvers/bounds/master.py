@@ -435,6 +435,8 @@ def lower_bound(
     tolerance: float = 1e-4,
     ng_size: int = NG_SIZE,
     pool: _Pool | None = None,
+    max_labels: int | None = None,
+    check_time: float | None = None,
 ) -> BoundResult:
     """The largest T that this relaxation certifies (f2 > T for every solution) within `time_limit`,
     by bisection between the round-trip bound and `upper` (a solution's f2: nothing above it can be
@@ -442,7 +444,8 @@ def lower_bound(
     and `refine` times as many units near the T found (they relax the route length less, so they
     certify more). Within 0.2 % of `upper` after either, T = upper (1 - PROOF_GAP) is tried: certified, it
     proves `upper` optimal (`BoundResult.proves`). `pool`: the columns and cuts to start from and add to
-    (valid at every T; a fresh one by default)."""
+    (valid at every T; a fresh one by default); `max_labels`, `check_time`: the checker's label limit per
+    certificate and the seconds after which no further certificate is checked (None: its own, none)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     rt = problem.round_trip
@@ -494,16 +497,19 @@ def lower_bound(
         bisect(low, min(top, hi + 0.01 * low), resolution * refine, tolerance, True)
         prove()
     result.seconds = time.perf_counter() - t0
-    _keep_checked(problem, found, result)
+    _keep_checked(problem, found, result, max_labels, check_time)
     return result
 
 
-def _keep_checked(problem: Problem, found: list[Certificate], result: BoundResult) -> None:
+def _keep_checked(problem, found: list[Certificate], result: BoundResult, max_labels, check_time) -> None:
     """The highest certificate that the independent checker accepts becomes the result; none is trusted
-    on the fast pricing's word alone."""
+    on the fast pricing's word alone. Past `check_time` seconds the rest count as unchecked."""
     t0 = time.perf_counter()
     for cert in sorted(found, key=lambda c: Fraction(c.bound), reverse=True):
-        kind, _ = judge(problem, cert)
+        if check_time is not None and time.perf_counter() - t0 >= check_time:
+            result.unchecked += 1
+            continue
+        kind, _ = judge(problem, cert, max_labels)
         if kind == "accepted":
             result.certificate, result.value = cert, cert.value
             break
