@@ -45,12 +45,13 @@ def cut_coefficient(walk, tasks, memory) -> int:
 
 
 def least_reduced_cost(
-    problem, unit, delta, bound, pi, ng=(), by_length=False, max_routes=20_000, cuts=()
-) -> int:
+    problem, unit, delta, bound, pi, ng=(), by_length=False, max_routes=20_000, cuts=(), removed=frozenset()
+) -> int | float:
     """min over relaxed routes and the idle route of c_r - sum pi a_r - sum sigma alpha_r (pi in
     problem.tasks order; ng as in a certificate, () = q-routes; cuts as (tasks, memory, sigma)), within R
     resource units, or (`by_length`) within floor(T' unit) of floored cost (the branch-and-price's exact
-    lengths). Raises TooMany past `max_routes` walks."""
+    lengths), flying no arc in `removed` (pairs of task positions, -1 as the start or the end; inf when no
+    route is left). Raises TooMany past `max_routes` walks."""
     cost, res, R = floored(problem, unit, Fraction(delta), Fraction(bound))
     if by_length:
         cap = problem.max_route_length
@@ -59,11 +60,13 @@ def least_reduced_cost(
     tasks, s, e = problem.tasks, problem.start, problem.end
     m = len(tasks)
     hoods = [set(row) for row in ng] if ng else [{j} for j in range(m)]
-    best = cost(s, e)
+    best = cost(s, e) if (-1, -1) not in removed else math.inf
     count = 0
     cut_sets = [(set(c), set(mem), sigma) for c, mem, sigma in cuts]
     stack = [
-        (j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1, (j, None)) for j in range(m)
+        (j, res(s, tasks[j]), cost(s, tasks[j]) - pi[j], frozenset({j}), -1, (j, None))
+        for j in range(m)
+        if (-1, j) not in removed
     ]
     while stack:
         j, u, v, memory, pred, walk = stack.pop()
@@ -72,7 +75,8 @@ def least_reduced_cost(
         count += 1
         if count > max_routes:
             raise TooMany
-        if u + res(tasks[j], e) <= R and v + cost(tasks[j], e) < best:  # penalties are >= 0
+        closes = (j, -1) not in removed and u + res(tasks[j], e) <= R
+        if closes and v + cost(tasks[j], e) < best:  # penalties are >= 0
             visits, link = [], walk  # the walk, from its linked list (last task first)
             while link is not None:
                 visits.append(link[0])
@@ -81,7 +85,7 @@ def least_reduced_cost(
             penalty = sum(-sigma * cut_coefficient(visits, c, mem) for c, mem, sigma in cut_sets)
             best = min(best, v + cost(tasks[j], e) + penalty)
         for k in range(m):
-            if k == j or k == pred or k in memory or u + res(tasks[j], tasks[k]) > R:
+            if k == j or k == pred or k in memory or u + res(tasks[j], tasks[k]) > R or (j, k) in removed:
                 continue
             stack.append(
                 (

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..highs import new_highs
 from ..problem import Problem, Route
-from .master import NG_SIZE, _Master, _Pool, _unit, column_generation, integer_data
+from .master import NG_SIZE, _Master, _Pool, _unit, certificate_of, column_generation, integer_data
 from .pricing import ng_neighbourhoods
 
 GAP = 1e-6  # relative: proven when no solution has f2 <= U (1 - GAP); the ILP solvers' default gap
@@ -57,6 +57,7 @@ class _Search:
     routes: list[Route] | None  # a solution with f2 <= T, if one was found
     complete: bool  # every node was resolved: without routes, no solution has f2 <= T
     nodes: int
+    tree: list[dict] | None = None  # complete without routes: the proof tree (TreeCertificate's nodes)
 
 
 def prove(
@@ -132,13 +133,22 @@ def _search(
         return _Search(None, False, 0)
     m = len(root.cs)
     ng = ng_neighbourhoods(root.cost, ng_size) if ng_size > 1 else None
-    stack = [(np.zeros((m + 1, m + 1), dtype=bool), None)]  # (removed arcs, the parent's duals)
+    stack = [(np.zeros((m + 1, m + 1), dtype=bool), None, 0)]  # (removed arcs, the parent's duals, node)
     nodes, complete, best = 0, True, incumbent
+    tree: list[dict | None] = [None]  # the proof tree's nodes (decision only), children after parents
+
+    def new() -> int:
+        tree.append(None)
+        return len(tree) - 1
+
+    def arc(i, j) -> list:
+        return ["start" if i == m else int(i), "end" if j == m else int(j)]
+
     sum_of = lambda routes: problem.objectives(routes)[0]  # noqa: E731
     while stack:
         if time.perf_counter() >= deadline:
             return _Search(best if minimise_f1 else None, False, nodes)
-        removed, center = stack.pop()
+        removed, center, at = stack.pop()
         master = _Master(root.without(removed), unit, n_uavs, (n_uavs + 1) * float(bound), partition=True)
         master.add_pool(pool, exact=True)
         if minimise_f1:  # the node's least f1 needs its LP optimum: converge unless L(pi) prunes it
@@ -152,8 +162,9 @@ def _search(
             if out.outcome == "cannot" and master.values()[0].max() > EPS:
                 out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
         nodes += 1
-        if out.outcome == "certified":
-            continue  # pruned: L(pi) > N_v T (or the incumbent's f1), exactly
+        if out.outcome == "certified":  # pruned: L(pi) > N_v T (or the incumbent's f1), exactly
+            tree[at] = certificate_of(problem, n_uavs, bound, out, root, True).leaf()
+            continue
         if out.outcome == "timeout":
             return _Search(best if minimise_f1 else None, False, nodes)
         slack, values = master.values()
@@ -175,9 +186,10 @@ def _search(
             i, j = np.unravel_index(np.argmax(fractional), flow.shape)
             drop, keep = removed.copy(), _keep(removed, i, j, m)
             drop[i, j] = True
-            stack += (
-                [(drop, out.pi), (keep, out.pi)] if flow[i, j] >= 0.5 else [(keep, out.pi), (drop, out.pi)]
-            )
+            without, with_ = new(), new()
+            tree[at] = {"arc": arc(i, j), "without": without, "with": with_}
+            children = [(drop, out.pi, without), (keep, out.pi, with_)]
+            stack += children if flow[i, j] >= 0.5 else children[::-1]
             continue
         if slack.max() > EPS:  # an uncovered task at converged duals that did not certify: leave it open
             complete = False
@@ -200,8 +212,13 @@ def _search(
             for a, b in zip(path[0][:k], path[1][:k]):
                 child = _keep(child, a, b, m)
             child[path[0][k], path[1][k]] = True
-            stack.append((child, out.pi))
-    return _Search(best if minimise_f1 else None, complete, nodes)
+            without, with_ = new(), new()
+            tree[at] = {"arc": arc(path[0][k], path[1][k]), "without": without, "with": with_}
+            stack.append((child, out.pi, without))
+            at = with_
+        tree[at] = {"route": [int(t) for t in too_long[0]]}  # flown whole on this branch: longer than T
+    proof = tree if complete and not minimise_f1 else None
+    return _Search(best if minimise_f1 else None, complete, nodes, proof)
 
 
 def _arcs(route: tuple[int, ...], m: int) -> tuple[np.ndarray, np.ndarray]:

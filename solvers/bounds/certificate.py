@@ -73,12 +73,49 @@ class Certificate:
         Path(path).write_text(json.dumps(self.fields()) + "\n")
 
     @classmethod
-    def load(cls, path: str | Path) -> Certificate:
-        """Read and validate (the checker's own reader: InputError naming the field)."""
+    def load(cls, path: str | Path) -> Certificate | TreeCertificate:
+        """Read and validate (the checker's own reader: InputError naming the field); a proof tree's file
+        gives a TreeCertificate."""
         c = checker.read(path)
+        if isinstance(c, checker.Tree):
+            raw = json.loads(Path(path).read_text())
+            f1 = "" if c.f1 is None else str(c.f1)
+            return TreeCertificate(c.n_uavs, str(c.bound), raw["unit"], c.matrix, tuple(raw["tree"]),
+                                   raw.get("instance", ""), raw.get("model", ""), f1)  # fmt: skip
         cuts = tuple((cut.tasks, cut.memory, cut.dual) for cut in c.cuts)
         return cls(c.n_uavs, str(c.bound), c.unit, str(c.delta), c.pi, c.matrix, c.instance, c.model, c.ng,
                    c.grain, cuts, "" if c.f1 is None else str(c.f1))  # fmt: skip
+
+    def leaf(self) -> dict:
+        """Its Lagrangian fields (duals, resource, neighbourhoods, cuts) as a leaf of a proof tree."""
+        return {k: v for k, v in self.fields().items() if k in checker.LEAF}
+
+
+@dataclass(frozen=True)
+class TreeCertificate:
+    """A proof tree (branch-and-price's): every solution has f2 > T because every one follows a path of
+    arc branches to a leaf that excludes it (`solvers.bounds.checker`'s `Tree`). `tree` holds the nodes as
+    JSON objects: {"arc": [tail, head], "without": k, "with": k}, {"route": [...]} or a Certificate's
+    `leaf()` fields."""
+
+    n_uavs: int
+    bound: str
+    unit: int
+    matrix: str
+    tree: tuple[dict, ...]
+    instance: str = ""
+    model: str = ""
+    f1: str = ""
+
+    value = Certificate.value
+    f1_value = Certificate.f1_value
+    save = Certificate.save
+
+    def fields(self) -> dict:
+        out = {**asdict(self), "tree": list(self.tree)}
+        if not self.f1:
+            del out["f1"]
+        return out
 
 
 def matrix_hash(problem: Problem) -> str:

@@ -87,8 +87,13 @@ MAX_HOOD = 16  # tasks in one ng neighbourhood
 MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
 INF = 2**62  # "no walk" in the completion tables
 
+MAX_NODES = 100_000  # of a proof tree
+START = END = -1  # in an arc: the start depot as its tail, the end depot as its head
+
 REQUIRED = ("n_uavs", "bound", "unit", "delta", "pi", "matrix")
 OPTIONAL = ("instance", "model", "ng", "grain", "cuts", "f1")
+LEAF = ("pi", "delta", "ng", "grain", "cuts")  # a Lagrangian leaf's own fields in a proof tree
+TREE = tuple(k for k in REQUIRED + OPTIONAL if k not in LEAF) + ("tree",)
 CUT_FIELDS = ("tasks", "memory", "dual")
 _FRACTION = re.compile(r"(\d{1,60})(?:/(\d{1,60}))?")
 
@@ -127,6 +132,36 @@ class Cut:
 
 
 @dataclass(frozen=True)
+class Branch:
+    """A node of a proof tree that splits its solutions on the arc (tail, head): node `without` holds
+    those that do not fly it, node `with_` those that do."""
+
+    arc: tuple[int, int]
+    without: int
+    with_: int
+
+
+@dataclass(frozen=True)
+class Long:
+    """A leaf of a proof tree closed by a route (task positions) whose every arc is flown on its branch,
+    so that each of its solutions flies it, and which is longer than T'."""
+
+    route: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Tree:
+    """A proof tree: `nodes[0]` is the root; a leaf is a Claim (its L(pi, sigma) over the relaxed routes
+    that avoid the arcs its branch removes) or a Long route."""
+
+    n_uavs: int
+    bound: Fraction
+    matrix: str
+    nodes: tuple[Claim | Branch | Long, ...]
+    f1: Fraction | None = None
+
+
+@dataclass(frozen=True)
 class Verdict:
     proved: bool
     reason: str  # what was shown, or what failed
@@ -146,7 +181,7 @@ def read(path: str | Path) -> Claim:
     return parse(raw, path)
 
 
-def parse(raw, source) -> Claim:
+def parse(raw, source) -> Claim | Tree:
     """Validate the fields of a certificate (a JSON object): types, ranges, sizes."""
 
     def bad(field, reason):
@@ -154,6 +189,8 @@ def parse(raw, source) -> Claim:
 
     if not isinstance(raw, dict):
         raise bad("", f"not a bound certificate: a JSON object is needed, got {type(raw).__name__}")
+    if "tree" in raw:
+        return _tree(raw, source)
     for key in raw:
         if key not in REQUIRED + OPTIONAL:
             raise bad(key, f"unknown field (fields: {', '.join(REQUIRED + OPTIONAL)})")
@@ -196,6 +233,67 @@ def parse(raw, source) -> Claim:
     f1 = None if raw.get("f1", "") == "" else _fraction(raw["f1"], "f1", source)
     return Claim(n_uavs, bound, unit, delta, pi, matrix, tuple(ng), raw.get("instance", ""),
                  raw.get("model", ""), grain, cuts, f1)  # fmt: skip
+
+
+def _tree(raw: dict, source) -> Tree:
+    """A proof tree's fields: the claim's (no duals of its own) and `tree`, a list of nodes, each one of
+    {"arc": [tail, head], "without": node, "with": node} (tail a task position or "start", head a task
+    position or "end"; children after their parent, each node but the root a child of exactly one),
+    {"route": [task positions]}, or a Lagrangian leaf {"pi", "delta" and optionally "ng", "grain",
+    "cuts"}, read as a certificate with the claim's fields."""
+    for key in raw:
+        if key not in TREE:
+            raise InputError(source, key, f"not a field of a proof tree (fields: {', '.join(TREE)}; duals "
+                             "go in its leaves)")  # fmt: skip
+    for key in ("n_uavs", "bound", "unit", "matrix"):
+        if key not in raw:
+            raise InputError(source, key, "missing")
+    nodes = raw["tree"]
+    if not isinstance(nodes, list) or not 1 <= len(nodes) <= MAX_NODES:
+        raise InputError(source, "tree", f"a list of 1 to {MAX_NODES} nodes is needed")
+    claim = {k: v for k, v in raw.items() if k != "tree"}
+    parents, out = [0] * len(nodes), []
+    for k, node in enumerate(nodes):
+        field = f"tree[{k}]"
+        if not isinstance(node, dict):
+            raise InputError(source, field, "a node (a JSON object) is needed")
+        if "arc" in node:
+            if sorted(node) != ["arc", "with", "without"]:
+                raise InputError(source, field, "a branch has the fields arc, without, with")
+            arc = node["arc"]
+            if not isinstance(arc, list) or len(arc) != 2:
+                raise InputError(source, f"{field}.arc", "[tail, head] is needed")
+            tail = START if arc[0] == "start" else _integer(arc[0], f"{field}.arc", source, 0, MAX_TASKS)
+            head = END if arc[1] == "end" else _integer(arc[1], f"{field}.arc", source, 0, MAX_TASKS)
+            if tail == head != START:
+                raise InputError(source, f"{field}.arc", "a task to itself is no arc")
+            children = [_integer(node[key], f"{field}.{key}", source, k + 1, len(nodes) - 1)
+                        for key in ("without", "with")]  # fmt: skip
+            for child in children:
+                parents[child] += 1
+            out.append(Branch((tail, head), *children))
+        elif "route" in node:
+            route = node["route"]
+            if sorted(node) != ["route"] or not isinstance(route, list):
+                raise InputError(
+                    source, field, "a route leaf has the one field route, a list of task positions"
+                )
+            out.append(Long(tuple(_integer(t, f"{field}.route", source, 0, MAX_TASKS) for t in route)))
+        else:
+            for key in node:
+                if key not in LEAF:
+                    raise InputError(
+                        source, f"{field}.{key}", f"not a field of a leaf (fields: {', '.join(LEAF)})"
+                    )
+            try:
+                out.append(parse({**claim, **node}, source))
+            except InputError as e:
+                raise InputError(source, f"{field}.{e.field}", e.reason) from None
+    for k, count in enumerate(parents[1:], 1):
+        if count != 1:
+            raise InputError(source, "tree", f"not a tree: node {k} is the child of {count} nodes, not 1")
+    root = parse({**claim, "pi": [0], "delta": 1}, source)  # the claim's own fields, validated
+    return Tree(root.n_uavs, root.bound, root.matrix, tuple(out), root.f1)
 
 
 def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
@@ -258,22 +356,33 @@ def matrix_digest(matrix) -> str:
 
 
 def verify(
-    problem, claim: Claim, source="certificate", n_uavs: int | None = None, max_labels: int | None = None
+    problem,
+    claim: Claim | Tree,
+    source="certificate",
+    n_uavs: int | None = None,
+    max_labels: int | None = None,
 ) -> Verdict:
-    """Judge the claim on this problem. InputError when it does not fit the problem (another matrix,
-    fleet or task count) or is beyond this checker (more than `max_labels` labels, default MAX_LABELS); a
-    Verdict otherwise."""
+    """Judge the claim (or every leaf of the proof tree) on this problem. InputError when it does not fit
+    the problem (another matrix, fleet or task count) or is beyond this checker (more than `max_labels`
+    labels in a leaf, default MAX_LABELS); a Verdict otherwise."""
     if n_uavs is not None and claim.n_uavs != n_uavs:
         raise InputError(source, "n_uavs", f"the certificate is for N_v = {claim.n_uavs}, not {n_uavs}")
     if getattr(problem, "dynamic", False):
         raise InputError(source, "", "bound certificates are for static missions (f2 in metres)")
     if claim.matrix != matrix_digest(problem.matrix):
         raise InputError(source, "matrix", "computed on another cost matrix (another instance or model)")
+    if len(problem.tasks) > MAX_TASKS:
+        raise InputError(source, "pi", f"{len(problem.tasks)} tasks: this checker takes at most {MAX_TASKS}")
+    if isinstance(claim, Claim):
+        return _lagrangian(problem, claim, frozenset(), source, max_labels)
+    return _walk(problem, claim, source, max_labels)
+
+
+def _lagrangian(problem, claim: Claim, removed: frozenset, source, max_labels) -> Verdict:
+    """L(pi, sigma) > the claim's target over the relaxed routes that fly no arc in `removed`."""
     tasks = list(problem.tasks)
     if len(claim.pi) != len(tasks):
         raise InputError(source, "pi", f"{len(claim.pi)} duals for a mission of {len(tasks)} tasks")
-    if len(tasks) > MAX_TASKS:
-        raise InputError(source, "pi", f"{len(tasks)} tasks: this checker takes at most {MAX_TASKS}")
     cap = problem.max_route_length
     limit = claim.bound if cap is None else min(claim.bound, Fraction(cap))
     units = math.floor(limit / claim.delta)
@@ -281,7 +390,7 @@ def verify(
         raise InputError(source, "grain", f"{units // claim.grain} grains per route: this checker takes at "
                          f"most {MAX_UNITS} (a coarser delta or grain)")  # fmt: skip
     d = _Floored(problem.matrix.tolist(), problem.start, problem.end, tasks, claim.unit, claim.delta, units,
-                 claim.grain)  # fmt: skip
+                 claim.grain, removed)  # fmt: skip
     if d.zero_step is not None:
         a, b = d.zero_step
         return Verdict(False, f"delta is too coarse: task {a} -> task {b} takes less than one grain of "
@@ -301,31 +410,78 @@ def verify(
     return Verdict(True, f"L(pi) > {what} over the {kind} within {units} units of {claim.delta} m{cuts}")
 
 
+def _walk(problem, tree: Tree, source, max_labels) -> Verdict:
+    """Every solution with f2 <= T (with f1 <= N_v T) follows one path from the root: at a branch on the
+    arc (i, j) it either does not fly it, or flies it and then no other arc out of task i nor into task
+    j, as it visits each task once (eqs. 4, 5). Each leaf shows that no solution on its path exists."""
+    m, c = len(problem.tasks), problem.matrix.tolist()
+    cap = problem.max_route_length
+    limit = tree.bound if cap is None else min(tree.bound, Fraction(cap))
+    places = [problem.start, *problem.tasks]  # tail -1 (START) is the start, head -1 (END) the end
+    ends = [problem.end, *problem.tasks]
+    stack, leaves = [(0, frozenset(), frozenset())], 0  # node, removed arcs, flown arcs
+    while stack:
+        k, removed, flown = stack.pop()
+        node = tree.nodes[k]
+        field = f"tree[{k}]"
+        if isinstance(node, Branch):
+            i, j = node.arc
+            if max(i, j) >= m:
+                raise InputError(source, f"{field}.arc", f"task positions 0..{m - 1} are needed")
+            others = set()
+            if i != START:
+                others |= {(i, b) for b in range(END, m) if b != j}
+            if j != END:
+                others |= {(a, j) for a in range(START, m) if a != i}
+            stack.append((node.without, removed | {node.arc}, flown))
+            stack.append((node.with_, removed | others, flown | {node.arc}))
+            continue
+        leaves += 1
+        if isinstance(node, Long):
+            if max(node.route, default=-1) >= m:
+                raise InputError(source, f"{field}.route", f"task positions 0..{m - 1} are needed")
+            arcs = list(zip((START, *node.route), (*node.route, END)))
+            for a, b in arcs:
+                if (a, b) not in flown:
+                    return Verdict(False, f"{field}: the route's arc ({a}, {b}) is not flown on its branch")
+            legs = [c[places[a + 1]][ends[b + 1]] for a, b in arcs]
+            if all(math.isfinite(x) for x in legs) and not sum(Fraction(x) for x in legs) * SHRINK > limit:
+                return Verdict(False, f"{field}: the route is not longer than T' = {limit}")
+            continue
+        verdict = _lagrangian(problem, node, removed, f"{source} {field}", max_labels)
+        if not verdict.proved:
+            return Verdict(False, f"{field}: {verdict.reason}", verdict.witness)
+    what = "N_v T" if tree.f1 is None else "F"
+    return Verdict(True, f"each of the {leaves} leaves of the proof tree holds (L(pi) > {what} or a route "
+                   "longer than T')")  # fmt: skip
+
+
 class _Floored:
     """The matrix floored for one (unit, delta): costs c and resources r between task positions
-    0..m-1, from the start (cs, rs) and to the end (ce, re); None where the matrix has no finite entry.
+    0..m-1, from the start (cs, rs) and to the end (ce, re); None where the matrix has no finite entry or
+    the arc is `removed` (pairs of task positions, START as the tail, END as the head).
     R = `units`; the completion table counts whole grains of `grain` units."""
 
-    def __init__(self, c, s, e, tasks, unit, delta, units, grain=1):
-        def floors(x):
-            if not math.isfinite(x) or x < 0:
+    def __init__(self, c, s, e, tasks, unit, delta, units, grain=1, removed=frozenset()):
+        def floors(x, arc=None):
+            if not math.isfinite(x) or x < 0 or arc in removed:
                 return None, None
             y = Fraction(x) * SHRINK
             return math.floor(y * unit), math.floor(y / delta)
 
         self.m, self.units, self.grain = len(tasks), units, grain
         self.c, self.r, self.zero_step = [], [], None
-        for a in tasks:
-            row = [floors(c[a][b]) for b in tasks]
+        for j, a in enumerate(tasks):
+            row = [floors(c[a][b], (j, k)) for k, b in enumerate(tasks)]
             self.c.append([x[0] for x in row])
             self.r.append([x[1] for x in row])
         for j in range(self.m):
             for k in range(self.m):
                 if j != k and self.r[j][k] is not None and self.r[j][k] < grain and self.zero_step is None:
                     self.zero_step = (j, k)
-        self.cs, self.rs = zip(*(floors(c[s][b]) for b in tasks))
-        self.ce, self.re = zip(*(floors(c[a][e]) for a in tasks))
-        self.idle = floors(c[s][e])[0]
+        self.cs, self.rs = zip(*(floors(c[s][b], (START, k)) for k, b in enumerate(tasks)))
+        self.ce, self.re = zip(*(floors(c[a][e], (j, END)) for j, a in enumerate(tasks)))
+        self.idle = floors(c[s][e], (START, END))[0]
 
 
 def _completion_bounds(d: _Floored, pi):
@@ -420,15 +576,15 @@ def least_reduced_cost(
     if cutoff is not None:
         bar = min(bar, cutoff + 1)
 
-    def hopeless(j, pred, u, v):
-        """No completion from task j after `pred` within the units left brings v below `bar` (rule 2)."""
-        if tables is None:
-            return False
-        b1, s1, b2 = tables
-        rho = (units - u) // d.grain
-        least = int(b1[rho, j]) if int(s1[rho, j]) != pred else int(b2[rho, j])
-        return least >= INF or v + least >= bar
+    # rule 2's bound on every completion from task j after `pred` within the units left: b1 if s1 != pred
+    # else b2 at the layer (units - u) // grain; Python lists, cheaper to index one entry of than numpy
+    none = [[-math.inf] * m]  # no table (values too large for it): one layer of -inf, rule 2 is off
+    b1, s1, b2 = (none, [[-1] * m], none) if tables is None else (t.tolist() for t in tables)
+    grain = d.grain if tables is not None else units + 1
 
+    # from task j: (resource, k, c(j, k) - pi_k) for every step, least resource first
+    steps = [sorted((d.r[j][k], k, d.c[j][k] - pi[k]) for k in range(m) if k != j and d.r[j][k] is not None)
+             for j in range(m)]  # fmt: skip
     heap = []  # labels (u, number, v, j, memory, predecessor, counters, parent), least u first
     for j in range(m):
         if d.rs[j] is not None and d.rs[j] <= units:
@@ -444,16 +600,25 @@ def least_reduced_cost(
         if _dominated(kept[j], forbidden, v):
             continue
         kept[j][forbidden] = min(kept[j].get(forbidden, math.inf), v + owed(counters))
-        if hopeless(j, pred, u, v):
-            continue
+        rho = (units - u) // grain
+        rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
+        if rest >= INF or v + rest >= bar:
+            continue  # rule 2
         if d.re[j] is not None and u + d.re[j] <= units and v + d.ce[j] < bar:
             bar, best_route = v + d.ce[j], label
-        for k in range(m):
-            if (forbidden >> k) & 1 or d.r[j][k] is None or u + d.r[j][k] > units:
+        for r, k, w in steps[j]:
+            u2 = u + r
+            if u2 > units:
+                break  # the steps after it take no fewer units
+            if (forbidden >> k) & 1:
                 continue
+            rho = (units - u2) // grain
+            rest = b1[rho][k] if s1[rho][k] != j else b2[rho][k]
+            if rest >= INF or v + w + rest >= bar:
+                continue  # rule 2 before the cuts' penalty, which is >= 0 and only raises v
             counters2, paid = visit(counters, k)
-            u2, v2, memory2 = u + d.r[j][k], v + d.c[j][k] - pi[k] + paid, (memory & hood[k]) | (1 << k)
-            if hopeless(k, j, u2, v2) or _dominated(kept[k], memory2 | 1 << j, v2):
+            v2, memory2 = v + w + paid, (memory & hood[k]) | (1 << k)
+            if v2 + rest >= bar or _dominated(kept[k], memory2 | 1 << j, v2):
                 continue  # the same two rules, applied early
             created += 1
             if created > max_labels:

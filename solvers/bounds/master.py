@@ -398,17 +398,24 @@ def certify_at(
         out = top if top is not None and top.value > 0 else None
     if out is None or out.outcome != "certified":
         return None, rounds
-    duals = tuple(int(p) for p in out.pi)
-    cuts = tuple((tuple(t), tuple(mem), int(s)) for t, mem, s in out.cuts)
     claim = str(Fraction(out.value - 1, unit)) if f1 else ""  # L(pi) > F unit
+    return certificate_of(problem, n_uavs, bound, out, data, exact, claim), rounds
+
+
+def certificate_of(problem, n_uavs, bound: Fraction, out: Priced, data: IntegerData, exact: bool, f1=""):
+    """The certificate of a certified pricing `out` at T = `bound` on `data`: q-routes by the discretised
+    resource; ng-routes by it too, or (`exact`) by their floored lengths, with delta = 1/unit and the grain
+    of one resource unit in cost integers."""
+    unit = data.unit
+    duals, matrix = tuple(int(p) for p in out.pi), matrix_hash(problem)
     if out.ng is None:  # certified on q-routes
-        cert = Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix_hash(problem), f1=claim)
-    else:
-        hoods = tuple(tuple(int(t) for t in row if t >= 0) for row in out.ng)
-        delta = data.delta if not exact else Fraction(1, unit)
-        cert = Certificate(n_uavs, str(bound), unit, str(delta), duals, matrix_hash(problem), ng=hoods,
-                           grain=grain if exact else 1, cuts=cuts, f1=claim)  # fmt: skip
-    return cert, rounds
+        return Certificate(n_uavs, str(bound), unit, str(data.delta), duals, matrix, f1=f1)
+    hoods = tuple(tuple(int(t) for t in row if t >= 0) for row in out.ng)
+    cuts = tuple((tuple(t), tuple(mem), int(s)) for t, mem, s in out.cuts)
+    grain = max(1, math.floor(data.delta * unit)) if exact else 1
+    delta = Fraction(1, unit) if exact else data.delta
+    return Certificate(n_uavs, str(bound), unit, str(delta), duals, matrix, ng=hoods, grain=grain, cuts=cuts,
+                       f1=f1)  # fmt: skip
 
 
 def _fraction(x: float) -> Fraction:
