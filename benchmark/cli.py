@@ -310,6 +310,7 @@ def cmd_bound(args) -> int:
                 "a longest route (pass the f2 of a real solution)",
             )
         result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
+        tree = _branch_for_proof(problem, args, upper, result) if args.branch else None
     if args.certificate and result.certificate:
         provenance = {"instance": str(args.file), "model": problem.costs.name}
         dataclasses.replace(result.certificate, **provenance).save(args.certificate)
@@ -332,6 +333,7 @@ def cmd_bound(args) -> int:
         "rejected": result.rejected,
         "unchecked": result.unchecked,  # higher certificates too large for the checker, not used
         "steps": len(result.steps),
+        "branch": tree,  # --branch: the proof tree's search at upper (1 - 1e-9)
     }
     if args.json:
         print(json.dumps(out))
@@ -357,9 +359,44 @@ def cmd_bound(args) -> int:
                 print(f"optimal: f2 = {upper:.6f} m is the optimum to 1e-9")
             else:
                 print(f"f2 > {upper:.6f} m (1 - 1e-9): --upper is the optimum if a solution reaches it")
+    if tree:
+        print(f"branch-and-price at {tree['bound']:.6f} m: {tree['outcome']} ({tree['nodes']} nodes, "
+              f"{tree['seconds']:.1f} s)")  # fmt: skip
     if args.certificate and result.certificate:
         print(f"certificate: {args.certificate} (uavbench bound FILE --uavs {args.uavs} --check it)")
     return 0
+
+
+def _branch_for_proof(problem, args, upper, result) -> dict | None:
+    """--branch: when the bound does not prove `upper` optimal, branch-and-price at T = upper (1 - 1e-9)
+    for a proof tree; accepted by the checker, it becomes the result's certificate."""
+    from fractions import Fraction
+
+    from solvers.bounds.branch import proof_tree
+    from solvers.bounds.certificate import judge
+    from solvers.bounds.master import PROOF_GAP
+
+    if upper is None or result.proves(upper):
+        return None
+    bound = Fraction(f"{upper * (1 - PROOF_GAP):.15g}")
+    t0 = time.perf_counter()
+    cert, routes, nodes = proof_tree(problem, args.uavs, bound, args.branch)
+    out = {"bound": float(bound), "nodes": nodes, "outcome": "timeout", "check_seconds": 0.0}
+    if routes is not None:
+        out["outcome"] = (
+            f"a solution with f2 = {problem.objectives(routes)[1]:.6f} m <= T: --upper is not optimal"
+        )
+    elif cert is not None:
+        t1 = time.perf_counter()
+        kind, reason = judge(problem, cert)
+        out["check_seconds"] = time.perf_counter() - t1
+        out["outcome"] = {"accepted": "proof tree accepted by the checker", "wrong": f"REJECTED: {reason}",
+                          "beyond": f"too large for the checker: {reason}"}[kind]  # fmt: skip
+        if kind == "accepted":
+            result.certificate, result.value = cert, float(bound)
+            out["leaves"] = sum("arc" not in n for n in cert.tree)
+    out["seconds"] = time.perf_counter() - t0
+    return out
 
 
 def cmd_front(args) -> int:
@@ -689,6 +726,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="resource units per T (4000; x4 to refine)",
     )
     c.add_argument("--certificate", type=_output_file(".json"), metavar="FILE.json", help="write it here")
+    c.add_argument(
+        "--branch",
+        type=_positive(float, MAX_SECONDS),
+        metavar="T",
+        help="then, unless proven, T seconds of branch-and-price at --upper (1 - 1e-9) for a proof tree",
+    )
     c.add_argument(
         "--check", metavar="FILE.json", help="judge a certificate (the independent checker; exit 0 / 1 / 2)"
     )

@@ -5,17 +5,20 @@ relaxed routes, the truth (dp's optimum) for every accepted claim, branch-and-pr
 above the optimum, and malformed trees."""
 
 import dataclasses
+import json
 import math
 from fractions import Fraction
 
 import pytest
+from conftest import run_cli
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from relaxed import TooMany
 from relaxed import least_reduced_cost as brute_force
 from tiny import tiny_problem
 
-from benchmark.library.generate import generated_problem
+from benchmark.library.generate import generate, generated_problem
+from benchmark.library.readers import read_instance
 from benchmark.perf import random_euclidean
 from solvers.bounds import checker
 from solvers.bounds.branch import _search
@@ -261,3 +264,28 @@ def test_a_tree_round_trips_through_its_file(tmp_path):
                                             {"pi": [0, 0, 0], "delta": "1/8"}, {"route": [0]}])  # fmt: skip
     cert.save(tmp_path / "t.json")
     assert Certificate.load(tmp_path / "t.json") == cert
+
+
+def test_bound_branch_writes_a_proof_tree_the_checker_accepts_from_its_file(tmp_path):
+    """`uavbench bound --branch` on a map whose optimum needs branching: the tree is written, checked in
+    the run and again from its file; raised above the optimum, the same tree is refused."""
+    path = tmp_path / "map.toml"
+    path.write_text(generate(14, 6, 1, "uniform", 60.0, 40.0, True, (2, 3)))
+    p = Problem.from_instance(read_instance(path))
+    best = optimum(p, 2)
+    cert = tmp_path / "tree.json"
+    # a tiny root budget: the bisection stops short of the optimum and the branching has to prove it
+    args = ["bound", path, "--uavs", "2", "--upper", repr(best), "--time-limit", "0.05", "--branch", "60"]
+    out = json.loads(run_cli(*args, "--certificate", cert, "--json").stdout)
+    assert out["branch"]["outcome"] == "proof tree accepted by the checker", out
+    assert out["proven_optimal"] is False  # --upper's routes were not seen by this run
+    assert out["bound"] == pytest.approx(best * (1 - 1e-9), rel=1e-12)
+    assert isinstance(Certificate.load(cert), TreeCertificate)
+    r = run_cli("bound", path, "--uavs", "2", "--check", cert)
+    assert r.returncode == 0 and "valid" in r.stdout and "leaves of the proof tree" in r.stdout
+    # the same tree claimed for a T above the optimum is refused, exit 1
+    raw = json.loads(cert.read_text())
+    raw["bound"] = str(Fraction(best * (1 + 1e-9)))
+    cert.write_text(json.dumps(raw))
+    r = run_cli("bound", path, "--uavs", "2", "--check", cert)
+    assert r.returncode == 1 and "INVALID" in r.stdout

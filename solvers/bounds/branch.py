@@ -30,6 +30,7 @@ import numpy as np
 
 from ..highs import new_highs
 from ..problem import Problem, Route
+from .certificate import TreeCertificate, matrix_hash
 from .master import NG_SIZE, _Master, _Pool, _unit, certificate_of, column_generation, integer_data
 from .pricing import ng_neighbourhoods
 
@@ -99,6 +100,30 @@ def prove(
         else:
             status = "feasible" if f2 is not None else "timeout"
             return Proof(status, routes, f2, lower, nodes, time.perf_counter() - t0)
+
+
+def proof_tree(
+    problem: Problem,
+    n_uavs: int,
+    bound: Fraction,
+    time_limit: float,
+    pool: _Pool | None = None,
+    resolution: int = RESOLUTION,
+    ng_size: int = NG_SIZE,
+) -> tuple[TreeCertificate | None, list[Route] | None, int]:
+    """Branch-and-price at T = `bound` for a proof that no solution has f2 <= T: (its proof tree, None)
+    when the search completed without one, (None, routes with f2 <= T) when it found one, (None, None)
+    when time ran out; and the nodes searched. The tree is not checked here."""
+    pool = pool if pool is not None else _Pool(problem)
+    unit, deadline = _unit(problem), time.perf_counter() + time_limit
+    found = _search(problem, n_uavs, bound, None, pool, unit, resolution, ng_size, deadline)
+    if found.tree is None:
+        return None, found.routes, found.nodes
+    return (
+        TreeCertificate(n_uavs, str(bound), unit, matrix_hash(problem), tuple(found.tree)),
+        None,
+        found.nodes,
+    )
 
 
 def least_f1(
