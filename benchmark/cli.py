@@ -274,6 +274,7 @@ def _static_for_bounds(problem: Problem, source) -> None:
 
 def cmd_bound(args) -> int:
     from solvers.bounds import checker, lower_bound
+    from solvers.bounds.master import _Pool
 
     inst = read_instance(args.file)
     problem = Problem.from_instance(inst, args.model)
@@ -309,8 +310,9 @@ def cmd_bound(args) -> int:
                 f"{upper:g} is below the round-trip bound {problem.round_trip:.6g}: no solution has so short "
                 "a longest route (pass the f2 of a real solution)",
             )
-        result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution)
-        tree = _branch_for_proof(problem, args, upper, result) if args.branch else None
+        pool = _Pool(problem)  # columns, cuts and neighbourhoods: the branching starts from the bound's
+        result = lower_bound(problem, args.uavs, upper, args.time_limit, args.resolution, pool=pool)
+        tree = _branch_for_proof(problem, args, upper, result, pool) if args.branch else None
     if args.certificate and result.certificate:
         provenance = {"instance": str(args.file), "model": problem.costs.name}
         dataclasses.replace(result.certificate, **provenance).save(args.certificate)
@@ -367,7 +369,7 @@ def cmd_bound(args) -> int:
     return 0
 
 
-def _branch_for_proof(problem, args, upper, result) -> dict | None:
+def _branch_for_proof(problem, args, upper, result, pool) -> dict | None:
     """--branch: when the bound does not prove `upper` optimal, branch-and-price at T = upper (1 - 1e-9)
     for a proof tree; accepted by the checker, it becomes the result's certificate."""
     from fractions import Fraction
@@ -380,7 +382,7 @@ def _branch_for_proof(problem, args, upper, result) -> dict | None:
         return None
     bound = Fraction(f"{upper * (1 - PROOF_GAP):.15g}")
     t0 = time.perf_counter()
-    cert, routes, nodes = proof_tree(problem, args.uavs, bound, args.branch)
+    cert, routes, nodes = proof_tree(problem, args.uavs, bound, args.branch, pool)
     out = {"bound": float(bound), "nodes": nodes, "outcome": "timeout", "check_seconds": 0.0}
     if routes is not None:
         out["outcome"] = (

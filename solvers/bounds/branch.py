@@ -32,7 +32,7 @@ from ..highs import new_highs
 from ..problem import Problem, Route
 from .certificate import TreeCertificate, matrix_hash
 from .master import NG_SIZE, _Master, _Pool, _unit, certificate_of, column_generation, integer_data
-from .pricing import ng_neighbourhoods
+from .pricing import hood_array, ng_neighbourhoods
 
 GAP = 1e-6  # relative: proven when no solution has f2 <= U (1 - GAP); the ILP solvers' default gap
 RESOLUTION = 500  # resource units per T: ng lengths are exact, the resource only shapes pruning bounds
@@ -110,13 +110,16 @@ def proof_tree(
     pool: _Pool | None = None,
     resolution: int = RESOLUTION,
     ng_size: int = NG_SIZE,
+    cuts: bool = True,
 ) -> tuple[TreeCertificate | None, list[Route] | None, int]:
     """Branch-and-price at T = `bound` for a proof that no solution has f2 <= T: (its proof tree, None)
     when the search completed without one, (None, routes with f2 <= T) when it found one, (None, None)
-    when time ran out; and the nodes searched. The tree is not checked here."""
+    when time ran out; and the nodes searched. The tree is not checked here. `pool`: columns, cuts and
+    grown neighbourhoods to start from (a bound's); `cuts`: separate subset-row cuts at every node."""
     pool = pool if pool is not None else _Pool(problem)
     unit, deadline = _unit(problem), time.perf_counter() + time_limit
-    found = _search(problem, n_uavs, bound, None, pool, unit, resolution, ng_size, deadline)
+    found = _search(problem, n_uavs, bound, None, pool, unit, resolution, ng_size, deadline, cuts=cuts,
+                    hoods=pool.hoods)  # fmt: skip
     if found.tree is None:
         return None, found.routes, found.nodes
     return (
@@ -145,19 +148,23 @@ def least_f1(
 
 def _search(
     problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline, minimise_f1=False,
-    incumbent=None,
+    incumbent=None, cuts=False, hoods=None,
 ) -> _Search:  # fmt: skip
     """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
     only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP.
     `minimise_f1`: the least f1 among those instead, from `incumbent`: every node is priced to convergence,
     with subset-row cuts separated on its LP (on 12 closed tasks, N_v = 3, the hardest T took 1 node with
     them and 509 without), and pruned once L(pi) > the incumbent's f1 (1 - GAP), or N_v T while there is
-    none (f1 <= N_v T)."""
+    none (f1 <= N_v T). `cuts`: separate subset-row cuts in the decision too; `hoods`: the ng
+    neighbourhoods (lists of task positions) instead of each task's `ng_size` nearest."""
     root = integer_data(problem, bound, unit, resolution)
     if root is None:
         return _Search(None, False, 0)
     m = len(root.cs)
-    ng = ng_neighbourhoods(root.cost, ng_size) if ng_size > 1 else None
+    if hoods is not None:
+        ng = hood_array(hoods)
+    else:
+        ng = ng_neighbourhoods(root.cost, ng_size) if ng_size > 1 else None
     stack = [(np.zeros((m + 1, m + 1), dtype=bool), None, 0)]  # (removed arcs, the parent's duals, node)
     nodes, complete, best = 0, True, incumbent
     tree: list[dict | None] = [None]  # the proof tree's nodes (decision only), children after parents
@@ -183,7 +190,7 @@ def _search(
         else:
             # LP(T) <= the restricted master's value: once that is <= N_v T the node cannot be pruned, so it
             # branches on the restricted solution at once (converging first only when it still needs slack)
-            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True, cuts=False)
+            out = column_generation(master, pool, n_uavs, bound, deadline, ng, center, exact=True, cuts=cuts)
             if out.outcome == "cannot" and master.values()[0].max() > EPS:
                 out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
         nodes += 1
