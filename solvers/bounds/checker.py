@@ -63,6 +63,16 @@ The minimum also covers the idle route (start -> end), priced c(s, e).
 Judged: the claim holds iff L(pi, sigma) > N_v T unit (with `f1`: > F unit), that is N_v (min reduced
 cost) > N_v T unit - sum(pi) - sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS
 labels, MAX_UNITS grains, MAX_TASKS tasks, MAX_CUTS cuts.
+
+Proof trees (`tree`: branch-and-price's searches). Every solution with f2 <= T follows one path from the
+root: at a branch on the arc (i, j) (i a task or the start, j a task or the end) it either does not fly the
+arc (`without`), or flies it (`with`), and then, visiting each task once, flies no other arc out of task i
+and none into task j; the checker derives these removed arcs from the arc alone. A Lagrangian leaf is
+judged as a certificate above over the relaxed routes that avoid its branch's removed arcs (the cuts stay
+valid: they hold for every solution). A route leaf names a route whose every arc its branch flies, so that
+every solution there flies it; it holds when the route is longer than T' (its matrix entries shrunk as
+above). The claim holds iff every leaf does. The nodes' list must be a tree: children after their parent,
+each node but the root the child of exactly one.
 """
 
 from __future__ import annotations
