@@ -372,15 +372,13 @@ def cmd_bound(args) -> int:
 def _branch_for_proof(problem, args, upper, result, pool) -> dict | None:
     """--branch: when the bound does not prove `upper` optimal, branch-and-price at T = upper (1 - 1e-9)
     for a proof tree; accepted by the checker, it becomes the result's certificate."""
-    from fractions import Fraction
-
     from solvers.bounds.branch import proof_tree
     from solvers.bounds.certificate import judge
-    from solvers.bounds.master import PROOF_GAP
+    from solvers.bounds.master import PROOF_GAP, _fraction
 
     if upper is None or result.proves(upper):
         return None
-    bound = Fraction(f"{upper * (1 - PROOF_GAP):.15g}")
+    bound = _fraction(upper * (1 - PROOF_GAP))  # the T at which lower_bound tries its own proof
     t0 = time.perf_counter()
     cert, routes, nodes = proof_tree(problem, args.uavs, bound, args.branch, pool)
     out = {"bound": float(bound), "nodes": nodes, "outcome": "timeout", "check_seconds": 0.0}

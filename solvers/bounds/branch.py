@@ -195,7 +195,8 @@ def _search(
                 out = column_generation(master, pool, n_uavs, bound, deadline, ng, out.pi, False, True, False)
         nodes += 1
         if out.outcome == "certified":  # pruned: L(pi) > N_v T (or the incumbent's f1), exactly
-            tree[at] = certificate_of(problem, n_uavs, bound, out, root, True).leaf()
+            if not minimise_f1:  # a leaf of the decision's proof tree
+                tree[at] = certificate_of(problem, n_uavs, bound, out, root, True).leaf()
             continue
         if out.outcome == "timeout":
             return _Search(best if minimise_f1 else None, False, nodes)
