@@ -4,12 +4,13 @@ obstacle maps, flight-time limits, an infeasible limit), from a poor start, and 
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from conftest import SEED, run_cli
 from tiny import tiny_problem
 
 from benchmark.library.generate import generated_problem
-from solvers.bounds.branch import prove
+from solvers.bounds.branch import _arcs, _forbidden, _keep, prove
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -44,6 +45,23 @@ def test_obstacle_maps_from_a_greedy_start(n_waypoints, seed, closed):
         # 180 s: it stops once proven (14-2-True: ~35 s alone since the pricing fix; 60 s ran out under load)
         r = get_solver("bnp", warm_start="greedy").solve(p, n_uavs, "max", Budget(time_limit=180))
         check_proven(p, n_uavs, r, optimum)
+
+
+def test_strong_branching_judges_each_child_without_the_arcs_its_branch_removes():
+    """`_strong` scores a branch on i -> j by the node's columns less those that fly an arc the child
+    removes: they must be the search's own children's (the arc itself; `_keep`'s), on random routes (ng-routes
+    may revisit a task) and arcs (m: the start as a tail, the end as a head)."""
+    rng, m = np.random.default_rng(17), 5
+    for _ in range(500):
+        route = tuple(int(t) for t in rng.integers(0, m, rng.integers(1, 7)))
+        i, j = (int(x) for x in rng.integers(0, m + 1, 2))
+        tail, head = _arcs(route, m)
+        without, with_ = _forbidden(tail, head, i, j, m)
+        drop = np.zeros((m + 1, m + 1), dtype=bool)
+        keep = _keep(drop, i, j, m)
+        drop[i, j] = True
+        assert without.tolist() == drop[tail, head].tolist()
+        assert with_.tolist() == keep[tail, head].tolist()
 
 
 def test_the_search_improves_a_poor_start_to_the_optimum():

@@ -41,6 +41,7 @@ POOL_MIP_SHARE = 0.1  # of the time left, for the min-max MIP over the pooled ro
 FRONT_COLUMNS = 100  # columns a pricing adds in least_f1 (random 30 waypoints, N_v = 3, 80 s: 7 front
 # points with 100, 5 with 30 or 300)
 EPS = 1e-6  # an arc flow within EPS of an integer counts as that integer
+STRONG = 8  # candidate arcs of strong branching (measured: README, "Proof trees")
 
 
 @dataclass
@@ -148,7 +149,7 @@ def least_f1(
 
 def _search(
     problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline, minimise_f1=False,
-    incumbent=None, cuts=False, hoods=None,
+    incumbent=None, cuts=False, hoods=None, strong=STRONG,
 ) -> _Search:  # fmt: skip
     """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
     only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP.
@@ -156,7 +157,8 @@ def _search(
     with subset-row cuts separated on its LP (on 12 closed tasks, N_v = 3, the hardest T took 1 node with
     them and 509 without), and pruned once L(pi) > the incumbent's f1 (1 - GAP), or N_v T while there is
     none (f1 <= N_v T). `cuts`: separate subset-row cuts in the decision too; `hoods`: the ng
-    neighbourhoods (lists of task positions) instead of each task's `ng_size` nearest."""
+    neighbourhoods (lists of task positions) instead of each task's `ng_size` nearest; `strong`: the
+    candidate arcs of strong branching (`_strong`; 1: the arc farthest from integer)."""
     root = integer_data(problem, bound, unit, resolution)
     if root is None:
         return _Search(None, False, 0)
@@ -215,8 +217,9 @@ def _search(
             if v > EPS:
                 np.add.at(flow, _arcs(route, m), v)  # an arc flown twice counts twice
         fractional = np.abs(flow - np.round(flow))
-        if fractional.max() > EPS:  # branch on the arc farthest from integer
-            i, j = np.unravel_index(np.argmax(fractional), flow.shape)
+        if fractional.max() > EPS:  # branch on the strongest of the arcs farthest from integer
+            goal = n_uavs * float(bound) if not minimise_f1 or best is None else sum_of(best) * (1 - GAP)
+            i, j = _strong(master, fractional, goal, strong)
             drop, keep = removed.copy(), _keep(removed, i, j, m)
             drop[i, j] = True
             without, with_ = new(), new()
@@ -252,6 +255,49 @@ def _search(
         tree[at] = {"route": [int(t) for t in too_long[0]]}  # flown whole on this branch: longer than T
     proof = tree if complete and not minimise_f1 else None
     return _Search(best if minimise_f1 else None, complete, nodes, proof)
+
+
+def _strong(master: _Master, fractional: np.ndarray, goal: float, candidates: int) -> tuple[int, int]:
+    """Strong branching: of the `candidates` arcs farthest from integer, the one whose two children rise
+    most towards `goal` (the value that prunes a node), each child judged by the node's restricted master
+    without the columns it forbids (no pricing: an upper bound on the child's LP, as in Pecin, Pessoa,
+    Poggi & Uchoa 2017's first phase); the score is the product of the two rises, each capped at the goal
+    (Achterberg, Koch & Martin 2005)."""
+    order = np.argsort(-fractional, axis=None, kind="stable")[:candidates]
+    order = order[fractional.flat[order] > EPS]
+    shape = fractional.shape
+    if len(order) == 1:
+        return np.unravel_index(order[0], shape)
+    h, m = master.h, master.m
+    tasks, starts = np.asarray(master._tasks, np.int64), np.asarray(master._starts, np.int64)
+    sizes = np.diff(starts)
+    column = np.repeat(np.arange(len(sizes)), sizes + 1)  # the column of each arc, then its arcs
+    tail, head = np.insert(tasks, starts[:-1], m), np.insert(tasks, starts[1:], m)
+    base = h.getInfo().objective_function_value
+    floor = 1e-6 * max(goal - base, 1e-9)
+
+    def value(forbidden: np.ndarray) -> float:  # the restricted master without the `forbidden` arcs' columns
+        index = (m + 1 + np.unique(column[forbidden])).astype(np.int32)
+        zero = np.zeros(len(index))
+        h.changeColsBounds(len(index), index, zero, zero)
+        h.run()
+        out = h.getInfo().objective_function_value
+        h.changeColsBounds(len(index), index, zero, np.full(len(index), highspy.kHighsInf))
+        return min(out, goal)
+
+    scores = []
+    for flat_index in order:
+        without, with_ = _forbidden(tail, head, *np.unravel_index(flat_index, shape), m)
+        rises = [value(without) - base, value(with_) - base]
+        scores.append(max(rises[0], floor) * max(rises[1], floor))
+    return np.unravel_index(order[int(np.argmax(scores))], shape)
+
+
+def _forbidden(tail: np.ndarray, head: np.ndarray, i: int, j: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which of the arcs `tail` -> `head` each child of a branch on i -> j removes: (without: i -> j;
+    with: every other arc out of task i and into task j, as `_keep`)."""
+    flown = (tail == i) & (head == j)
+    return flown, (((tail == i) & (i < m)) | ((head == j) & (j < m))) & ~flown
 
 
 def _arcs(route: tuple[int, ...], m: int) -> tuple[np.ndarray, np.ndarray]:
