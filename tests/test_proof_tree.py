@@ -21,7 +21,7 @@ from benchmark.library.generate import generate, generated_problem
 from benchmark.library.readers import read_instance
 from benchmark.perf import random_euclidean
 from solvers.bounds import checker
-from solvers.bounds.branch import _search
+from solvers.bounds.branch import STRONG, _search
 from solvers.bounds.certificate import Certificate, TreeCertificate, judge, matrix_hash, route_limit
 from solvers.bounds.master import _Pool, _unit
 from solvers.errors import InputError
@@ -189,12 +189,13 @@ BRANCHING = [
 ]
 
 
+@pytest.mark.parametrize("strong", [1, STRONG])  # the arc farthest from integer; strong branching
 @pytest.mark.parametrize("make, n_uavs", BRANCHING)
-def test_branch_and_price_trees_prove_the_optimum_and_raised_claims_are_refused(make, n_uavs):
+def test_branch_and_price_trees_prove_the_optimum_and_raised_claims_are_refused(make, n_uavs, strong):
     p = make()
     best = optimum(p, n_uavs)
     below = Fraction(best * (1 - 1e-9))
-    found = _search(p, n_uavs, below, None, _Pool(p), _unit(p), 500, 8, math.inf)
+    found = _search(p, n_uavs, below, None, _Pool(p), _unit(p), 500, 8, math.inf, strong=strong)
     assert found.complete and found.routes is None and found.nodes > 1
     cert = tree_of(p, n_uavs, below, _unit(p), found.tree)
     assert judge(p, cert) == ("accepted", "")

@@ -41,7 +41,8 @@ POOL_MIP_SHARE = 0.1  # of the time left, for the min-max MIP over the pooled ro
 FRONT_COLUMNS = 100  # columns a pricing adds in least_f1 (random 30 waypoints, N_v = 3, 80 s: 7 front
 # points with 100, 5 with 30 or 300)
 EPS = 1e-6  # an arc flow within EPS of an integer counts as that integer
-STRONG = 8  # candidate arcs of strong branching (measured: README, "Proof trees")
+STRONG = 8  # candidate arcs of strong branching in proof trees (`prove`, which mostly finds solutions, does
+# better on the arc farthest from integer: README, "Proof trees")
 
 
 @dataclass
@@ -120,7 +121,7 @@ def proof_tree(
     pool = pool if pool is not None else _Pool(problem)
     unit, deadline = _unit(problem), time.perf_counter() + time_limit
     found = _search(problem, n_uavs, bound, None, pool, unit, resolution, ng_size, deadline, cuts=cuts,
-                    hoods=pool.hoods)  # fmt: skip
+                    hoods=pool.hoods, strong=STRONG)  # fmt: skip
     if found.tree is None:
         return None, found.routes, found.nodes
     return (
@@ -149,7 +150,7 @@ def least_f1(
 
 def _search(
     problem, n_uavs, bound: Fraction, upper, pool, unit, resolution, ng_size, deadline, minimise_f1=False,
-    incumbent=None, cuts=False, hoods=None, strong=STRONG,
+    incumbent=None, cuts=False, hoods=None, strong=1,
 ) -> _Search:  # fmt: skip
     """Depth-first branch-and-price for a solution with f2 <= bound; it may instead return one that is
     only better than `upper` (the incumbent's f2, None if there is none), found by the pool MIP.
