@@ -3,6 +3,7 @@ obstacle maps, flight-time limits, an infeasible limit), from a poor start, and 
 
 import json
 from dataclasses import replace
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from tiny import tiny_problem
 
 from benchmark.library.generate import generated_problem
 from solvers.bounds.branch import _arcs, _forbidden, _keep, prove
+from solvers.bounds.master import _Master, _unit, integer_data
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -62,6 +64,17 @@ def test_strong_branching_judges_each_child_without_the_arcs_its_branch_removes(
         drop[i, j] = True
         assert without.tolist() == drop[tail, head].tolist()
         assert with_.tolist() == keep[tail, head].tolist()
+    # and the arcs it reads off the master's columns are theirs, in the master's order
+    p = tiny_problem(m, False, 3)
+    data = integer_data(p, Fraction(2 * p.route_length([p.start, *p.tasks, p.end])), _unit(p), 500)
+    master = _Master(data, _unit(p), 2, 1e6, partition=True)
+    routes = [tuple(int(t) for t in rng.permutation(m)[: rng.integers(1, m + 1)]) for _ in range(20)]
+    for route in dict.fromkeys(routes):
+        master.add(route, master.alphas(route))
+    column, tail, head = master.arcs()
+    for k, route in enumerate(master.order):
+        tails, heads = _arcs(route, m)
+        assert tail[column == k].tolist() == tails.tolist() and head[column == k].tolist() == heads.tolist()
 
 
 def test_the_search_improves_a_poor_start_to_the_optimum():

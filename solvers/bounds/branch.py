@@ -270,10 +270,7 @@ def _strong(master: _Master, fractional: np.ndarray, goal: float, candidates: in
     if len(order) == 1:
         return np.unravel_index(order[0], shape)
     h, m = master.h, master.m
-    tasks, starts = np.asarray(master._tasks, np.int64), np.asarray(master._starts, np.int64)
-    sizes = np.diff(starts)
-    column = np.repeat(np.arange(len(sizes)), sizes + 1)  # the column of each arc, then its arcs
-    tail, head = np.insert(tasks, starts[:-1], m), np.insert(tasks, starts[1:], m)
+    column, tail, head = master.arcs()
     base = h.getInfo().objective_function_value
     floor = 1e-6 * max(goal - base, 1e-9)
 

@@ -145,6 +145,14 @@ class _Master:
             self._tasks.extend(r)
             self._starts.append(len(self._tasks))
 
+    def arcs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the route in `order`, tail, head) of every arc of the routes: m is the start as a tail and the
+        end as a head."""
+        tasks, starts = np.asarray(self._tasks, np.int64), np.asarray(self._starts, np.int64)
+        sizes = np.diff(starts)
+        route = np.repeat(np.arange(len(sizes)), sizes + 1)
+        return route, np.insert(tasks, starts[:-1], self.m), np.insert(tasks, starts[1:], self.m)
+
     def add(self, route: tuple[int, ...], alpha: np.ndarray) -> None:
         """A column for `route`, whose cut coefficients are `alpha` (`alphas`)."""
         self._extend([route])
