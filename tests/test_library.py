@@ -108,23 +108,31 @@ def test_references_proven_by_the_depot_bound_meet_it():
         assert float(r["value"]) == pytest.approx(bound, abs=5e-3), r["instance"]  # sources round to 0.01
 
 
-@pytest.mark.slow
-def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic():
-    """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
-    file (recomputed here from the matrix in integer and rational arithmetic), below the best known."""
+def _bounded_references() -> list[dict]:
     import csv
+
+    with open(INSTANCES / "references.csv", newline="") as f:
+        return [r for r in csv.DictReader(f) if r.get("lower_bound")]
+
+
+def test_the_shipped_lower_bounds_are_the_expected_ones():
+    assert len(_bounded_references()) >= 11  # the 16 MTSPLib cases but the 5 with the round-trip bound alone
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("r", _bounded_references(), ids=lambda r: r["lower_bound_certificate"])
+def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic(r):
+    """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
+    file (recomputed here from the matrix in integer and rational arithmetic), below the best known (one
+    test a certificate, so that the proof trees, minutes each, spread over the workers)."""
     from fractions import Fraction
 
     from solvers.bounds import Certificate, check
 
-    with open(INSTANCES / "references.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("lower_bound")]
-    assert len(rows) >= 11  # the 16 MTSPLib cases but the 5 where the round-trip bound is all there is
-    for r in rows:
-        cert = Certificate.load(INSTANCES / r["lower_bound_certificate"])
-        p = Problem.from_instance(read_instance(INSTANCES / r["file"]), cert.model or None)
-        assert cert.n_uavs == int(r["m"]) and check(p, cert), r["lower_bound_certificate"]
-        assert Fraction(r["lower_bound"]) == Fraction(cert.bound)  # printed exactly
-        assert float(r["lower_bound"]) <= float(r["value"])
-        if float(r["lower_bound"]) >= float(r["value"]) * (1 - 1e-9):
-            assert r["proven_optimal"] == "true"
+    cert = Certificate.load(INSTANCES / r["lower_bound_certificate"])
+    p = Problem.from_instance(read_instance(INSTANCES / r["file"]), cert.model or None)
+    assert cert.n_uavs == int(r["m"]) and check(p, cert), r["lower_bound_certificate"]
+    assert Fraction(r["lower_bound"]) == Fraction(cert.bound)  # printed exactly
+    assert float(r["lower_bound"]) <= float(r["value"])
+    if float(r["lower_bound"]) >= float(r["value"]) * (1 - 1e-9):
+        assert r["proven_optimal"] == "true"
