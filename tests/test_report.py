@@ -171,13 +171,13 @@ def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
 
     from benchmark.report.analysis import references, with_gaps
 
-    unproven, proven = 159.5715, 222.7334  # eil51 m = 3 and m = 2 in instances/references.csv
+    unproven, proven = 195.7222, 280.8539  # eil76 m = 3 and m = 2 in instances/references.csv
     cases = {
         3: (unproven * (1 - 1e-6), "best known", unproven),  # rounding: at the value, gap 0
-        5: (118.1338 * (1 - 1e-3), "found here (beats best known)", 118.1338 * (1 - 1e-3)),
+        5: (142.8842 * (1 - 1e-3), "found here (beats best known)", 142.8842 * (1 - 1e-3)),
         2: (proven * (1 - 1e-4), "best known", proven),  # nothing beats a proven optimum
     }
-    df = pd.DataFrame([max_run("eil51", m, f2) for m, (f2, _, _) in cases.items()])
+    df = pd.DataFrame([max_run("eil76", m, f2) for m, (f2, _, _) in cases.items()])
     refs = references(df).set_index("n_uavs")
     assert set(refs.objective) == {"max"}  # no sum rows: nobody optimised f1 here
     for m, (_, source, value) in cases.items():
