@@ -6,11 +6,11 @@ task once, eqs. 4, 5) over the relaxed routes that avoid the node's removed arcs
 exact integer DP. A node is pruned only when one exact pricing shows L(pi) > N_v T (then no solution with
 f2 <= T uses its arcs); otherwise column generation runs to convergence and the node branches on the arc
 flow x_ij = sum_r (visits of i -> j in r) lambda_r farthest from integer (x_ij = 0: the arc is removed;
-x_ij = 1: every other arc out of i and into j is removed). With integer arc flows every route in the
-solution is an elementary chain (each task has one arc in and one out), so the solution is integer. Its
-routes are re-measured on the true matrix: the discretised resource may let a route a little longer than
-T in, and such a route is cut off by branching on its path (child k keeps its first k arcs and removes
-arc k + 1), which excludes exactly that route.
+x_ij = 1: every other arc out of i and into j is removed; proof trees take the strongest of the 8 farthest,
+`_strong`). With integer arc flows every route in the solution is an elementary chain (each task has one
+arc in and one out), so the solution is integer. Its routes are re-measured on the true matrix: the
+discretised resource may let a route a little longer than T in, and such a route is cut off by branching
+on its path (child k keeps its first k arcs and removes arc k + 1), which excludes exactly that route.
 
 `prove` runs the decision at T = U (1 - gap), U the incumbent's f2 (the heuristic start is often
 optimal). A solution found at T becomes the incumbent, and a complete search without one proves that no
