@@ -94,6 +94,33 @@ def test_generate_cli_writes_and_checks(tmp_path):
     assert bad.returncode == 2 and "expected WxH" in bad.stderr
 
 
+def test_references_proven_on_another_files_matrix_carry_its_proof():
+    """A MILS row proven by the MTSPLib file with the same matrix: the cited certificate names this row's
+    matrix (hash) and claims f2 > value (1 - 1e-9), and the cited routes reach the value on this row's
+    file."""
+    import csv
+    from fractions import Fraction
+
+    from solvers.bounds import Certificate
+    from solvers.bounds.certificate import matrix_hash
+
+    with open(INSTANCES / "references.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if re.match(r"the \w+ matrix", r["proof"])]
+    assert len(rows) >= 2
+    for r in rows:
+        cert_path, tours = re.search(
+            r"\((bounds/\S+\.json),.*\((certificates/\S+\.tours)\)", r["proof"]
+        ).groups()
+        p = Problem.from_instance(read_instance(INSTANCES / r["file"]))
+        cert = Certificate.load(INSTANCES / cert_path)
+        assert cert.matrix == matrix_hash(p) and cert.n_uavs == int(r["m"]), r["instance"]
+        value = Fraction(r["value"])
+        assert value * (1 - Fraction(11, 10**10)) <= Fraction(cert.bound) < value, r["instance"]
+        _, m, routes = load_certificate(INSTANCES / tours)
+        report = validate(p, routes, m)
+        assert report.valid and m == int(r["m"]) and abs(report.f2 - float(value)) <= 1e-9, r["instance"]
+
+
 def test_references_proven_by_the_depot_bound_meet_it():
     # closed tours: a route through city i is at least 2 d(depot, i) long, so f2 >= 2 max_i d(depot, i)
     import csv
