@@ -142,7 +142,7 @@ def _bounded_references() -> list[dict]:
         return [r for r in csv.DictReader(f) if r.get("lower_bound")]
 
 
-def test_the_shipped_lower_bounds_are_the_expected_ones():
+def test_every_case_beyond_the_round_trip_bound_ships_a_lower_bound():
     assert len(_bounded_references()) >= 11  # the 16 MTSPLib cases but the 5 with the round-trip bound alone
 
 

@@ -107,9 +107,15 @@ class _Pool:
             sizes, first = np.diff(starts), starts[:-1]
             which = np.repeat(np.arange(len(sizes)), sizes)
             keys, visits = np.unique(which * m + tasks, return_counts=True)
-            arcs = (np.insert(tasks, first, m), np.insert(tasks, first + sizes, m))
-            self._flat = (*arcs, first + np.arange(len(sizes)), keys // m, keys % m, visits)
+            tails, heads = _arcs_of(tasks, starts, m)
+            self._flat = (tails, heads, first + np.arange(len(sizes)), keys // m, keys % m, visits)
         return self._flat
+
+
+def _arcs_of(tasks: np.ndarray, starts: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(tails, heads) of the arcs of routes given end to end (`cuts.flat`), route by route: m is the start
+    as a tail and the end as a head."""
+    return np.insert(tasks, starts[:-1], m), np.insert(tasks, starts[1:], m)
 
 
 class _Master:
@@ -149,9 +155,7 @@ class _Master:
         """(the route in `order`, tail, head) of every arc of the routes: m is the start as a tail and the
         end as a head."""
         tasks, starts = np.asarray(self._tasks, np.int64), np.asarray(self._starts, np.int64)
-        sizes = np.diff(starts)
-        route = np.repeat(np.arange(len(sizes)), sizes + 1)
-        return route, np.insert(tasks, starts[:-1], self.m), np.insert(tasks, starts[1:], self.m)
+        return np.repeat(np.arange(len(starts) - 1), np.diff(starts) + 1), *_arcs_of(tasks, starts, self.m)
 
     def add(self, route: tuple[int, ...], alpha: np.ndarray) -> None:
         """A column for `route`, whose cut coefficients are `alpha` (`alphas`)."""
