@@ -435,6 +435,41 @@ def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
         assert len(lp.cuts) == master.MAX_CUTS or not separate(lp.order, lp.values()[1], lp.m, 1)
 
 
+@pytest.mark.parametrize("seed", [100, 102, 103])
+def test_column_generation_calls_converged_only_what_exact_pricing_confirms(seed, monkeypatch):
+    """When the ng labels run out of room, a round prices q-routes without the cuts' penalties; finding no
+    column there proves nothing while a cut has a dual, so column generation says "stalled", not
+    "converged" (`least_f1` then takes no integer LP for a node's optimum). Forced here with a store of 40
+    labels; every "converged" is checked by an exact pricing with the full store at its duals (before
+    the fix, each of these three ended "converged" with 30 columns pricing out)."""
+    import time
+
+    import solvers.bounds.master as master
+    import solvers.bounds.pricing as pricing
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    p = tiny_problem(16, False, seed)
+    bound = master._fraction(optimum_f2(p, 3) * 1.02)
+    pool, unit = master._Pool(p), master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+    lp.add_pool(pool, exact=True)
+    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+    monkeypatch.setattr(pricing, "CAPACITY", 40)
+    out = master.column_generation(
+        lp, pool, 3, bound, time.perf_counter() + 60, ng, stop_below=False, exact=True
+    )
+    monkeypatch.undo()
+    pi, mu, sigma, _ = lp.duals()
+    pi_int = np.floor(pi * unit).astype(np.int64)
+    priced = [(*c, int(s)) for c, s in zip(lp.cuts, np.minimum(np.ceil(sigma * unit), 0)) if s < 0]
+    _, routes = data.lagrangian(pi_int, 3, 30, ng, True, priced)
+    out_priced = [r for r, _ in routes if lp.reduced_cost(r, lp.alphas(r), pi, mu, sigma) < -1e-6]
+    assert out.outcome in ("converged", "stalled")
+    assert out.outcome == "stalled" or not out_priced, (out.outcome, len(out_priced))
+    assert priced, "no cut has a dual: the case tests nothing"
+
+
 def test_neighbourhoods_grow_where_cycles_are_and_those_cycles_stop_being_ng_routes():
     """Dynamic ng (Roberti & Mingozzi 2014): after `grow`, a route that cycles k -> ... -> k is no longer
     an ng-route (by `ng_routes`, and by the brute force's memory rule); routes without cycles stay; a

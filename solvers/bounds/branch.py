@@ -239,9 +239,10 @@ def _search(
         too_long = [r for r, length in zip(chosen, lengths) if length > float(bound)]
         if not too_long and not minimise_f1:
             return _Search(solution, True, nodes)
-        if not too_long:  # the node's optimum (its LP is integer)
+        if not too_long:  # the node's optimum (its LP is integer), unless pricing stalled before the LP's
             if best is None or sum_of(solution) < sum_of(best):
                 best = solution
+            complete &= out.outcome != "stalled"
             continue
         path = _arcs(tuple(too_long[0]), m)  # exclude this route: keep arcs 0..k-1, remove arc k
         for k in range(len(path[0])):

@@ -251,10 +251,12 @@ class _Master:
 class Priced:
     """How column generation ended: `certified` (L(pi) > the target, by default N_v T: no solution has
     f2 <= T in this master's route set), `converged` (exact pricing at the LP duals found no column, nor
-    the separation a cut), `cannot` (the restricted master is at most the target with every cut found,
-    asked to stop there), `grown` (the neighbourhoods grew: a new master is needed) or `timeout`; with the
-    duals (certified: integer pi, and the cuts with their integer sigma < 0; else the LP's pi), the
-    neighbourhoods of the last pricing, the number of pricing rounds and the highest L(pi) found."""
+    the separation a cut), `stalled` (the same, but the last pricing was on q-routes without the cuts'
+    penalties, as the ng labels ran out of room: the LP may be lower), `cannot` (the restricted master is
+    at most the target with every cut found, asked to stop there), `grown` (the neighbourhoods grew: a new
+    master is needed) or `timeout`; with the duals (certified: integer pi, and the cuts with their integer
+    sigma < 0; else the LP's pi), the neighbourhoods of the last pricing, the number of pricing rounds and
+    the highest L(pi) found."""
 
     outcome: str
     pi: np.ndarray | None = None
@@ -331,6 +333,9 @@ def column_generation(
             if value is None:  # the ng labels ran out of room (early duals): q-routes for a few rounds
                 hood, ng_retry = None, rounds + NG_PAUSE
                 value, routes = data.lagrangian(pi_int, n_uavs, columns, cuts=priced)
+            # q-routes are priced without the cuts' penalties: their cheapest routes may all be cut off,
+            # so finding no column there proves nothing while a cut has a dual
+            settled = hood is not None or not priced
             rounds += 1
             if value > target:
                 return Priced("certified", pi_int, hood, rounds, priced, value=value)
@@ -349,7 +354,8 @@ def column_generation(
                 return end("grown")
             if cuts and master.separate(pool):
                 continue
-            return end("converged", pi_lp)  # exact pricing at the LP duals found nothing
+            # exact pricing at the LP duals found nothing; or only q-routes without the cuts' penalties did
+            return end("converged" if settled else "stalled", pi_lp)
     return end("timeout")
 
 
