@@ -477,31 +477,22 @@ def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward,
     back while every task between its two visits has k in its neighbourhood, a rule the same read either
     way, so the backward labels' memories are the tasks that the rest of the route forbids at entry. Every
     route longer than H splits once so (its last task within H forward), so the minimum over the joins,
-    the forward labels' and the backward labels' own closings is the unidirectional one. Returns
-    (min(`incumbent`, least joined value), the `n_routes` best joins below `cap` as label pairs, values)."""
+    the forward labels' and the backward labels' own closings is the unidirectional one. The backward
+    labels at each task are sorted by length under a tree of least values (`_least_tree`), so a forward
+    label visits only those short enough and cheap enough to join (sorted by value alone, 99 % of those
+    visited were too long, on a 50-waypoint proof's root). Returns (min(`incumbent`, least joined value),
+    the `n_routes` best joins below `cap` as label pairs, values)."""
     f_node, f_parent, f_value, f_length, f_mask, f_counters, f_alive, f_count = forward
     b_node, b_parent, b_value, b_length, b_mask, b_counters, b_alive, b_count = backward
     m = ng.shape[0]
     words = len(pay) and f_counters.shape[1]
     pos = _positions(ng)
-    size = np.zeros(m + 1, dtype=np.int64)  # the backward labels kept, by task, cheapest first
-    for b in range(b_count):
-        if b_alive[b]:
-            size[b_node[b] + 1] += 1
-    first = np.cumsum(size)
-    order = np.empty(first[m], dtype=np.int64)
-    fill = first[:m].copy()
-    for b in range(b_count):
-        if b_alive[b]:
-            order[fill[b_node[b]]] = b
-            fill[b_node[b]] += 1
-    for j in range(m):
-        part = order[first[j] : first[j + 1]]
-        order[first[j] : first[j + 1]] = part[np.argsort(b_value[part], kind="mergesort")]
+    first, order, lengths, least, base, span = _least_tree(m, b_node, b_value, b_length, b_alive, b_count)
     top_val = np.full(n_routes, INF, dtype=np.int64)
     top_f = np.full(n_routes, -1, dtype=np.int64)
     top_b = np.full(n_routes, -1, dtype=np.int64)
     best = incumbent
+    stack = np.empty((128, 3), dtype=np.int64)  # (tree node, first leaf, leaves) still to visit
     for a in range(f_count):
         if not f_alive[a]:
             continue
@@ -512,21 +503,29 @@ def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward,
             if j == i or j == p or (pj >= 0 and (ma >> pj) & 1) or first[j] == first[j + 1]:
                 continue
             l2, v2 = la + key[i, j], va + cost[i, j]
-            if l2 > length_limit:
-                continue
-            if v2 + b_value[order[first[j]]] >= min(cap, top_val[n_routes - 1]):
-                continue  # no join at j is cheap enough
+            if l2 > length_limit or v2 + least[base[j] + 1] >= min(cap, top_val[n_routes - 1]):
+                continue  # no join at j is short or cheap enough
             new = _memory(pos, ng, i, ma, j)
-            for q in range(first[j], first[j + 1]):
-                b = order[q]
-                total = v2 + b_value[b]
+            short = np.searchsorted(lengths[first[j] : first[j + 1]], length_limit - l2, side="right")
+            stack[0, 0], stack[0, 1], stack[0, 2], depth = 1, 0, span[j], 1
+            while depth:  # the leaves below `short` whose value may beat the bar, shortest first
+                depth -= 1
+                node, lo, width = stack[depth, 0], stack[depth, 1], stack[depth, 2]
                 bar = min(cap, top_val[n_routes - 1])  # >= best: every join below it is kept
-                if total >= bar:
-                    break  # the rest at j are no cheaper
-                if l2 + b_length[b] > length_limit or (new & b_mask[b]) != 1:
+                if lo >= short or v2 + least[base[j] + node] >= bar:
+                    continue
+                if width > 1:
+                    half = width // 2
+                    stack[depth, 0], stack[depth, 1], stack[depth, 2] = 2 * node + 1, lo + half, half
+                    stack[depth + 1, 0], stack[depth + 1, 1], stack[depth + 1, 2] = 2 * node, lo, half
+                    depth += 2
+                    continue
+                b = order[first[j] + lo]
+                if (new & b_mask[b]) != 1:
                     continue
                 if b_parent[b] >= 0 and b_node[b_parent[b]] == i:
                     continue  # i -> j -> i
+                total = v2 + b_value[b]
                 if words:  # once more for each cut whose counter is 1 in both halves (the backward
                     # half's is 1 when its visits of the cut's tasks before it first leaves the memory are
                     # odd; entered at 1 instead of 0, the half then pays exactly once more)
@@ -539,6 +538,41 @@ def ng_join(key, cost, ng, pay, length_limit, incumbent, cap, n_routes, forward,
                     top_val[t], top_f[t], top_b[t] = total, a, b
                 best = min(best, total)
     return best, top_f, top_b, top_val
+
+
+@njit(cache=True)
+def _least_tree(m, node, value, length, alive, count):
+    """The alive labels grouped by task (`order`, task j's from `first[j]`), sorted by `length` inside
+    (`lengths`), and over each group a complete binary tree of least values: task j's node k (root 1,
+    children 2k and 2k + 1, leaves `span[j]` + q for the group's q-th label, padded with INF) is at
+    `least[base[j] + k]`."""
+    size = np.zeros(m + 1, dtype=np.int64)
+    for b in range(count):
+        if alive[b]:
+            size[node[b] + 1] += 1
+    first = np.cumsum(size)
+    order = np.empty(first[m], dtype=np.int64)
+    fill = first[:m].copy()
+    for b in range(count):
+        if alive[b]:
+            order[fill[node[b]]] = b
+            fill[node[b]] += 1
+    span = np.ones(m, dtype=np.int64)
+    base = np.zeros(m + 1, dtype=np.int64)
+    for j in range(m):
+        part = order[first[j] : first[j + 1]]
+        order[first[j] : first[j + 1]] = part[np.argsort(length[part], kind="mergesort")]
+        while span[j] < first[j + 1] - first[j]:
+            span[j] *= 2
+        base[j + 1] = base[j] + 2 * span[j]
+    lengths = length[order]
+    least = np.full(base[m], INF, dtype=np.int64)
+    for j in range(m):
+        for q in range(first[j + 1] - first[j]):
+            least[base[j] + span[j] + q] = value[order[first[j] + q]]
+        for k in range(span[j] - 1, 0, -1):
+            least[base[j] + k] = min(least[base[j] + 2 * k], least[base[j] + 2 * k + 1])
+    return first, order, lengths, least, base, span
 
 
 def ng_min_reduced_cost(
