@@ -512,3 +512,54 @@ def test_certificates_too_large_for_the_checker_are_counted_apart_from_rejected_
     r = lower_bound(p, 2, upper=optimum, time_limit=20)
     assert r.unchecked > 0 and r.rejected == 0
     assert r.certificate is None and r.value == p.round_trip
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_bidirectional_join_keeps_every_join_that_a_double_loop_over_the_labels_finds(seed):
+    """`ng_join` visits only the backward labels short and cheap enough (a tree over them); a plain double
+    loop over every pair of labels, with the join's rules written out on task sets, must find the same
+    least value and the same best values."""
+    from solvers.bounds.pricing import CAPACITY, CutTables, ng_join, ng_label
+
+    rng = np.random.default_rng(300 + seed)
+    p = tiny_problem(8, bool(seed % 2), seed)
+    t = np.asarray(p.tasks)
+    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
+    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(150, 260))))
+    cost = data.cost + np.triu(rng.integers(0, 20_000, data.cost.shape), 1)  # one way dearer
+    ng, m = _ragged(rng, len(t)), len(t)
+    pi = rng.integers(0, 60_000, m).astype(np.int64)
+    cuts = [(tuple(int(x) for x in rng.permutation(m)[:3]), tuple(int(x) for x in rng.permutation(m)[:6]),
+             int(rng.integers(1, 30_000))) for _ in range(int(rng.integers(0, 5)))]  # fmt: skip
+    tables = CutTables(m, [c[:2] for c in cuts], [c[2] for c in cuts]).args()
+    pay, limit, half, cap, n = tables[3], data.limit, (data.limit + 1) // 2, data.idle, 7
+    T = np.ascontiguousarray
+    ends = (data.res, data.rs, data.re, limit, 1, 0.0)
+    forward = ng_label(cost, data.res, data.cs, data.rs, data.ce, data.re, pi, limit, ng, n, CAPACITY, cap,
+                       *ends, *tables, half)  # fmt: skip
+    reverse = (T(cost.T), T(data.res.T), data.ce, data.re, data.cs, data.rs)
+    backward = ng_label(*reverse, pi, limit, ng, n, CAPACITY, cap, T(data.res.T), data.re, data.rs, limit, 1,
+                        0.0, *tables, limit - half)  # fmt: skip
+    best, _, _, values = ng_join(data.res, cost, ng, pay, limit, cap, cap, n, forward[4:], backward[4:])
+
+    def labels(out):
+        node, parent, value, length, mask, counters, alive, count = out[4:]
+        for a in range(count):
+            if alive[a]:
+                memory = {int(ng[node[a], b]) for b in range(ng.shape[1]) if (int(mask[a]) >> b) & 1}
+                before = int(node[parent[a]]) if parent[a] >= 0 else -1
+                bits = {c for c in range(len(pay)) if (int(counters[a][c // 64]) >> (c % 64)) & 1}
+                yield int(node[a]), before, int(value[a]), int(length[a]), memory, bits
+
+    hood = [{int(k) for k in row if k >= 0} for row in ng]
+    joins = []
+    for i, before, va, la, memory, bits in labels(forward):
+        for j, after, vb, lb, back, back_bits in labels(backward):
+            if j == i or j == before or j in memory or after == i:
+                continue
+            if la + data.res[i, j] + lb > limit or ((memory & hood[j]) | {j}) & back != {j}:
+                continue
+            joins.append(va + cost[i, j] + vb + sum(int(pay[c]) for c in bits & back_bits))
+    assert joins, "the case must have joins to compare"
+    assert min(best, cap) == min([cap, *joins])
+    assert [int(v) for v in values if v < INF] == sorted(v for v in joins if v < cap)[:n]
