@@ -563,3 +563,32 @@ def test_the_bidirectional_join_keeps_every_join_that_a_double_loop_over_the_lab
     assert joins, "the case must have joins to compare"
     assert min(best, cap) == min([cap, *joins])
     assert [int(v) for v in values if v < INF] == sorted(v for v in joins if v < cap)[:n]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_dominance_table_answers_as_the_rule_over_the_labels_themselves(seed):
+    """`_dominated`, looking over a table of the two least values of distinct codes per exact memory, must
+    say what the rule says over the labels themselves: some label of no greater value, memory a subset and
+    code FREE or the same, or two of distinct codes."""
+    from solvers.bounds.pricing import FREE, _dominated, _insert
+
+    rng = np.random.default_rng(400 + seed)
+    size, n_codes = 6, 4
+    full = 1 << size
+
+    def draw():  # a memory (bit 0: the task itself), a value, a code (FREE or a predecessor)
+        memory = int(rng.integers(0, full // 2)) * 2 + 1
+        return memory, int(rng.integers(0, 50)), int(rng.integers(-1, n_codes))
+
+    assert FREE == -1
+    labels = [draw() for _ in range(40)]
+    best = np.full((1, full, 2), INF, dtype=np.int64)
+    code = np.full((1, full, 2), -2, dtype=np.int32)
+    rank = np.zeros((1, full, 2), dtype=np.int8)
+    for mask, value, cd in labels:
+        _insert(best, code, rank, 0, mask, value, cd, 0)
+    for _ in range(400):
+        mask, v, cd = draw()
+        under = [c for m, value, c in labels if m & mask == m and value <= v]
+        rule = any(c in (FREE, cd) for c in under) or len(set(under)) >= 2
+        assert _dominated(best, code, 0, mask, v, cd) == rule

@@ -227,10 +227,22 @@ def _dominated(best, code, j, mask, v, cd):
     code is FREE when its predecessor is the start or in N_j (then it is in the memory), else the
     predecessor, the one task it may not step to beyond its memory. One label of no greater value whose
     memory is a subset dominates when its code is FREE or the same; two of distinct codes always do (each
-    step one of them cannot take, the other can). `best`/`code` (m, 2^size, 2): per task and mask, the two
-    least values over labels with a submask memory, of distinct codes (`_insert`)."""
-    b0, c0 = best[j, mask, 0], code[j, mask, 0]
-    return b0 <= v and (c0 == FREE or c0 == cd or best[j, mask, 1] <= v)
+    step one of them cannot take, the other can). `best`/`code` (m, 2^size, 2): per task and memory, the
+    two least values of distinct codes (`_insert`), looked over for every submask of `mask` that holds j
+    (bit 0). Entering each label at every superset of its memory instead, for one look, cost more: 8e7
+    entries against 6e6 looks on a proof root with neighbourhoods grown to 12, 4.5 times the time."""
+    rest = mask ^ 1
+    sub, seen = rest, -3  # seen: the one code among labels of value <= v so far (-3: none yet)
+    while True:
+        s = sub | 1
+        if best[j, s, 0] <= v:
+            c0 = code[j, s, 0]
+            if best[j, s, 1] <= v or c0 == FREE or c0 == cd or (seen != -3 and seen != c0):
+                return True
+            seen = c0
+        if sub == 0:
+            return False
+        sub = (sub - 1) & rest
 
 
 @njit(cache=True)
@@ -345,11 +357,6 @@ def ng_label(
     room = _units(length_limit, width, per_unit)  # completion layers: every completion within the limit
     comp, comp_next = completion_bounds(cost, res, cs, rs, ce, re, pi, room)
     pos = _positions(ng)
-    places = np.zeros(m, dtype=np.int64)  # the memory bits that N_j has
-    for j in range(m):
-        for b in range(size):
-            if ng[j, b] >= 0:
-                places[j] |= 1 << b
     node = np.empty(capacity, dtype=np.int32)
     value = np.empty(capacity, dtype=np.int64)
     length = np.empty(capacity, dtype=np.int64)
@@ -410,14 +417,7 @@ def ng_label(
             if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
             alive[a] = True
-            free = places[j] ^ mk  # the label now bounds every superset of its memory
-            sub = free
-            handicap = v + _owed(counters[a], pay) if words else v
-            while True:
-                _insert(best, code, rank, j, mk | sub, handicap, cd, 0)
-                if sub == 0:
-                    break
-                sub = (sub - 1) & free
+            _insert(best, code, rank, j, mk, v + _owed(counters[a], pay) if words else v, cd, 0)
             if ln + kce[j] <= length_limit:
                 c = v + ce[j]
                 incumbent = min(incumbent, c)
