@@ -212,6 +212,17 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
         assert min_reduced_cost(*args)[0] <= got
 
 
+def _one_way_dearer(rng, n_tasks: int, seed: int, limits: tuple[int, int]):
+    """A tiny mission's integer data at a random T in `limits`, its costs raised one way (so the reversed
+    graph differs), and its task indices."""
+    p = tiny_problem(n_tasks, bool(seed % 2), seed)
+    t = np.asarray(p.tasks)
+    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
+    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(*limits))))
+    raised = data.cost + np.triu(rng.integers(0, 20_000, data.cost.shape), 1)
+    return dataclasses.replace(data, cost=raised), t
+
+
 @pytest.mark.parametrize("exact", [False, True])
 @pytest.mark.parametrize("seed", range(8))
 def test_bidirectional_ng_pricing_equals_the_one_way_labelling_on_asymmetric_maps_with_cuts(seed, exact):
@@ -221,12 +232,7 @@ def test_bidirectional_ng_pricing_equals_the_one_way_labelling_on_asymmetric_map
     from solvers.bounds.pricing import CutTables, ng_min_reduced_cost
 
     rng = np.random.default_rng(100 + seed)
-    p = tiny_problem(6, bool(seed % 2), seed)
-    t = np.asarray(p.tasks)
-    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
-    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(80, 200))))
-    raised = data.cost + np.triu(rng.integers(0, 20_000, data.cost.shape), 1)  # one way dearer
-    data = dataclasses.replace(data, cost=raised)
+    data, t = _one_way_dearer(rng, 6, seed, (80, 200))
     ng = _ragged(rng, len(t))
     pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
     cuts = [(tuple(int(x) for x in rng.permutation(6)[:3]), tuple(range(6)), int(rng.integers(1, 30_000)))
@@ -522,12 +528,8 @@ def test_the_bidirectional_join_keeps_every_join_that_a_double_loop_over_the_lab
     from solvers.bounds.pricing import CAPACITY, CutTables, ng_join, ng_label
 
     rng = np.random.default_rng(300 + seed)
-    p = tiny_problem(8, bool(seed % 2), seed)
-    t = np.asarray(p.tasks)
-    shortest = p.matrix[np.ix_(t, t)][~np.eye(len(t), dtype=bool)].min()
-    data = IntegerData.build(p, 1000, Fraction(max(1, int(shortest))), Fraction(int(rng.integers(150, 260))))
-    cost = data.cost + np.triu(rng.integers(0, 20_000, data.cost.shape), 1)  # one way dearer
-    ng, m = _ragged(rng, len(t)), len(t)
+    data, t = _one_way_dearer(rng, 8, seed, (150, 260))
+    cost, ng, m = data.cost, _ragged(rng, len(t)), len(t)
     pi = rng.integers(0, 60_000, m).astype(np.int64)
     cuts = [(tuple(int(x) for x in rng.permutation(m)[:3]), tuple(int(x) for x in rng.permutation(m)[:6]),
              int(rng.integers(1, 30_000))) for _ in range(int(rng.integers(0, 5)))]  # fmt: skip
