@@ -15,7 +15,7 @@ from tiny import tiny_problem
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
 from solvers.bounds import check, lower_bound
-from solvers.bounds.certificate import IntegerData
+from solvers.bounds.certificate import IntegerData, judge
 from solvers.bounds.pricing import INF, min_reduced_cost
 from solvers.instance import Fleet
 from solvers.problem import Problem
@@ -514,10 +514,15 @@ def test_certificates_too_large_for_the_checker_are_counted_apart_from_rejected_
 
     p = tiny_problem(8, False, 5)
     optimum = optimum_f2(p, 2)
-    monkeypatch.setattr(checker, "MAX_LABELS", 3)
+    monkeypatch.setattr(checker, "MAX_LABELS", 0)  # a first step from any one-task label is past it
     r = lower_bound(p, 2, upper=optimum, time_limit=20)
     assert r.unchecked > 0 and r.rejected == 0
-    assert r.certificate is None and r.value == p.round_trip
+    highest = max(s["bound"] for s in r.steps if s["certified"])
+    assert r.value < highest  # the highest certificate found was not used
+    if r.certificate is not None:  # a low T's duals can prune every one-task label: no label created
+        assert judge(p, r.certificate, 0)[0] == "accepted" and r.value == float(Fraction(r.certificate.bound))
+    else:
+        assert r.value == p.round_trip
 
 
 @pytest.mark.parametrize("seed", range(6))

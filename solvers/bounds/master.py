@@ -38,8 +38,8 @@ from .cuts import coefficients, flat, masks, separate
 from .pricing import grow, hood_array, ng_neighbourhoods, ng_routes
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
-ALPHA = 0.5  # Wentges smoothing weight of the best duals
-COLUMNS_PER_PRICING = 30
+ALPHA = 0.8  # Wentges smoothing weight of the best duals (0.5 before session 21)
+COLUMNS_PER_PRICING = 300  # (30 before: one rat99 m = 5 step 85 rounds, 63 s; now 20, 18 s)
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
 NG_LARGEST = 12  # dynamic neighbourhoods grow up to this size
 NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
