@@ -38,8 +38,12 @@ from .cuts import coefficients, flat, masks, separate
 from .pricing import grow, hood_array, ng_neighbourhoods, ng_routes
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
-ALPHA = 0.8  # Wentges smoothing weight of the best duals (0.5 before session 21)
-COLUMNS_PER_PRICING = 300  # (30 before: one rat99 m = 5 step 85 rounds, 63 s; now 20, 18 s)
+ALPHA = 0.5  # Wentges smoothing weight of the best duals
+COLUMNS_PER_PRICING = 30
+# a bisection step converges from the pool's columns, not from a parent node's duals: steadier duals and
+# more columns a pricing (one rat99 m = 5 step: 85 rounds, 63 s at the defaults; 20 rounds, 18 s). In
+# branch-and-price's nodes, which stop as soon as they must branch, they cost more than they save
+STEP_ALPHA, STEP_COLUMNS = 0.8, 300
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
 NG_LARGEST = 12  # dynamic neighbourhoods grow up to this size
 NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
@@ -281,6 +285,7 @@ def column_generation(
     hoods: list[list[int]] | None = None,
     target: Fraction | float | None = None,
     columns: int = COLUMNS_PER_PRICING,
+    weight: float = ALPHA,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
     smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
@@ -288,7 +293,7 @@ def column_generation(
     (those of `ng`) where the solution's routes have cycles ("grown": the master must be built anew for
     them), else separates subset-row cuts (`cuts`). `target`: the f1 in metres that L(pi) must exceed to
     certify (None: N_v T; math.inf: never, for the highest L(pi) until convergence); `columns`: the
-    most columns one pricing adds."""
+    most columns one pricing adds; `weight`: Wentges' weight of `center` (then of the best duals so far)."""
     data, unit = master.data, master.unit
     goal = n_uavs * bound if target is None else target
     target = goal * unit
@@ -317,7 +322,7 @@ def column_generation(
         y_lp = np.r_[pi_lp, sigma_lp]
         if center is not None and len(center) < len(y_lp):
             center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
-        for smoothing in ((ALPHA,) if center is not None else ()) + (0.0,):
+        for smoothing in ((weight,) if center is not None else ()) + (0.0,):
             y = y_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * y_lp
             pi_int = np.floor(y[: master.m] * unit).astype(np.int64)
             sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
@@ -406,7 +411,7 @@ def certify_at(
         master.add_pool(pool, exact, ng if pool.grown else None)  # q-route columns stay until then
         growing = pool.hoods if ng_size > 1 and tighten else None
         out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, not f1, exact, tighten,
-                                growing, math.inf if f1 else None)  # fmt: skip
+                                growing, math.inf if f1 else None, STEP_COLUMNS, STEP_ALPHA)  # fmt: skip
         rounds += out.rounds
         if out.best is not None and (top is None or out.value > top.value):
             top = out.best
