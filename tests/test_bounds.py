@@ -476,6 +476,47 @@ def test_column_generation_calls_converged_only_what_exact_pricing_confirms(seed
     assert priced, "no cut has a dual: the case tests nothing"
 
 
+def test_heuristic_pricing_on_near_arcs_adds_columns_but_the_lp_converges_to_the_same_value(monkeypatch):
+    """Pricing on each task's k nearest arcs (`_near`: those arcs either way, and every depot arc) finds
+    columns cheaply between exact pricings but decides nothing: with it, column generation converges to
+    the LP value it reaches without it, and only an exact pricing that finds no column ends it."""
+    import time
+
+    import solvers.bounds.master as master
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    p = tiny_problem(16, False, 101)
+    bound = master._fraction(optimum_f2(p, 3) * 1.02)
+    unit = master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    near = master._near(data, 4)
+    m, cost = len(data.cs), data.cost.astype(float) + np.diag(np.full(len(data.cs), np.inf))
+    for i, j in itertools.permutations(range(m), 2):
+        kept = (near.cost[i, j], near.res[i, j]) == (data.cost[i, j], data.res[i, j])
+        assert kept == (cost[i, j] <= np.sort(cost[i])[3] or cost[j, i] <= np.sort(cost[j])[3])
+    assert (near.cs == data.cs).all() and (near.ce == data.ce).all()
+    calls = []
+    honest = IntegerData.lagrangian
+
+    def counted(self, *args, **kwargs):
+        out = honest(self, *args, **kwargs)
+        calls.append(self is not data and bool(out[1]))  # a heuristic pricing that found routes
+        return out
+
+    monkeypatch.setattr(IntegerData, "lagrangian", counted)
+    values = []
+    for sparse in (0, 4):
+        lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+        lp.add_pool(master._Pool(p), exact=True)
+        ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+        out = master.column_generation(lp, master._Pool(p), 3, bound, time.perf_counter() + 60, ng,
+                                       stop_below=False, exact=True, cuts=False, sparse=sparse)  # fmt: skip
+        assert out.outcome == "converged"
+        values.append(lp.duals()[3])
+    assert any(calls)
+    assert values[1] == pytest.approx(values[0], rel=1e-7)
+
+
 def test_neighbourhoods_grow_where_cycles_are_and_those_cycles_stop_being_ng_routes():
     """Dynamic ng (Roberti & Mingozzi 2014): after `grow`, a route that cycles k -> ... -> k is no longer
     an ng-route (by `ng_routes`, and by the brute force's memory rule); routes without cycles stay; a

@@ -35,7 +35,7 @@ from ..highs import new_highs
 from ..problem import Problem
 from .certificate import Certificate, IntegerData, judge, matrix_hash, route_limit
 from .cuts import coefficients, flat, masks, separate
-from .pricing import grow, hood_array, ng_neighbourhoods, ng_routes
+from .pricing import INF, grow, hood_array, ng_neighbourhoods, ng_routes
 
 BIG_M = 10.0  # slack cost per covering row, as a multiple of T
 ALPHA = 0.5  # Wentges smoothing weight of the best duals
@@ -44,6 +44,7 @@ COLUMNS_PER_PRICING = 30
 # more columns a pricing (one rat99 m = 5 step: 85 rounds, 63 s at the defaults; 20 rounds, 18 s). In
 # branch-and-price's nodes, which stop as soon as they must branch, they cost more than they save
 STEP_ALPHA, STEP_COLUMNS = 0.8, 300
+SPARSE, SPARSE_ROUNDS = 10, 5  # heuristic pricing on each task's 10 nearest arcs, up to 5 rounds a time
 NG_SIZE = 8  # ng-route neighbourhood: a task and its 7 nearest
 NG_LARGEST = 12  # dynamic neighbourhoods grow up to this size
 NG_PAUSE = 4  # pricing rounds on q-routes after the ng labels ran out of room
@@ -286,6 +287,7 @@ def column_generation(
     target: Fraction | float | None = None,
     columns: int = COLUMNS_PER_PRICING,
     weight: float = ALPHA,
+    sparse: int = 0,
 ) -> Priced:
     """Price the master at T = `bound` until one of `Priced`'s outcomes; `center`: covering duals to
     smooth towards first (a neighbouring T's or the parent node's); `exact`: ng-routes by exact lengths.
@@ -309,6 +311,17 @@ def column_generation(
         pool.grown = True
         return True
 
+    def add(routes, pi, mu, sigma) -> bool:
+        """Pool and add those of `routes` that are new and of negative reduced cost at the LP's duals."""
+        new = [(r, master.alphas(r)) for r, _ in routes if r not in master.columns]
+        new = [(r, a) for r, a in new if master.reduced_cost(r, a, pi, mu, sigma) < -1e-9]
+        for r, alpha in new:
+            pool.add(r)
+            master.add(r, alpha)
+        return bool(new)
+
+    near = _near(data, sparse) if sparse and ng is not None else None
+    quick = 0  # heuristic pricings since the last exact one
     while time.perf_counter() < deadline:
         pi_lp, mu, sigma_lp, restricted = master.duals()
         if stop_below and restricted <= float(goal) * (1 - 1e-9):
@@ -319,6 +332,18 @@ def column_generation(
             if cuts and master.separate(pool):
                 continue
             return end("cannot", pi_lp)
+        if near is not None and quick < SPARSE_ROUNDS:
+            # heuristic pricing at the LP's duals on the near arcs alone: columns, no bound
+            pi_int = np.floor(pi_lp * unit).astype(np.int64)
+            sigma_int = np.minimum(np.ceil(sigma_lp * unit), 0).astype(np.int64)
+            priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
+            _, routes = near.lagrangian(
+                pi_int, n_uavs, columns, ng, exact, priced, math.ceil(mu * unit) + master.m + 1
+            )
+            quick += 1
+            if add(routes, pi_lp, mu, sigma_lp):
+                continue
+        quick = 0
         y_lp = np.r_[pi_lp, sigma_lp]
         if center is not None and len(center) < len(y_lp):
             center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
@@ -347,12 +372,7 @@ def column_generation(
             if best is None or value > best:
                 best, center = value, y
                 top = Priced("certified", pi_int, hood, rounds, priced, value=value)
-            new = [(r, master.alphas(r)) for r, _ in routes if r not in master.columns]
-            new = [(r, a) for r, a in new if master.reduced_cost(r, a, pi_lp, mu, sigma_lp) < -1e-9]
-            for r, alpha in new:
-                pool.add(r)
-                master.add(r, alpha)
-            if new:
+            if add(routes, pi_lp, mu, sigma_lp):
                 break  # re-solve the master
         else:
             if grown():
@@ -362,6 +382,17 @@ def column_generation(
             # exact pricing at the LP duals found nothing; or only q-routes without the cuts' penalties did
             return end("converged" if settled else "stalled", pi_lp)
     return end("timeout")
+
+
+def _near(data: IntegerData, k: int) -> IntegerData:
+    """`data` on the arcs between each task and its k nearest tasks (either way) and the depots' arcs."""
+    m = len(data.cs)
+    order = np.argsort(data.cost + np.diag(np.full(m, INF)), axis=1, kind="stable")[:, :k]
+    keep = np.zeros((m, m), dtype=bool)
+    keep[np.repeat(np.arange(m), order.shape[1]), order.ravel()] = True
+    far = np.zeros((m + 1, m + 1), dtype=bool)
+    far[:m, :m] = ~(keep | keep.T)
+    return data.without(far)
 
 
 def integer_data(problem: Problem, bound: Fraction, unit: int, resolution: int) -> IntegerData | None:
@@ -411,7 +442,8 @@ def certify_at(
         master.add_pool(pool, exact, ng if pool.grown else None)  # q-route columns stay until then
         growing = pool.hoods if ng_size > 1 and tighten else None
         out = column_generation(master, pool, n_uavs, bound, deadline, ng, start, not f1, exact, tighten,
-                                growing, math.inf if f1 else None, STEP_COLUMNS, STEP_ALPHA)  # fmt: skip
+                                growing, math.inf if f1 else None, STEP_COLUMNS, STEP_ALPHA,
+                                SPARSE)  # fmt: skip
         rounds += out.rounds
         if out.best is not None and (top is None or out.value > top.value):
             top = out.best
