@@ -30,7 +30,7 @@ def test_references_load_and_match_the_csv():
     rows = (INSTANCES / "references.csv").read_text().strip().splitlines()[1:]
     assert len(refs) == sum(",minmax," in r for r in rows) == 93
     assert load_references("sum")[("eil51", 5)].value == 428.8718
-    assert refs[("eil51", 2)].value == 222.7334 and refs[("eil51", 2)].proven
+    assert refs[("eil51", 2)].value == 222.7333703383 and refs[("eil51", 2)].proven
     for name, _ in refs:
         path = (
             INSTANCES

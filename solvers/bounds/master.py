@@ -555,8 +555,14 @@ def lower_bound(
 
     hi = bisect(rt, top, resolution, max(tolerance, 1e-3), False)
     if not prove() and refine > 1:
-        low = found[-1].value if found else rt
-        bisect(low, min(top, hi + 0.01 * low), resolution * refine, tolerance, True)
+        # the finer relaxation certifies more: up to 1 % above the coarse phase's failure, and 1 % further
+        # each time it certifies its whole interval (no T failed: the interval's top was only a guess)
+        while time.perf_counter() < deadline:
+            low = found[-1].value if found else rt
+            cap = min(top, hi + 0.01 * low)
+            hi = bisect(low, cap, resolution * refine, tolerance, True)
+            if hi < cap or cap >= top:
+                break
         prove()
     result.seconds = time.perf_counter() - t0
     _keep_checked(problem, found, result, max_labels, check_time)
