@@ -320,6 +320,12 @@ def column_generation(
             master.add(r, alpha)
         return bool(new)
 
+    def integer(pi, sigma):
+        """Duals floored to cost integers (cut duals ceiled, kept <= 0), and the cuts with a dual."""
+        pi_int = np.floor(pi * unit).astype(np.int64)
+        sigma_int = np.minimum(np.ceil(sigma * unit), 0).astype(np.int64)
+        return pi_int, sigma_int, [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
+
     near = _near(data, sparse) if sparse and ng is not None else None
     quick = 0  # heuristic pricings since the last exact one
     while time.perf_counter() < deadline:
@@ -334,9 +340,7 @@ def column_generation(
             return end("cannot", pi_lp)
         if near is not None and quick < SPARSE_ROUNDS:
             # heuristic pricing at the LP's duals on the near arcs alone: columns, no bound
-            pi_int = np.floor(pi_lp * unit).astype(np.int64)
-            sigma_int = np.minimum(np.ceil(sigma_lp * unit), 0).astype(np.int64)
-            priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
+            pi_int, _, priced = integer(pi_lp, sigma_lp)
             _, routes = near.lagrangian(
                 pi_int, n_uavs, columns, ng, exact, priced, math.ceil(mu * unit) + master.m + 1
             )
@@ -349,9 +353,7 @@ def column_generation(
             center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
         for smoothing in ((weight,) if center is not None else ()) + (0.0,):
             y = y_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * y_lp
-            pi_int = np.floor(y[: master.m] * unit).astype(np.int64)
-            sigma_int = np.minimum(np.ceil(y[master.m :] * unit), 0).astype(np.int64)
-            priced = [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
+            pi_int, sigma_int, priced = integer(y[: master.m], y[master.m :])
             hood = ng if rounds >= ng_retry else None
             # routes at or above both the least reduced cost that certifies T and the convexity dual (less
             # a route's rounding of pi) matter neither for the bound nor as columns: the labelling skips them
