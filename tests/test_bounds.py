@@ -148,9 +148,11 @@ def test_pricing_equals_brute_force_over_q_routes_and_is_below_every_elementary_
     assert got <= min([data.idle, *elementary]) < INF
 
 
-def _ng_walks(data: IntegerData, pi, ng, exact):
+def _ng_walks(data: IntegerData, pi, ng, exact, cuts=()):
     """Brute force: every ng-route without 2-cycles within the limit of its floored length (`exact`) or
-    of its discretised resource (memory at k = (memory at j) & N_k + {k})."""
+    of its discretised resource (memory at k = (memory at j) & N_k + {k}), with the penalties of the
+    limited-memory subset-row `cuts` ((tasks, memory, pay >= 0) each): a visit outside a cut's memory
+    forgets its count, and every second visit of its tasks counted pays."""
     m, best = len(pi), data.idle
     key, ks, ke, limit = (
         (data.cost, data.cs, data.ce, data.length_limit)
@@ -158,15 +160,24 @@ def _ng_walks(data: IntegerData, pi, ng, exact):
         else (data.res, data.rs, data.re, data.limit)
     )
     hood = [set(row) for row in ng.tolist()]
-    stack = [(j, -1, {j}, int(ks[j]), int(data.cs[j] - pi[j])) for j in range(m) if ks[j] <= limit]
+
+    def visit(counts, k):  # (counts after visiting k, the pay on the way)
+        counts = [c if k in memory else 0 for c, (_, memory, _) in zip(counts, cuts)]
+        paid = sum(pay for c, (tasks, _, pay) in zip(counts, cuts) if k in tasks and c == 1)
+        return tuple((c + (k in tasks)) % 2 for c, (tasks, _, _) in zip(counts, cuts)), paid
+
+    start = [(j, visit((0,) * len(cuts), j)[0]) for j in range(m)]
+    stack = [(j, -1, {j}, int(ks[j]), int(data.cs[j] - pi[j]), c) for j, c in start if ks[j] <= limit]
     while stack:
-        j, before, memory, used, value = stack.pop()
+        j, before, memory, used, value, counts = stack.pop()
         if used + ke[j] <= limit:
             best = min(best, value + int(data.ce[j]))
         for k in range(m):
             u = used + int(key[j, k])
             if k not in memory and k != before and u <= limit:
-                stack.append((k, j, (memory & hood[k]) | {k}, u, value + int(data.cost[j, k] - pi[k])))
+                after, paid = visit(counts, k)
+                value2 = value + int(data.cost[j, k] - pi[k]) + paid
+                stack.append((k, j, (memory & hood[k]) | {k}, u, value2, after))
     return best
 
 
@@ -225,6 +236,20 @@ def test_ng_pricing_equals_brute_force_over_ng_routes(seed, size, exact):
         assert min_reduced_cost(*args)[0] <= got
 
 
+def _penalty(route, cuts) -> int:
+    """What limited-memory subset-row cuts charge a route: a count per cut, forgotten at a visit outside
+    its memory, paying at every second visit of its tasks."""
+    total = 0
+    for tasks, memory, pay in cuts:
+        count = 0
+        for k in route:
+            count = count if k in memory else 0
+            if k in tasks:
+                total += pay * count
+                count ^= 1
+    return total
+
+
 def _one_way_dearer(rng, n_tasks: int, seed: int, limits: tuple[int, int]):
     """A tiny mission's integer data at a random T in `limits`, its costs raised one way (so the reversed
     graph differs), and its task indices."""
@@ -245,26 +270,57 @@ def test_bidirectional_ng_pricing_equals_the_one_way_labelling_on_asymmetric_map
     from solvers.bounds.pricing import CutTables, ng_min_reduced_cost
 
     rng = np.random.default_rng(100 + seed)
-    data, t = _one_way_dearer(rng, 6, seed, (80, 200))
+    m = 7
+    data, t = _one_way_dearer(rng, m, seed, (80, 200))
     ng = _ragged(rng, len(t))
     pi = rng.integers(0, 60_000, len(t)).astype(np.int64)
-    cuts = [(tuple(int(x) for x in rng.permutation(6)[:3]), tuple(range(6)), int(rng.integers(1, 30_000)))
-            for _ in range(int(rng.integers(0, 4)))]  # fmt: skip
+    cuts = _limited_memory_cuts(rng, m, 6, 30_000)
     width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
     exact_args = (data.length_limit, width, per_unit) if exact else None
     for ceiling in (data.idle, 0):
-        for tables in (None, CutTables(6, [c[:2] for c in cuts], [c[2] for c in cuts])):
+        for priced in ((), cuts):
+            tables = CutTables(m, [c[:2] for c in priced], [c[2] for c in priced]) if priced else None
             args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, ceiling, ng,
                     exact_args, 5, tables)  # fmt: skip
             both, routes = ng_min_reduced_cost(*args)
             assert both == ng_min_reduced_cost(*args, bidirectional=False)[0]
-            if tables is None:
-                assert both == min(_ng_walks(data, pi, ng, exact), ceiling)
+            assert both == min(_ng_walks(data, pi, ng, exact, priced), ceiling)
             for route, value in routes:
                 r = np.asarray(route)
                 cost = data.cs[r[0]] + data.cost[r[:-1], r[1:]].sum() + data.ce[r[-1]] - pi[r].sum()
-                paid = sum(pay * (sum(k in tasks for k in route) // 2) for tasks, _, pay in cuts)
-                assert value == cost + (paid if tables is not None else 0)
+                assert value == cost + _penalty(route, priced)
+
+
+def _limited_memory_cuts(rng, m: int, most: int, pay: int) -> list:
+    """Up to `most` random triples, each with a memory of its tasks and about half the others."""
+    cuts = []
+    for _ in range(int(rng.integers(1, most + 1))):
+        tasks = tuple(int(x) for x in rng.permutation(m)[:3])
+        memory = tuple(sorted(set(tasks) | {int(x) for x in range(m) if rng.random() < 0.5}))
+        cuts.append((tasks, memory, int(rng.integers(1, pay))))
+    return cuts
+
+
+@pytest.mark.parametrize("exact", [False, True])
+@pytest.mark.parametrize("seed", range(30))
+def test_ng_pricing_with_limited_memory_cuts_equals_brute_force(seed, exact):
+    """With cuts, a label dominates another only by what the cuts at 1 in it and 0 in the other may still
+    charge; the labelling's minimum must be brute force's over every ng-route with its penalties. Long
+    routes, heavy cut duals: dominance that ignores the cuts' charge misses the minimum on 5 of these 60."""
+    from solvers.bounds.pricing import CutTables, ng_min_reduced_cost
+
+    rng = np.random.default_rng(100 + seed)
+    m = 7
+    data, t = _one_way_dearer(rng, m, seed, (150, 260))
+    ng, pi = _ragged(rng, m), rng.integers(0, 60_000, m).astype(np.int64)
+    cuts = _limited_memory_cuts(rng, m, 7, 60_000)
+    tables = CutTables(m, [c[:2] for c in cuts], [c[2] for c in cuts])
+    width, per_unit = int(data.delta * data.unit), 1 / float(data.delta * data.unit) * (1 + 1e-9)
+    args = (data.cost, data.res, data.cs, data.rs, data.ce, data.re, pi, data.limit, data.idle, ng,
+            (data.length_limit, width, per_unit) if exact else None, 5, tables)  # fmt: skip
+    want = _ng_walks(data, pi, ng, exact, cuts)
+    assert ng_min_reduced_cost(*args, bidirectional=False)[0] == want
+    assert ng_min_reduced_cost(*args)[0] == want
 
 
 def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
@@ -626,30 +682,50 @@ def test_the_bidirectional_join_keeps_every_join_that_a_double_loop_over_the_lab
     assert [int(v) for v in values if v < INF] == sorted(v for v in joins if v < cap)[:n]
 
 
+@pytest.mark.parametrize("n_cuts", [0, 5])
 @pytest.mark.parametrize("seed", range(4))
-def test_the_dominance_table_answers_as_the_rule_over_the_labels_themselves(seed):
+def test_the_dominance_table_answers_as_the_rule_over_the_labels_themselves(seed, n_cuts):
     """`_dominated`, looking over a table of the two least values of distinct codes per exact memory, must
     say what the rule says over the labels themselves: some label of no greater value, memory a subset and
-    code FREE or the same, or two of distinct codes."""
+    code FREE or the same, or two of distinct codes. With cuts, a label's value for the rule counts what
+    the cuts at 1 in it and 0 in the label tested may charge: the table keeps two labels a memory, so it
+    may miss a dominator the rule sees, but must never claim one the rule does not, and must see every
+    one whose value with all its counters' charge dominates."""
     from solvers.bounds.pricing import FREE, _dominated, _insert
 
     rng = np.random.default_rng(400 + seed)
     size, n_codes = 6, 4
     full = 1 << size
+    pay = rng.integers(1, 30, n_cuts).astype(np.int64)
 
-    def draw():  # a memory (bit 0: the task itself), a value, a code (FREE or a predecessor)
+    def draw():  # a memory (bit 0: the task itself), a value, a code (FREE or a predecessor), counters
         memory = int(rng.integers(0, full // 2)) * 2 + 1
-        return memory, int(rng.integers(0, 50)), int(rng.integers(-1, n_codes))
+        bits = [c for c in range(n_cuts) if rng.random() < 0.4]
+        counters = np.asarray([sum(1 << c for c in bits)] if n_cuts else [], dtype=np.uint64)
+        return memory, int(rng.integers(0, 50)), int(rng.integers(-1, n_codes)), set(bits), counters
+
+    def charge(bits):
+        return sum(int(pay[c]) for c in bits)
 
     assert FREE == -1
     labels = [draw() for _ in range(40)]
     best = np.full((1, full, 2), INF, dtype=np.int64)
     code = np.full((1, full, 2), -2, dtype=np.int32)
-    rank = np.zeros((1, full, 2), dtype=np.int8)
-    for mask, value, cd in labels:
-        _insert(best, code, rank, 0, mask, value, cd, 0)
+    who = np.full((1, full, 2), -1, dtype=np.int64)
+    value = np.asarray([lab[1] for lab in labels], dtype=np.int64)
+    counters = np.asarray([lab[4] for lab in labels], dtype=np.uint64).reshape(len(labels), -1)
+    for a, (mask, v, cd, bits, _) in enumerate(labels):
+        _insert(best, code, who, 0, mask, v + charge(bits), cd, a)
+
+    def rule(under, cd):
+        return any(c in (FREE, cd) for c in under) or len(set(under)) >= 2
+
     for _ in range(400):
-        mask, v, cd = draw()
-        under = [c for m, value, c in labels if m & mask == m and value <= v]
-        rule = any(c in (FREE, cd) for c in under) or len(set(under)) >= 2
-        assert _dominated(best, code, 0, mask, v, cd) == rule
+        mask, v, cd, mine, own = draw()
+        got = _dominated(best, code, 0, mask, v, cd, who, value, counters, own, pay)
+        precise = [c for m, w, c, bits, _ in labels if m & mask == m and w + charge(bits - mine) <= v]
+        whole = [c for m, w, c, bits, _ in labels if m & mask == m and w + charge(bits) <= v]
+        if n_cuts == 0:
+            assert got == rule(precise, cd)
+        else:
+            assert rule(whole, cd) <= got <= rule(precise, cd)

@@ -222,24 +222,31 @@ def _completion(comp, comp_next, r, j, p):
 
 
 @njit(cache=True)
-def _dominated(best, code, j, mask, v, cd):
-    """Is a label at j (memory `mask`, value v, code `cd`) dominated by labels taken before it? A label's
-    code is FREE when its predecessor is the start or in N_j (then it is in the memory), else the
-    predecessor, the one task it may not step to beyond its memory. One label of no greater value whose
-    memory is a subset dominates when its code is FREE or the same; two of distinct codes always do (each
-    step one of them cannot take, the other can). `best`/`code` (m, 2^size, 2): per task and memory, the
-    two least values of distinct codes (`_insert`), looked over for every submask of `mask` that holds j
-    (bit 0). Entering each label at every superset of its memory instead, for one look, cost more: 8e7
-    entries against 6e6 looks on a proof root with neighbourhoods grown to 12, 4.5 times the time."""
+def _dominated(best, code, j, mask, v, cd, who, value, counters, mine, pay):
+    """Is a label at j (memory `mask`, value v, code `cd`, cut counters `mine`) dominated by labels taken
+    before it? A label's code is FREE when its predecessor is the start or in N_j (then it is in the
+    memory), else the predecessor, the one task it may not step to beyond its memory. One label of no
+    greater value whose memory is a subset dominates when its code is FREE or the same; two of distinct
+    codes always do (each step one of them cannot take, the other can). With cuts, a dominator's value
+    counts what the cuts whose counter it has at 1 and the label at 0 may still charge (Jepsen et al. 2008;
+    a cut at 1 in both charges both alike). `best`/`code`/`who` (m, 2^size, 2): per task and
+    memory, the two least values, each with all its counters' charge, of distinct codes (`_insert`), and
+    their labels, looked over for every submask of `mask` that holds j (bit 0). Entering each label at
+    every superset of its memory instead, for one look, cost more: 8e7 entries against 6e6 looks on a
+    proof root with neighbourhoods grown to 12, 4.5 times the time."""
     rest = mask ^ 1
-    sub, seen = rest, -3  # seen: the one code among labels of value <= v so far (-3: none yet)
+    sub, seen = rest, -3  # seen: the one code among the dominators so far (-3: none yet)
     while True:
         s = sub | 1
-        if best[j, s, 0] <= v:
-            c0 = code[j, s, 0]
-            if best[j, s, 1] <= v or c0 == FREE or c0 == cd or (seen != -3 and seen != c0):
+        for q in range(2):
+            if best[j, s, q] > v:
+                a = who[j, s, q]  # all its counters' charge is too much: only what `mine` lacks counts?
+                if a < 0 or len(pay) == 0 or value[a] + _owed_beyond(counters[a], mine, pay) > v:
+                    continue
+            c = code[j, s, q]
+            if c == FREE or c == cd or (seen != -3 and seen != c):
                 return True
-            seen = c0
+            seen = c
         if sub == 0:
             return False
         sub = (sub - 1) & rest
@@ -300,11 +307,29 @@ def _owed(counters, pay):
     """What the cuts whose counter is 1 may still charge: a label's handicap as a dominator."""
     total = 0
     for w in range(len(counters)):
-        x = counters[w]
-        if x:
-            for b in range(64):
-                if (x >> np.uint64(b)) & np.uint64(1):
-                    total += pay[w * 64 + b]
+        total += _charge(counters[w], w, pay)
+    return total
+
+
+@njit(cache=True)
+def _owed_beyond(counters, other, pay):
+    """What the cuts whose counter is 1 in `counters` and 0 in `other` may still charge: a label's
+    handicap as a dominator of a label with counters `other`."""
+    total = 0
+    for w in range(len(counters)):
+        total += _charge(counters[w] & ~other[w], w, pay)
+    return total
+
+
+@njit(cache=True)
+def _charge(x, w, pay):
+    """The pay of the cuts whose bits are set in x, the counters' word w."""
+    total, b = 0, 0
+    while x:
+        if x & np.uint64(1):
+            total += pay[w * 64 + b]
+        x >>= np.uint64(1)
+        b += 1
     return total
 
 
@@ -345,8 +370,8 @@ def ng_label(
     popped in order of length. A label is dropped when labels at the same task with no
     more length, no greater value and a memory that is a subset of its own dominate it, its predecessor
     counted (`_dominated`: 2-cycles are forbidden, so a label that may not step back to its predecessor
-    cannot stand for one that may; a dominator's value counts what its cut counters may still charge,
-    `_owed`), or when even its cheapest q-route completion
+    cannot stand for one that may; a dominator's value counts what the cuts at 1 in it and at 0 in the
+    other may still charge, `_owed_beyond`), or when even its cheapest q-route completion
     (`completion_bounds` on the discretised resource, `_units`) cannot beat the least closed value so
     far. Labels longer than `extend` are not made (`extend` = `length_limit`: every route is found here;
     less: the labels are one half for `ng_join`). Returns (minimum, status: -1 if `capacity` labels did not
@@ -371,7 +396,7 @@ def ng_label(
     head = np.full(n_buckets, -1, dtype=np.int64)
     best = np.full((m, full, 2), INF, dtype=np.int64)  # the two least values with distinct codes
     code = np.full((m, full, 2), -2, dtype=np.int32)
-    rank = np.zeros((m, full, 2), dtype=np.int8)  # unused here (`_insert` keeps it)
+    who = np.full((m, full, 2), -1, dtype=np.int64)  # the label of each of `best`'s entries
     top_val = np.full(n_routes, INF, dtype=np.int64)
     top_idx = np.full(n_routes, -1, dtype=np.int64)
     incumbent = idle
@@ -412,12 +437,12 @@ def ng_label(
             p = node[parent[a]] if parent[a] >= 0 else -1
             cd = FREE if p < 0 or pos[j, p] >= 0 else p
             r = _units(length_limit - ln, width, per_unit)
-            if _dominated(best, code, j, mk, v, cd):
+            if _dominated(best, code, j, mk, v, cd, who, value, counters, counters[a], pay):
                 continue
             if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
             alive[a] = True
-            _insert(best, code, rank, j, mk, v + _owed(counters[a], pay) if words else v, cd, 0)
+            _insert(best, code, who, j, mk, v + _owed(counters[a], pay) if words else v, cd, a)
             if ln + kce[j] <= length_limit:
                 c = v + ce[j]
                 incumbent = min(incumbent, c)
@@ -441,7 +466,8 @@ def ng_label(
                 if v2 + _completion(comp, comp_next, r2, k, j) + pi[k] >= incumbent:
                     continue
                 new = _memory(pos, ng, j, mk, k)
-                if _dominated(best, code, k, new, v2, FREE if pos[k, j] >= 0 else j):
+                cd2 = FREE if pos[k, j] >= 0 else j
+                if _dominated(best, code, k, new, v2, cd2, who, value, counters, fresh, pay):
                     continue
                 if count == capacity:
                     return (
