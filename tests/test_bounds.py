@@ -510,6 +510,44 @@ def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
         assert len(lp.cuts) == master.MAX_CUTS or not separate(lp.order, lp.values()[1], lp.m, 1)
 
 
+@pytest.mark.parametrize("seed, room", [(100, 2), (101, 2), (101, 4)])
+def test_a_full_master_drops_its_idle_cuts_for_violated_ones(seed, room, monkeypatch):
+    """With room for a few cuts, a master that needs more drops those without a dual (each drop keeps the
+    LP's value; dropping the binding ones instead lowers it here), so over the run it separates more cuts
+    than it holds, never holds more than its room, and gives up only with no violated triple left or
+    every cut it holds binding. (Before, the first cuts stayed for good: eil51 m = 5's steps ended in
+    0.3 s on a master full of the pool's oldest cuts.)"""
+    import time
+
+    import solvers.bounds.master as master
+    from solvers.bounds.cuts import separate
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    monkeypatch.setattr(master, "MAX_CUTS", room)
+    drop, values = master._Master.drop_idle_cuts, []
+
+    def measured(lp):
+        lp.h.run()
+        before = lp.h.getInfo().objective_function_value
+        drop(lp)
+        lp.h.run()
+        values.append((before, lp.h.getInfo().objective_function_value))
+
+    monkeypatch.setattr(master._Master, "drop_idle_cuts", measured)
+    p = tiny_problem(16, False, seed)
+    bound = master._fraction(optimum_f2(p, 3) * (1 + 1e-3))
+    pool, unit = master._Pool(p), master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+    lp.add_pool(pool, exact=True)
+    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+    out = master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+    assert out.outcome in ("cannot", "converged") and len(lp.cuts) <= room < len(pool.cuts)
+    assert values and all(after == pytest.approx(before, rel=1e-9) for before, after in values)
+    sigma = lp.duals()[2]
+    assert not separate(lp.order, lp.values()[1], lp.m, 1) or (sigma < -1e-9).all()
+
+
 @pytest.mark.parametrize("seed", [100, 102, 103])
 def test_column_generation_calls_converged_only_what_exact_pricing_confirms(seed, monkeypatch):
     """When the ng labels run out of room, a round prices q-routes without the cuts' penalties; finding no

@@ -16,9 +16,10 @@ column longer than the T at hand is left out of that master).
 Once the bisection's interval is within WINDOW, a stall of column generation (converged, or at most
 N_v T) tightens the relaxation: first the ng neighbourhoods grow where the solution's routes cycle
 (Roberti & Mingozzi 2014: the master is then rebuilt without the routes that cycle in them), else subset-row
-cuts (`solvers.bounds.cuts`: triples, limited memory) are separated on the restricted master's solution.
-Both hold for every T, so the pool keeps them, and the cuts' duals sigma <= 0 enter the pricing and the
-certificate (L = sum pi + sum sigma + N_v min reduced cost).
+cuts (`solvers.bounds.cuts`: triples, limited memory) are separated on the restricted master's solution;
+a master holding MAX_CUTS first drops the cuts without a dual. Both hold for every T, so the pool keeps
+them, and the cuts' duals sigma <= 0 enter the pricing and the certificate (L = sum pi + sum sigma + N_v
+min reduced cost).
 """
 
 from __future__ import annotations
@@ -189,12 +190,25 @@ class _Master:
         self.h.addRows(n, np.full(n, -highspy.kHighsInf), np.ones(n), len(row), starts,
                        (self.m + 1 + col).astype(np.int32), alpha[row, col].astype(float))  # fmt: skip
 
+    def drop_idle_cuts(self) -> None:
+        """Delete the cut rows whose dual is 0 in the last solve: they bind nothing, so the LP's value
+        stays, and the room goes to cuts that the current solution violates."""
+        y = np.asarray(self.h.getSolution().row_dual)[self.m + 1 :]
+        idle = np.flatnonzero(y > -1e-9)
+        if len(idle):
+            self.h.deleteRows(len(idle), (self.m + 1 + idle).astype(np.int32))
+            self.cuts = [c for c, dual in zip(self.cuts, y) if dual <= -1e-9]
+            self.masks = masks(self.cuts, self.m)
+
     def separate(self, pool: _Pool) -> bool:
-        """Add the most violated subset-row cuts of the last solution (and pool them); False if none."""
+        """Add the most violated subset-row cuts of the last solution (and pool them), first dropping the
+        idle ones if the master holds MAX_CUTS; False if none."""
+        _, values = self.values()
+        if len(self.cuts) >= MAX_CUTS:
+            self.drop_idle_cuts()
         room = min(CUTS_PER_ROUND, MAX_CUTS - len(self.cuts))
         if room <= 0:
             return False
-        _, values = self.values()
         have = {tasks for tasks, _ in self.cuts}
         found = [c for c in separate(self.order, values, self.m, room + len(have)) if c[0] not in have][:room]
         self.add_cuts(found)
