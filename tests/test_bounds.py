@@ -723,13 +723,13 @@ def test_the_bidirectional_join_keeps_every_join_that_a_double_loop_over_the_lab
 @pytest.mark.parametrize("n_cuts", [0, 5])
 @pytest.mark.parametrize("seed", range(4))
 def test_the_dominance_table_answers_as_the_rule_over_the_labels_themselves(seed, n_cuts):
-    """`_dominated`, looking over a table of the two least values of distinct codes per exact memory, must
-    say what the rule says over the labels themselves: some label of no greater value, memory a subset and
-    code FREE or the same, or two of distinct codes. With cuts, a label's value for the rule counts what
-    the cuts at 1 in it and 0 in the label tested may charge: the table keeps two labels a memory, so it
-    may miss a dominator the rule sees, but must never claim one the rule does not, and must see every
-    one whose value with all its counters' charge dominates."""
-    from solvers.bounds.pricing import FREE, _dominated, _insert
+    """`_dominated` (then `_dominated_by_cuts`), looking over a table of the two least values of distinct
+    codes per exact memory, must say what the rule says over the labels themselves: some label of no
+    greater value, memory a subset and code FREE or the same, or two of distinct codes. With cuts, a
+    label's value for the rule counts what the cuts at 1 in it and 0 in the label tested may charge: the
+    table keeps two labels a memory, so it may miss a dominator the rule sees, but must never claim one
+    the rule does not, and must see every one whose value with all its counters' charge dominates."""
+    from solvers.bounds.pricing import FREE, _dominated, _dominated_by_cuts, _insert
 
     rng = np.random.default_rng(400 + seed)
     size, n_codes = 6, 4
@@ -760,7 +760,9 @@ def test_the_dominance_table_answers_as_the_rule_over_the_labels_themselves(seed
 
     for _ in range(400):
         mask, v, cd, mine, own = draw()
-        got = _dominated(best, code, 0, mask, v, cd, who, value, counters, own, pay)
+        got = _dominated(best, code, 0, mask, v, cd) or (
+            n_cuts > 0 and _dominated_by_cuts(best, code, who, value, counters, pay, 0, mask, v, cd, own)
+        )
         precise = [c for m, w, c, bits, _ in labels if m & mask == m and w + charge(bits - mine) <= v]
         whole = [c for m, w, c, bits, _ in labels if m & mask == m and w + charge(bits) <= v]
         if n_cuts == 0:

@@ -222,31 +222,47 @@ def _completion(comp, comp_next, r, j, p):
 
 
 @njit(cache=True)
-def _dominated(best, code, j, mask, v, cd, who, value, counters, mine, pay):
-    """Is a label at j (memory `mask`, value v, code `cd`, cut counters `mine`) dominated by labels taken
-    before it? A label's code is FREE when its predecessor is the start or in N_j (then it is in the
-    memory), else the predecessor, the one task it may not step to beyond its memory. One label of no
-    greater value whose memory is a subset dominates when its code is FREE or the same; two of distinct
-    codes always do (each step one of them cannot take, the other can). With cuts, a dominator's value
-    counts what the cuts whose counter it has at 1 and the label at 0 may still charge (Jepsen et al. 2008;
-    a cut at 1 in both charges both alike). `best`/`code`/`who` (m, 2^size, 2): per task and
-    memory, the two least values, each with all its counters' charge, of distinct codes (`_insert`), and
-    their labels, looked over for every submask of `mask` that holds j (bit 0). Entering each label at
-    every superset of its memory instead, for one look, cost more: 8e7 entries against 6e6 looks on a
-    proof root with neighbourhoods grown to 12, 4.5 times the time."""
+def _dominated(best, code, j, mask, v, cd):
+    """Is a label at j (memory `mask`, value v, code `cd`) dominated by labels taken before it? A label's
+    code is FREE when its predecessor is the start or in N_j (then it is in the memory), else the
+    predecessor, the one task it may not step to beyond its memory. One label of no greater value whose
+    memory is a subset dominates when its code is FREE or the same; two of distinct codes always do (each
+    step one of them cannot take, the other can). `best`/`code` (m, 2^size, 2): per task and memory, the
+    two least values of distinct codes (`_insert`; with cuts, each value with all its counters' charge),
+    looked over for every submask of `mask` that holds j (bit 0). Entering each label at every superset
+    of its memory instead, for one look, cost more: 8e7 entries against 6e6 looks on a proof root with
+    neighbourhoods grown to 12, 4.5 times the time."""
     rest = mask ^ 1
-    sub, seen = rest, -3  # seen: the one code among the dominators so far (-3: none yet)
+    sub, seen = rest, -3  # seen: the one code among labels of value <= v so far (-3: none yet)
+    while True:
+        s = sub | 1
+        if best[j, s, 0] <= v:
+            c0 = code[j, s, 0]
+            if best[j, s, 1] <= v or c0 == FREE or c0 == cd or (seen != -3 and seen != c0):
+                return True
+            seen = c0
+        if sub == 0:
+            return False
+        sub = (sub - 1) & rest
+
+
+@njit(cache=True)
+def _dominated_by_cuts(best, code, who, value, counters, pay, j, mask, v, cd, mine):
+    """`_dominated` once more, for a label with cut counters `mine`, each entry's value counting only what
+    the cuts at 1 in its label (`who`) and at 0 in `mine` may still charge (Jepsen et al. 2008; a cut at 1
+    in both charges both alike). Called only when `_dominated` says no: a second function keeps those
+    arrays out of the calls without cuts (passing them cost 70 % more time on eil76 m = 2's pricings)."""
+    rest = mask ^ 1
+    sub, seen = rest, -3
     while True:
         s = sub | 1
         for q in range(2):
-            if best[j, s, q] > v:
-                a = who[j, s, q]  # all its counters' charge is too much: only what `mine` lacks counts?
-                if a < 0 or len(pay) == 0 or value[a] + _owed_beyond(counters[a], mine, pay) > v:
-                    continue
-            c = code[j, s, q]
-            if c == FREE or c == cd or (seen != -3 and seen != c):
-                return True
-            seen = c
+            a = who[j, s, q]
+            if a >= 0 and value[a] <= v and value[a] + _owed_beyond(counters[a], mine, pay) <= v:
+                c = code[j, s, q]
+                if c == FREE or c == cd or (seen != -3 and seen != c):
+                    return True
+                seen = c
         if sub == 0:
             return False
         sub = (sub - 1) & rest
@@ -437,7 +453,9 @@ def ng_label(
             p = node[parent[a]] if parent[a] >= 0 else -1
             cd = FREE if p < 0 or pos[j, p] >= 0 else p
             r = _units(length_limit - ln, width, per_unit)
-            if _dominated(best, code, j, mk, v, cd, who, value, counters, counters[a], pay):
+            if _dominated(best, code, j, mk, v, cd) or (
+                words and _dominated_by_cuts(best, code, who, value, counters, pay, j, mk, v, cd, counters[a])
+            ):
                 continue
             if v + _completion(comp, comp_next, r, j, p) + pi[j] >= incumbent:
                 continue
@@ -466,8 +484,10 @@ def ng_label(
                 if v2 + _completion(comp, comp_next, r2, k, j) + pi[k] >= incumbent:
                     continue
                 new = _memory(pos, ng, j, mk, k)
-                cd2 = FREE if pos[k, j] >= 0 else j
-                if _dominated(best, code, k, new, v2, cd2, who, value, counters, fresh, pay):
+                ck = FREE if pos[k, j] >= 0 else j
+                if _dominated(best, code, k, new, v2, ck) or (
+                    words and _dominated_by_cuts(best, code, who, value, counters, pay, k, new, v2, ck, fresh)
+                ):
                     continue
                 if count == capacity:
                     return (
