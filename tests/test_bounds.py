@@ -480,6 +480,24 @@ def test_the_bound_command_proves_an_optimum_only_from_routes_it_measured(tmp_pa
     assert not json.loads(r.stdout)["proven_optimal"]
 
 
+def _column_generation_on_16_tasks(seed: int, ratio: float):
+    """(master, pool, outcome) of column generation at T = `ratio` times dp's optimum on a 16-task map,
+    N_v = 3, exact lengths, from a pool of the single-task routes."""
+    import time
+
+    import solvers.bounds.master as master
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    p = tiny_problem(16, False, seed)
+    bound = master._fraction(optimum_f2(p, 3) * ratio)
+    pool, unit = master._Pool(p), master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+    lp.add_pool(pool, exact=True)
+    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+    return lp, pool, master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+
+
 @pytest.mark.parametrize("ratio", [1 - 1e-6, 1 + 1e-3])
 def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
     """Whatever T, a master that column generation gives up on ("cannot" or "converged") has no violated
@@ -487,21 +505,11 @@ def test_column_generation_never_stalls_with_a_violated_cut_left(ratio):
     single-task routes when it began: separation is tried after pricing rounds too, not only before the
     first. Just below the optimum that is what certifies T (16 tasks, N_v = 3: the relaxation alone stops
     2.1e-3 below it)."""
-    import time
 
     import solvers.bounds.master as master
     from solvers.bounds.cuts import separate
-    from solvers.bounds.pricing import ng_neighbourhoods
 
-    p = tiny_problem(16, False, 100)
-    optimum = optimum_f2(p, 3)
-    bound = master._fraction(optimum * ratio)
-    pool, unit = master._Pool(p), master._unit(p)
-    data = master.integer_data(p, bound, unit, 16000)
-    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
-    lp.add_pool(pool, exact=True)
-    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
-    out = master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+    lp, _, out = _column_generation_on_16_tasks(100, ratio)
     assert out.outcome != "timeout"
     if ratio < 1:
         assert out.outcome == "certified" and out.cuts and lp.cuts
@@ -517,11 +525,9 @@ def test_a_full_master_drops_its_idle_cuts_for_violated_ones(seed, room, monkeyp
     than it holds, never holds more than its room, and gives up only with no violated triple left or
     every cut it holds binding. (Before, the first cuts stayed for good: eil51 m = 5's steps ended in
     0.3 s on a master full of the pool's oldest cuts.)"""
-    import time
 
     import solvers.bounds.master as master
     from solvers.bounds.cuts import separate
-    from solvers.bounds.pricing import ng_neighbourhoods
 
     monkeypatch.setattr(master, "MAX_CUTS", room)
     drop, values = master._Master.drop_idle_cuts, []
@@ -534,14 +540,7 @@ def test_a_full_master_drops_its_idle_cuts_for_violated_ones(seed, room, monkeyp
         values.append((before, lp.h.getInfo().objective_function_value))
 
     monkeypatch.setattr(master._Master, "drop_idle_cuts", measured)
-    p = tiny_problem(16, False, seed)
-    bound = master._fraction(optimum_f2(p, 3) * (1 + 1e-3))
-    pool, unit = master._Pool(p), master._unit(p)
-    data = master.integer_data(p, bound, unit, 16000)
-    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
-    lp.add_pool(pool, exact=True)
-    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
-    out = master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+    lp, pool, out = _column_generation_on_16_tasks(seed, 1 + 1e-3)
     assert out.outcome in ("cannot", "converged") and len(lp.cuts) <= room < len(pool.cuts)
     assert values and all(after == pytest.approx(before, rel=1e-9) for before, after in values)
     sigma = lp.duals()[2]
