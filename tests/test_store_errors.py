@@ -225,3 +225,12 @@ def test_any_damage_to_a_store_is_an_input_error_or_a_readable_store(tmp_path_fa
     except InputError as e:
         assert str(e).startswith(str(path)) and "\n" not in str(e)
     assert path.read_bytes() == bytes(raw)
+
+
+def test_an_input_error_is_one_line_whatever_the_reason_quotes():
+    """A library's message may hold line breaks (SQLite quoting a damaged schema, found by the damage test
+    above on one draw): the error stays one line naming the file."""
+    reason = 'not a readable store (malformed schema (runs) - "CREATE TABLE runs (\n  id INTEGER\r\n)")'
+    e = InputError("/tmp/x.sqlite", "", reason)
+    assert str(e).startswith("/tmp/x.sqlite: ") and "\n" not in str(e) and "\r" not in str(e)
+    assert "CREATE TABLE runs ( id INTEGER )" in str(e)
