@@ -547,6 +547,74 @@ def test_a_full_master_drops_its_idle_cuts_for_violated_ones(seed, room, monkeyp
     assert not separate(lp.order, lp.values()[1], lp.m, 1) or (sigma < -1e-9).all()
 
 
+@pytest.mark.parametrize(
+    "room, per_round, ratio", [(3, 1, 1.02), (3, 16, 1.02), (5, 1, 1.02), (5, 16, 1 + 1e-3)]
+)
+def test_the_stability_center_keeps_each_cut_dual_on_its_cut_when_cuts_are_dropped(
+    room, per_round, ratio, monkeypatch
+):
+    """A full master deletes its idle cut rows and then adds new ones, so a cut's row moves. Wentges'
+    center must follow the cuts, not the rows: with weight 1 the smoothed pricing is at the center itself,
+    so every (cut, dual) it prices was priced before, by the round that set the center (a cut new since
+    has dual 0 there). Before, the center was a vector by row: after a drop a new cut took a dropped
+    cut's dual, and where more rows went than came it raised a broadcast error (eil76 m = 3's and rat99
+    m = 7's proof trees crashed at the root)."""
+    import math
+    import time
+
+    import solvers.bounds.certificate as certificate
+    import solvers.bounds.master as master
+    from solvers.bounds.pricing import ng_neighbourhoods
+
+    monkeypatch.setattr(master, "MAX_CUTS", room)
+    monkeypatch.setattr(master, "CUTS_PER_ROUND", per_round)
+    calls, seen, drops = [], set(), []
+    duals, lagrangian, drop = (
+        master._Master.duals,
+        certificate.IntegerData.lagrangian,
+        master._Master.drop_idle_cuts,
+    )
+
+    def new_duals(lp):
+        calls.append("duals")
+        return duals(lp)
+
+    def priced(data, pi, n_uavs, n_routes=0, ng=None, exact=False, cuts=(), ceiling=None):
+        calls.append({(tuple(c[0]), tuple(c[1])): c[2] for c in cuts})
+        return lagrangian(data, pi, n_uavs, n_routes, ng, exact, cuts, ceiling)
+
+    def dropped(lp):
+        before = len(lp.cuts)
+        drop(lp)
+        drops.append(before - len(lp.cuts))
+
+    monkeypatch.setattr(master._Master, "duals", new_duals)
+    monkeypatch.setattr(certificate.IntegerData, "lagrangian", priced)
+    monkeypatch.setattr(master._Master, "drop_idle_cuts", dropped)
+    p = tiny_problem(16, False, 102)  # of maps 100-105, the one where the center by row went wrong
+    bound = master._fraction(optimum_f2(p, 3) * ratio)
+    pool, unit = master._Pool(p), master._unit(p)
+    data = master.integer_data(p, bound, unit, 16000)
+    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
+    lp.add_pool(pool, exact=True)
+    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
+    center = np.zeros(lp.m)
+    deadline = time.perf_counter() + 60  # to convergence (no target), as the exact fronts' nodes price
+    out = master.column_generation(lp, pool, 3, bound, deadline, ng, center, False, True, target=math.inf,
+                                   weight=1.0)  # fmt: skip
+    assert out.outcome == "converged" and any(drops)
+    smoothed = [c for before, c in zip(calls, calls[1:]) if before == "duals" and c != "duals"]
+    assert smoothed
+    for call in calls:
+        if call == "duals":
+            continue
+        if any(call is s for s in smoothed):
+            assert all((cut, s) in seen for cut, s in call.items()), (
+                "a smoothed cut dual that no round priced"
+            )
+        seen.update(call.items())
+
+
 @pytest.mark.parametrize("seed", [100, 102, 103])
 def test_column_generation_calls_converged_only_what_exact_pricing_confirms(seed, monkeypatch):
     """When the ng labels run out of room, a round prices q-routes without the cuts' penalties; finding no

@@ -340,6 +340,9 @@ def column_generation(
         sigma_int = np.minimum(np.ceil(sigma * unit), 0).astype(np.int64)
         return pi_int, sigma_int, [(*cut, int(s)) for cut, s in zip(master.cuts, sigma_int) if s < 0]
 
+    # the stability center: covering duals, and cut duals by cut (separation adds cut rows and a full
+    # master deletes its idle ones, so a cut's row moves; a cut new since the center has dual 0)
+    center = None if center is None else (np.asarray(center[: master.m], dtype=float), {})
     near = _near(data, sparse) if sparse and ng is not None else None
     quick = 0  # heuristic pricings since the last exact one
     while time.perf_counter() < deadline:
@@ -363,10 +366,10 @@ def column_generation(
                 continue
         quick = 0
         y_lp = np.r_[pi_lp, sigma_lp]
-        if center is not None and len(center) < len(y_lp):
-            center = np.r_[center, np.zeros(len(y_lp) - len(center))]  # cuts new since: sigma 0
+        if center is not None:
+            y_center = np.r_[center[0], [center[1].get(cut, 0.0) for cut in master.cuts]]
         for smoothing in ((weight,) if center is not None else ()) + (0.0,):
-            y = y_lp if smoothing == 0.0 else smoothing * center + (1 - smoothing) * y_lp
+            y = y_lp if smoothing == 0.0 else smoothing * y_center + (1 - smoothing) * y_lp
             pi_int, sigma_int, priced = integer(y[: master.m], y[master.m :])
             hood = ng if rounds >= ng_retry else None
             # routes at or above both the least reduced cost that certifies T and the convexity dual (less
@@ -386,7 +389,7 @@ def column_generation(
             if value > target:
                 return Priced("certified", pi_int, hood, rounds, priced, value=value)
             if best is None or value > best:
-                best, center = value, y
+                best, center = value, (y[: master.m], dict(zip(master.cuts, y[master.m :])))
                 top = Priced("certified", pi_int, hood, rounds, priced, value=value)
             if add(routes, pi_lp, mu, sigma_lp):
                 break  # re-solve the master
