@@ -40,15 +40,17 @@ task j, resource used u, reduced cost v (cut penalties -sigma alpha included), m
 cut counters; its forbidden next steps are F = M | {p}. Labels are taken in order of u (a heap), each one
 once. Two rules drop labels; each drops one that cannot hold a cheaper route than one kept:
 1. Dominance. A label A taken before B (so u_A <= u_B) at the same task with F_A <= F_B (subset) and
-   v_A + P_A <= v_B, P_A the sum of -sigma over the cuts whose counter is 1 at A. Every continuation of B
+   v_A + P_AB <= v_B, P_AB the sum of -sigma over the cuts whose counter is 1 at A and 0 at B (Jepsen,
+   Petersen, Spoorendonk & Pisinger 2008). Every continuation of B
    is one of A at no more cost and resource. Proof: a first step k of
    B has k not in F_B, so not in F_A; after it both sit at k with predecessor j and memories (M & N_k) | {k},
    where M_A <= M_B (an element of M_A is in F_B; were it p_B and not in M_B, p_B would be in N_j and
    outside B's memory, but a predecessor in N_j is always remembered, as p is in its own memory); from
    then on the same steps keep the memories nested and the predecessors equal, by induction. The costs
    added are equal but for the cuts: on the same visits a counter at 1 pays at most once more than one
-   at 0 before both drop to 0 together (and one at 0 never pays more than one at 1), so A pays at most
-   P_A more; u_A <= u_B, so every closing of B within R units is one of A at no more cost.
+   at 0 (then they have swapped), one at 0 never pays more than one at 1, and equal counters pay the
+   same, so A pays at most P_AB more; u_A <= u_B, so every closing of B within R units is one of A at no
+   more cost.
 2. The bound. A label whose reduced cost plus a lower bound on every completion from j within the R - u
    units left reaches the best closed value found (or the cutoff): no completion of it can be cheaper.
    The bound (`_completion_bounds`) is the least reduced cost of a walk j -> ... -> end without 2-cycles
@@ -572,13 +574,15 @@ def least_reduced_cost(
             counters ^= 1 << c
         return counters, paid
 
+    charge = [-cut.dual for cut in cuts]
+
     def owed(counters):
-        """P: what the cuts whose counter is 1 may still charge (rule 1)."""
-        total, c = 0, 0
+        """What the cuts whose counter is set in `counters` may still charge (rule 1's P)."""
+        total = 0
         while counters:
-            if counters & 1:
-                total -= cuts[c].dual
-            counters, c = counters >> 1, c + 1
+            low = counters & -counters
+            total += charge[low.bit_length() - 1]
+            counters ^= low
         return total
 
     bar = d.idle if d.idle is not None else math.inf  # the best closed value so far
@@ -602,14 +606,14 @@ def least_reduced_cost(
             heap.append((d.rs[j], len(heap), d.cs[j] - pi[j] + paid, j, 1 << j, -1, counters, None))
     heapq.heapify(heap)
     created = len(heap)
-    kept = [{} for _ in range(m)]  # at task j: forbidden set -> least v + P taken (rule 1)
+    kept = [{} for _ in range(m)]  # at task j: forbidden set -> labels taken, (v, counters, v + P_A) each
     while heap:
         label = heapq.heappop(heap)
         u, _, v, j, memory, pred, counters, _ = label
         forbidden = memory | (1 << pred if pred >= 0 else 0)
-        if _dominated(kept[j], forbidden, v):
+        if _dominated(kept[j], forbidden, v, counters, owed):
             continue
-        kept[j][forbidden] = min(kept[j].get(forbidden, math.inf), v + owed(counters))
+        kept[j].setdefault(forbidden, []).append((v, counters, v + owed(counters)))
         rho = (units - u) // grain
         rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
         if rest >= INF or v + rest >= bar:
@@ -628,7 +632,7 @@ def least_reduced_cost(
                 continue  # rule 2 before the cuts' penalty, which is >= 0 and only raises v
             counters2, paid = visit(counters, k)
             v2, memory2 = v + w + paid, (memory & hood[k]) | (1 << k)
-            if v2 + rest >= bar or _dominated(kept[k], memory2 | 1 << j, v2):
+            if v2 + rest >= bar or _dominated(kept[k], memory2 | 1 << j, v2, counters2, owed):
                 continue  # the same two rules, applied early
             created += 1
             if created > max_labels:
@@ -641,13 +645,18 @@ def least_reduced_cost(
     return bar, tuple(route[::-1]) or None
 
 
-def _dominated(seen: dict, forbidden: int, v: int) -> bool:
-    """Rule 1: a label taken before at this task with a subset of `forbidden` and no greater cost."""
+def _dominated(seen: dict, forbidden: int, v: int, counters: int, owed) -> bool:
+    """Rule 1: a label taken before at this task with a subset of `forbidden` and v_A + P_AB <= v (P_AB
+    over the cuts set in its counters and not in `counters`; P_A, over all it has set, is >= P_AB)."""
+
+    def below(labels) -> bool:
+        return any(full <= v or (w <= v and w + owed(c & ~counters) <= v) for w, c, full in labels)
+
     if len(seen) < 1 << forbidden.bit_count():
-        return any(s & ~forbidden == 0 and w <= v for s, w in seen.items())
+        return any(s & ~forbidden == 0 and below(labels) for s, labels in seen.items())
     sub = forbidden
     while True:
-        if seen.get(sub, math.inf) <= v:
+        if sub in seen and below(seen[sub]):
             return True
         if sub == 0:
             return False
