@@ -606,14 +606,20 @@ def least_reduced_cost(
             heap.append((d.rs[j], len(heap), d.cs[j] - pi[j] + paid, j, 1 << j, -1, counters, None))
     heapq.heapify(heap)
     created = len(heap)
-    kept = [{} for _ in range(m)]  # at task j: forbidden set -> labels taken, (v, counters, v + P_A) each
+    # at task j: forbidden set -> [least v, least v + P_A, the labels taken as (v, counters, v + P_A)]
+    kept = [{} for _ in range(m)]
     while heap:
         label = heapq.heappop(heap)
         u, _, v, j, memory, pred, counters, _ = label
         forbidden = memory | (1 << pred if pred >= 0 else 0)
         if _dominated(kept[j], forbidden, v, counters, owed):
             continue
-        kept[j].setdefault(forbidden, []).append((v, counters, v + owed(counters)))
+        full, entry = v + owed(counters), kept[j].get(forbidden)
+        if entry is None:
+            kept[j][forbidden] = [v, full, [(v, counters, full)]]
+        else:
+            entry[0], entry[1] = min(entry[0], v), min(entry[1], full)
+            entry[2].append((v, counters, full))
         rho = (units - u) // grain
         rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
         if rest >= INF or v + rest >= bar:
@@ -649,11 +655,14 @@ def _dominated(seen: dict, forbidden: int, v: int, counters: int, owed) -> bool:
     """Rule 1: a label taken before at this task with a subset of `forbidden` and v_A + P_AB <= v (P_AB
     over the cuts set in its counters and not in `counters`; P_A, over all it has set, is >= P_AB)."""
 
-    def below(labels) -> bool:
-        return any(full <= v or (w <= v and w + owed(c & ~counters) <= v) for w, c, full in labels)
+    def below(entry) -> bool:
+        least, least_full, labels = entry
+        if least_full <= v:
+            return True
+        return least <= v and any(w <= v and w + owed(c & ~counters) <= v for w, c, _ in labels)
 
     if len(seen) < 1 << forbidden.bit_count():
-        return any(s & ~forbidden == 0 and below(labels) for s, labels in seen.items())
+        return any(s & ~forbidden == 0 and below(entry) for s, entry in seen.items())
     sub = forbidden
     while True:
         if sub in seen and below(seen[sub]):
