@@ -606,20 +606,21 @@ def least_reduced_cost(
             heap.append((d.rs[j], len(heap), d.cs[j] - pi[j] + paid, j, 1 << j, -1, counters, None))
     heapq.heapify(heap)
     created = len(heap)
-    # at task j: forbidden set -> [least v, least v + P_A, the labels taken as (v, counters, v + P_A)]
-    kept = [{} for _ in range(m)]
+    kept = [{} for _ in range(m)]  # at task j: forbidden set -> least v + P_A taken (rule 1, every cut set)
+    taken = [{} for _ in range(m)]  # with cuts: forbidden set -> [least v, the labels as (v, counters)]
     while heap:
         label = heapq.heappop(heap)
         u, _, v, j, memory, pred, counters, _ = label
         forbidden = memory | (1 << pred if pred >= 0 else 0)
-        if _dominated(kept[j], forbidden, v, counters, owed):
+        if _dominated(kept[j], forbidden, v) or (
+            cuts and _dominated_by_cuts(taken[j], forbidden, v, counters, owed)
+        ):
             continue
-        full, entry = v + owed(counters), kept[j].get(forbidden)
-        if entry is None:
-            kept[j][forbidden] = [v, full, [(v, counters, full)]]
-        else:
-            entry[0], entry[1] = min(entry[0], v), min(entry[1], full)
-            entry[2].append((v, counters, full))
+        kept[j][forbidden] = min(kept[j].get(forbidden, math.inf), v + owed(counters))
+        if cuts:
+            entry = taken[j].setdefault(forbidden, [v, []])
+            entry[0] = min(entry[0], v)
+            entry[1].append((v, counters))
         rho = (units - u) // grain
         rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
         if rest >= INF or v + rest >= bar:
@@ -638,7 +639,12 @@ def least_reduced_cost(
                 continue  # rule 2 before the cuts' penalty, which is >= 0 and only raises v
             counters2, paid = visit(counters, k)
             v2, memory2 = v + w + paid, (memory & hood[k]) | (1 << k)
-            if v2 + rest >= bar or _dominated(kept[k], memory2 | 1 << j, v2, counters2, owed):
+            forbidden2 = memory2 | 1 << j
+            if (
+                v2 + rest >= bar
+                or _dominated(kept[k], forbidden2, v2)
+                or (cuts and _dominated_by_cuts(taken[k], forbidden2, v2, counters2, owed))
+            ):
                 continue  # the same two rules, applied early
             created += 1
             if created > max_labels:
@@ -651,15 +657,27 @@ def least_reduced_cost(
     return bar, tuple(route[::-1]) or None
 
 
-def _dominated(seen: dict, forbidden: int, v: int, counters: int, owed) -> bool:
-    """Rule 1: a label taken before at this task with a subset of `forbidden` and v_A + P_AB <= v (P_AB
-    over the cuts set in its counters and not in `counters`; P_A, over all it has set, is >= P_AB)."""
+def _dominated(seen: dict, forbidden: int, v: int) -> bool:
+    """Rule 1 with every cut set in a label charged: a label taken before at this task with a subset of
+    `forbidden` and v_A + P_A <= v (P_A >= P_AB)."""
+    if len(seen) < 1 << forbidden.bit_count():
+        return any(s & ~forbidden == 0 and w <= v for s, w in seen.items())
+    sub = forbidden
+    while True:
+        if seen.get(sub, math.inf) <= v:
+            return True
+        if sub == 0:
+            return False
+        sub = (sub - 1) & forbidden
+
+
+def _dominated_by_cuts(seen: dict, forbidden: int, v: int, counters: int, owed) -> bool:
+    """Rule 1 exactly: a label taken before at this task with a subset of `forbidden` and v_A + P_AB <= v,
+    P_AB over the cuts set in its counters and not in `counters`."""
 
     def below(entry) -> bool:
-        least, least_full, labels = entry
-        if least_full <= v:
-            return True
-        return least <= v and any(w <= v and w + owed(c & ~counters) <= v for w, c, _ in labels)
+        least, labels = entry
+        return least <= v and any(w <= v and w + owed(c & ~counters) <= v for w, c in labels)
 
     if len(seen) < 1 << forbidden.bit_count():
         return any(s & ~forbidden == 0 and below(entry) for s, entry in seen.items())
