@@ -79,6 +79,7 @@ each node but the root the child of exactly one.
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 import heapq
 import json
@@ -607,7 +608,9 @@ def least_reduced_cost(
     heapq.heapify(heap)
     created = len(heap)
     kept = [{} for _ in range(m)]  # at task j: forbidden set -> least v + P_A taken (rule 1, every cut set)
-    taken = [{} for _ in range(m)]  # with cuts: forbidden set -> [least v, the labels as (v, counters)]
+    taken = [
+        {} for _ in range(m)
+    ]  # with cuts: forbidden set -> [least v, the labels as (v, counters), sorted]
     while heap:
         label = heapq.heappop(heap)
         u, _, v, j, memory, pred, counters, _ = label
@@ -620,7 +623,7 @@ def least_reduced_cost(
         if cuts:
             entry = taken[j].setdefault(forbidden, [v, []])
             entry[0] = min(entry[0], v)
-            entry[1].append((v, counters))
+            bisect.insort(entry[1], (v, counters))
         rho = (units - u) // grain
         rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
         if rest >= INF or v + rest >= bar:
@@ -676,8 +679,15 @@ def _dominated_by_cuts(seen: dict, forbidden: int, v: int, counters: int, owed) 
     P_AB over the cuts set in its counters and not in `counters`."""
 
     def below(entry) -> bool:
-        least, labels = entry
-        return least <= v and any(w <= v and w + owed(c & ~counters) <= v for w, c in labels)
+        least, labels = entry  # labels in order of v
+        if least > v:
+            return False
+        for w, c in labels:
+            if w > v:
+                return False
+            if w + owed(c & ~counters) <= v:
+                return True
+        return False
 
     if len(seen) < 1 << forbidden.bit_count():
         return any(s & ~forbidden == 0 and below(entry) for s, entry in seen.items())
