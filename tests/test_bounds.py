@@ -480,9 +480,10 @@ def test_the_bound_command_proves_an_optimum_only_from_routes_it_measured(tmp_pa
     assert not json.loads(r.stdout)["proven_optimal"]
 
 
-def _column_generation_on_16_tasks(seed: int, ratio: float):
+def _column_generation_on_16_tasks(seed: int, ratio: float, center=None, **options):
     """(master, pool, outcome) of column generation at T = `ratio` times dp's optimum on a 16-task map,
-    N_v = 3, exact lengths, from a pool of the single-task routes."""
+    N_v = 3, exact lengths, from a pool of the single-task routes (`center`, `options`: column
+    generation's)."""
     import time
 
     import solvers.bounds.master as master
@@ -495,7 +496,8 @@ def _column_generation_on_16_tasks(seed: int, ratio: float):
     lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
     lp.add_pool(pool, exact=True)
     ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
-    return lp, pool, master.column_generation(lp, pool, 3, bound, time.perf_counter() + 60, ng, exact=True)
+    deadline = time.perf_counter() + 60
+    return lp, pool, master.column_generation(lp, pool, 3, bound, deadline, ng, center, exact=True, **options)
 
 
 @pytest.mark.parametrize("ratio", [1 - 1e-6, 1 + 1e-3])
@@ -560,11 +562,9 @@ def test_the_stability_center_keeps_each_cut_dual_on_its_cut_when_cuts_are_dropp
     cut's dual, and where more rows went than came it raised a broadcast error (eil76 m = 3's and rat99
     m = 7's proof trees crashed at the root)."""
     import math
-    import time
 
     import solvers.bounds.certificate as certificate
     import solvers.bounds.master as master
-    from solvers.bounds.pricing import ng_neighbourhoods
 
     monkeypatch.setattr(master, "MAX_CUTS", room)
     monkeypatch.setattr(master, "CUTS_PER_ROUND", per_round)
@@ -591,17 +591,9 @@ def test_the_stability_center_keeps_each_cut_dual_on_its_cut_when_cuts_are_dropp
     monkeypatch.setattr(master._Master, "duals", new_duals)
     monkeypatch.setattr(certificate.IntegerData, "lagrangian", priced)
     monkeypatch.setattr(master._Master, "drop_idle_cuts", dropped)
-    p = tiny_problem(16, False, 102)  # of maps 100-105, the one where the center by row went wrong
-    bound = master._fraction(optimum_f2(p, 3) * ratio)
-    pool, unit = master._Pool(p), master._unit(p)
-    data = master.integer_data(p, bound, unit, 16000)
-    lp = master._Master(data, unit, 3, master.BIG_M * float(bound))
-    lp.add_pool(pool, exact=True)
-    ng = ng_neighbourhoods(data.cost, master.NG_SIZE)
-    center = np.zeros(lp.m)
-    deadline = time.perf_counter() + 60  # to convergence (no target), as the exact fronts' nodes price
-    out = master.column_generation(lp, pool, 3, bound, deadline, ng, center, False, True, target=math.inf,
-                                   weight=1.0)  # fmt: skip
+    # map 102 (of 100-105, the one where the center by row went wrong); to convergence, with no target
+    _, _, out = _column_generation_on_16_tasks(102, ratio, np.zeros(16), stop_below=False, target=math.inf,
+                                               weight=1.0)  # fmt: skip
     assert out.outcome == "converged" and any(drops)
     smoothed = [c for before, c in zip(calls, calls[1:]) if before == "duals" and c != "duals"]
     assert smoothed
