@@ -374,11 +374,11 @@ def _branch_for_proof(problem, args, upper, result, pool) -> dict | None:
     for a proof tree; accepted by the checker, it becomes the result's certificate."""
     from solvers.bounds.branch import proof_tree
     from solvers.bounds.certificate import judge
-    from solvers.bounds.master import PROOF_GAP, _fraction
+    from solvers.bounds.master import proof_bound
 
     if upper is None or result.proves(upper):
         return None
-    bound = _fraction(upper * (1 - PROOF_GAP))  # the T at which lower_bound tries its own proof
+    bound = proof_bound(upper)  # the T at which lower_bound tries its own proof
     t0 = time.perf_counter()
     cert, routes, nodes = proof_tree(problem, args.uavs, bound, args.branch, pool)
     out = {"bound": float(bound), "nodes": nodes, "outcome": "timeout", "check_seconds": 0.0}

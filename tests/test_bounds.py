@@ -470,6 +470,24 @@ def test_forged_cuts_are_refused_or_rejected():
 SEED_FORGERY = 31
 
 
+def test_the_proof_bound_is_one_that_proves_the_upper_value_at_every_scale():
+    """T = upper (1 - 1e-9) rounded up to 12 digits: at least that, below upper, and `proves` holds at it
+    (rounded to nearest, eil76 N_v = 3's best known 195.72224898519588 gave a T that `proves` refused)."""
+    from fractions import Fraction
+
+    from solvers.bounds.master import BoundResult, proof_bound
+
+    rng = np.random.default_rng(7)
+    uppers = [195.72224898519588, 1.0, 10.0, 999.9999999999, *(10 ** rng.uniform(-3, 9, 2000))]
+    for upper in uppers:
+        t = proof_bound(upper)
+        assert Fraction(upper) * (1 - Fraction(1, 10**9)) <= t < Fraction(upper), upper
+        assert len(str(t.numerator).rstrip("0")) <= 12, (upper, t)
+        assert BoundResult(float(t), object(), 0.0, upper).proves(upper), upper
+    nearest = Fraction(f"{195.72224898519588 * (1 - 1e-9):.12g}")
+    assert not BoundResult(float(nearest), object(), 0.0, 195.72224898519588).proves(195.72224898519588)
+
+
 def test_the_bound_command_proves_an_optimum_only_from_routes_it_measured(tmp_path):
     """With `--solver dp` the routes are the optimum and the certificate reaches it: proven. The same f2
     given as `--upper` is a number, not routes: never called proven."""

@@ -497,6 +497,15 @@ def _fraction(x: float) -> Fraction:
     return Fraction(f"{x:.12g}")
 
 
+def proof_bound(upper: float) -> Fraction:
+    """The T whose certificate proves a solution of f2 = `upper` optimal: upper (1 - PROOF_GAP) rounded up
+    to 12 significant digits, so that `BoundResult.proves` holds at it (rounded to nearest, eil76 N_v = 3's
+    T fell 2.6e-12 relative below, past that test's 1e-12 of slack)."""
+    t = Fraction(upper) * (1 - Fraction(str(PROOF_GAP)))
+    scale = Fraction(10) ** (11 - math.floor(math.log10(t)))
+    return Fraction(math.ceil(t * scale)) / scale
+
+
 def _unit(problem: Problem) -> int:
     """Cost integers per metre: about 11 significant digits for the longest leg. Each floored leg loses
     less than one integer, so a route of n legs loses less than n of them: a proof at T = optimum (1 -
@@ -563,7 +572,7 @@ def lower_bound(
                 hi = float(mid)
         return hi
 
-    proof = None if upper is None else _fraction(upper * (1 - PROOF_GAP))
+    proof = None if upper is None else proof_bound(upper)
 
     def prove() -> bool:
         """Within 0.2 % of `upper`: is T = upper (1 - PROOF_GAP) certified?"""
