@@ -47,8 +47,8 @@ def test_the_bound_never_exceeds_the_exact_optimum_and_its_certificate_checks(n_
         assert not check(p, claim)
 
 
-@pytest.mark.parametrize("n_tasks, closed, seed, proves", [(8, False, 1, False), (9, True, 2, True)])
-def test_the_fine_phase_searches_past_one_percent_above_the_coarse_failure(n_tasks, closed, seed, proves):
+@pytest.mark.parametrize("n_tasks, closed, seed", [(8, False, 1), (9, True, 2)])
+def test_the_fine_phase_searches_past_one_percent_above_the_coarse_failure(n_tasks, closed, seed):
     """A coarse resource (20 units per T) fails far below what exact lengths certify; the fine phase starts
     within 1 % above that failure and moves 1 % further each time it certifies its whole interval (before
     the fix it stopped at 148.5162 and 181.4851, 1 % above the coarse failures)."""
@@ -57,7 +57,7 @@ def test_the_fine_phase_searches_past_one_percent_above_the_coarse_failure(n_tas
     r = lower_bound(p, 2, upper=opt, time_limit=30, resolution=20, refine=400)
     coarse = min(s["bound"] for s in r.steps if not s["exact"] and not s["certified"])
     assert r.value > coarse * 1.02 and r.value <= opt and check(p, r.certificate)
-    assert r.proves(opt) == proves
+    assert r.proves(opt)  # both reach T = opt (1 - 1e-9); the first was refused while that T was rounded down
 
 
 @pytest.mark.parametrize("n_waypoints, seed, closed", [(10, 1, False), (12, 2, True), (14, 3, False)])

@@ -280,7 +280,8 @@ def test_bound_branch_writes_a_proof_tree_the_checker_accepts_from_its_file(tmp_
     out = json.loads(run_cli(*args, "--certificate", cert, "--json").stdout)
     assert out["branch"]["outcome"] == "proof tree accepted by the checker", out
     assert out["proven_optimal"] is False  # --upper's routes were not seen by this run
-    assert out["bound"] == pytest.approx(best * (1 - 1e-9), rel=1e-12)
+    low = best * (1 - 1e-9)  # T is that rounded up to 12 digits (1e-15: the floats' own rounding)
+    assert low * (1 - 1e-15) <= out["bound"] <= low * (1 + 1e-11)
     assert isinstance(Certificate.load(cert), TreeCertificate)
     r = run_cli("bound", path, "--uavs", "2", "--check", cert)
     assert r.returncode == 0 and "valid" in r.stdout and "leaves of the proof tree" in r.stdout

@@ -95,7 +95,8 @@ SHRINK = 1 - Fraction(1, 10**12)  # relative trust in the matrix entries
 MAX_TASKS = 1000
 MAX_UNITS = 2_000_000  # grains of resource per route (the completion table's layers)
 MAX_CUTS = 2000
-MAX_LABELS = 12_000_000  # labels created (the m = 2 MTSPLib certificates take 4-8 million, under 1 GB)
+MAX_LABELS = 16_000_000  # labels created (the m = 2 MTSPLib certificates take 4-8 million, under 1 GB;
+# eil76 m = 3's proof 14.4 million, 1.5 GB)
 MAX_HOOD = 16  # tasks in one ng neighbourhood
 MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
 INF = 2**62  # "no walk" in the completion tables
