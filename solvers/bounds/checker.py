@@ -609,9 +609,8 @@ def least_reduced_cost(
     heapq.heapify(heap)
     created = len(heap)
     kept = [{} for _ in range(m)]  # at task j: forbidden set -> least v + P_A taken (rule 1, every cut set)
-    taken = [
-        {} for _ in range(m)
-    ]  # with cuts: forbidden set -> [least v, the labels as (v, counters), sorted]
+    # with cuts: at task j, forbidden set -> the labels taken, as (v, counters) in order of v (rule 1 exactly)
+    taken = [{} for _ in range(m)]
     while heap:
         label = heapq.heappop(heap)
         u, _, v, j, memory, pred, counters, _ = label
@@ -622,9 +621,7 @@ def least_reduced_cost(
             continue
         kept[j][forbidden] = min(kept[j].get(forbidden, math.inf), v + owed(counters))
         if cuts:
-            entry = taken[j].setdefault(forbidden, [v, []])
-            entry[0] = min(entry[0], v)
-            bisect.insort(entry[1], (v, counters))
+            bisect.insort(taken[j].setdefault(forbidden, []), (v, counters))
         rho = (units - u) // grain
         rest = b1[rho][j] if s1[rho][j] != pred else b2[rho][j]
         if rest >= INF or v + rest >= bar:
@@ -679,10 +676,7 @@ def _dominated_by_cuts(seen: dict, forbidden: int, v: int, counters: int, owed) 
     """Rule 1 exactly: a label taken before at this task with a subset of `forbidden` and v_A + P_AB <= v,
     P_AB over the cuts set in its counters and not in `counters`."""
 
-    def below(entry) -> bool:
-        least, labels = entry  # labels in order of v
-        if least > v:
-            return False
+    def below(labels) -> bool:  # labels in order of v: the first dearer than v ends the look
         for w, c in labels:
             if w > v:
                 return False
@@ -691,7 +685,7 @@ def _dominated_by_cuts(seen: dict, forbidden: int, v: int, counters: int, owed) 
         return False
 
     if len(seen) < 1 << forbidden.bit_count():
-        return any(s & ~forbidden == 0 and below(entry) for s, entry in seen.items())
+        return any(s & ~forbidden == 0 and below(labels) for s, labels in seen.items())
     sub = forbidden
     while True:
         if sub in seen and below(seen[sub]):

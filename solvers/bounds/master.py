@@ -53,6 +53,7 @@ MAX_CUTS = 128  # subset-row cuts in a master
 CUTS_PER_ROUND = 16
 WINDOW = 0.02  # cuts and growth only once the bisection's interval is within 2 % (before: time lost)
 PROOF_GAP = 1e-9  # a certificate at T = U (1 - PROOF_GAP), U a solution's f2, proves U optimal
+DIGITS = 12  # significant digits of a tested T (a short number for the certificate, at any scale)
 
 
 @dataclass
@@ -493,16 +494,16 @@ def certificate_of(problem, n_uavs, bound: Fraction, out: Priced, data: IntegerD
 
 
 def _fraction(x: float) -> Fraction:
-    """x to 12 significant digits, exactly (a short number for the certificate, at any scale of T)."""
-    return Fraction(f"{x:.12g}")
+    """x to DIGITS significant digits, exactly."""
+    return Fraction(f"{x:.{DIGITS}g}")
 
 
 def proof_bound(upper: float) -> Fraction:
     """The T whose certificate proves a solution of f2 = `upper` optimal: upper (1 - PROOF_GAP) rounded up
-    to 12 significant digits, so that `BoundResult.proves` holds at it (rounded to nearest, eil76 N_v = 3's
-    T fell 2.6e-12 relative below, past that test's 1e-12 of slack)."""
+    to DIGITS significant digits, so that `BoundResult.proves` holds at it (rounded to nearest, eil76
+    N_v = 3's T fell 2.6e-12 relative below, past that test's 1e-12 of slack)."""
     t = Fraction(upper) * (1 - Fraction(str(PROOF_GAP)))
-    scale = Fraction(10) ** (11 - math.floor(math.log10(t)))
+    scale = Fraction(10) ** (DIGITS - 1 - math.floor(math.log10(t)))
     return Fraction(math.ceil(t * scale)) / scale
 
 
