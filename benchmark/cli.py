@@ -772,6 +772,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="random instances per size in the exact-frontier table; medians are reported (default 5)",
     )
+    c.add_argument(
+        "--only",
+        action="append",
+        choices=("aco", "dp", "dynamic", "colony", "candidates", "frontier", "grid"),
+        help="run only these tables (repeatable; default: all)",
+    )
+    c.add_argument(
+        "--json-out",
+        type=_output_file(".json"),
+        metavar="FILE.json",
+        help="also write the tables' numbers, command, machine, commit and date as JSON",
+    )
     c.set_defaults(run=cmd_perf)
 
     c = sub.add_parser("quality", help="min-max gaps of a solver to the best known values (a benchmark)")
@@ -789,6 +801,12 @@ def build_parser() -> argparse.ArgumentParser:
         "-j", "--jobs", type=_positive(int, 1024), default=2, help="parallel processes (default 2)"
     )
     c.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE", help="solver parameter")
+    c.add_argument(
+        "--json-out",
+        type=_output_file(".json"),
+        metavar="FILE.json",
+        help="also write the printed rows, command, machine, commit and date as JSON",
+    )
     c.set_defaults(run=cmd_quality)
 
     c = sub.add_parser("bench", help="run an experiment into the results store (what `make bench` runs)")

@@ -20,6 +20,12 @@ from .library.references import INSTANCES, SEED_MAP
 from .runner.metadata import machine
 
 GATES = INSTANCES / "dynamic" / "gates-n10-s1.toml"
+ROWS: list[dict] = []  # what `--json-out` writes: one dict per printed row, in print order
+
+
+def _row(section: str, **fields) -> None:
+    """Keep a printed row's numbers for `--json-out` (recorded as measured, not recomputed)."""
+    ROWS.append({"section": section, **fields})
 
 
 def random_obstacle_map(n_waypoints: int, n_obstacles: int, size: float, seed: int = 0) -> Instance:
@@ -103,6 +109,7 @@ def aco_figures(repeats: int) -> None:
         ):
             solver.solve(problem, m, "max", Budget(iterations=2))  # compile / load the cache
             t, _ = _median_time(lambda s=solver, p=problem, m=m: s.solve(p, m, "max", budget), runs)
+            _row("aco", solver=name, instance=label, n_uavs=m, seconds=t, runs=runs)
             print(
                 f"  {name:<8} {label:<26} {m:>3} {t * 1e3:>10.1f} {t:>15.3f}"
                 + ("   (1 run)" if runs == 1 else "")
@@ -136,6 +143,8 @@ def exact_frontier(seconds: float, instances: int) -> None:
                 times.append(r.wall_time if r.status == "optimal" else np.inf)
                 gaps.append(100 * r.info["gap"] if r.info.get("gap") is not None else np.inf)
             median = float(np.median(times))
+            _row("frontier", solver=name, objective=label, waypoints=n, proven=int(sum(np.isfinite(times))),
+                 instances=instances, median_s=median, median_gap=float(np.median(gaps)))  # fmt: skip
             print(
                 f"  {name:<9} {label:<9} {n:>9} {sum(np.isfinite(times)):>4}/{instances} {median:>9.1f} "
                 f"{float(np.median(gaps)):>13.2f}",
@@ -144,6 +153,7 @@ def exact_frontier(seconds: float, instances: int) -> None:
             if not np.isfinite(median):
                 break
             largest = n
+        _row("frontier", summary=True, solver=name, objective=label, largest=largest, seconds=seconds)
         print(f"  -> {name} {label} proven up to {largest} waypoints (median)")
     print()
 
@@ -161,11 +171,13 @@ def dp_figures() -> None:
         for m in (2, 3, 5):
             t_sum, _ = _median_time(lambda p=problem, m=m: dp.solve(p, m, "sum"), 1)
             t_max, _ = _median_time(lambda p=problem, m=m: dp.solve(p, m, "max"), 1)
-            front = f"{'':>8} {'':>6}"
+            front, t_front, points = f"{'':>8} {'':>6}", None, None
             if n_tasks <= 16:
                 t_front, (points, _) = _median_time(lambda p=problem, m=m: dp.pareto(p, m), 1)
                 front = f"{t_front:>8.2f} {len(points):>6}"
             memory = dp.memory(n_tasks, m) / 2**20
+            _row("dp", tasks=n_tasks, n_uavs=m, sum_s=t_sum, max_s=t_max, front_s=t_front,
+                 points=None if points is None else len(points), memory_mib=memory)  # fmt: skip
             print(f"  {n_tasks:>5} {m:>3} {t_sum:>7.2f} {t_max:>7.2f} {front} {memory:>10.0f}", flush=True)
     print("  targets: 16 tasks well under 1 s per objective, 20 tasks under 1 min\n")
 
@@ -199,6 +211,7 @@ def dynamic_figures(repeats: int) -> None:
             legs._timed(a, b, t)  # no memo
         per_query = (time.perf_counter() - t0) / len(queries)
         t_dp, _ = _median_time(lambda p=problem: dp.solve(p, 3, "max"), 1)
+        _row("dynamic", tasks=n_tasks, legs_s=t_legs, query_us=per_query * 1e6, dp_s=t_dp)
         print(f"  {n_tasks:>5} {t_legs:>12.2f} {per_query * 1e6:>9.0f} {t_dp:>7.2f}", flush=True)
     print()
 
@@ -222,6 +235,7 @@ def colony_in_time(repeats: int) -> None:
         cold.append(_median_time(lambda p=dynamic: aco.solve(p, 3, "max", budget), 1)[0])
     t_warm, _ = _median_time(lambda: aco.solve(dynamic, 3, "max", budget), repeats)
     t_cold = statistics.median(cold)
+    _row("colony", instance=GATES.stem, static_ms=t_static * 1e3, cold_ms=t_cold * 1e3, warm_ms=t_warm * 1e3)
     print(f"Colony in time: {GATES.stem}, aco, N_v = 3, 200 iterations, one core, after compilation")
     print(f"  static map (no dynamic obstacles) {t_static * 1e3:8.1f} ms")
     print(f"  dynamic, first solve (cold memo)  {t_cold * 1e3:8.1f} ms   {t_cold / t_static:5.1f} x static")
@@ -245,20 +259,61 @@ def candidate_figures() -> None:
             solver.solve(problem, 10, "max", Budget(iterations=2))
             t, r = _median_time(lambda s=solver, p=problem: s.solve(p, 10, "max", Budget(iterations=1000)), 1)
             gap = 100 * (r.f2 / refs[name] - 1)
+            _row("candidates", instance=name, cities=problem.n, lists=k, seconds=t, f2=r.f2, gap=gap)
             print(f"  {name:<12} {problem.n:>6} {k:>5} {t:>7.2f} {r.f2:>10.1f} {gap:>6.1f}", flush=True)
     print("  lists are on by default from aco.CANDIDATES_FROM tasks; target: 1000 cities <= 10 s\n")
 
 
+SECTIONS = ("aco", "dp", "dynamic", "colony", "candidates", "frontier", "grid")  # `--only` names these
+
+
 def main(args) -> int:
-    repeats = args.repeats
+    repeats, only = args.repeats, set(getattr(args, "only", None) or SECTIONS)
     print(f"uavbench perf · {machine()} · medians of {repeats} runs\n")
-    aco_figures(repeats)
-    dp_figures()
-    dynamic_figures(repeats)
-    colony_in_time(repeats)
-    candidate_figures()
-    exact_frontier(args.exact_limit, args.exact_instances)
-    return 0 if grid_figures(repeats) else 1
+    ROWS.clear()
+    figures = {
+        "aco": lambda: aco_figures(repeats),
+        "dp": dp_figures,
+        "dynamic": lambda: dynamic_figures(repeats),
+        "colony": lambda: colony_in_time(repeats),
+        "candidates": candidate_figures,
+        "frontier": lambda: exact_frontier(args.exact_limit, args.exact_instances),
+        "grid": lambda: grid_figures(repeats),
+    }
+    agree = all(figures[name]() is not False for name in SECTIONS if name in only)
+    if getattr(args, "json_out", None):
+        write_json(args.json_out, args, [name for name in SECTIONS if name in only])
+    return 0 if agree else 1
+
+
+def write_json(path: str, args, sections: list[str]) -> None:
+    """The rows of this invocation with the command, machine, commit and date (`--json-out FILE`)."""
+    import datetime
+    import json
+    import subprocess
+    from pathlib import Path
+
+    from . import ROOT
+
+    command = ["uavbench", "perf", "--repeats", str(args.repeats)]
+    command += ["--exact-limit", f"{args.exact_limit:g}", "--exact-instances", str(args.exact_instances)]
+    if sections != list(SECTIONS):
+        command += [x for name in sections for x in ("--only", name)]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
+                                timeout=10).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    out = {
+        "command": " ".join(command),
+        "machine": machine(),
+        "commit": commit,
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "repeats": args.repeats,
+        "sections": sections,
+        "rows": ROWS,
+    }
+    Path(path).write_text(json.dumps(out, indent=1) + "\n")
 
 
 def grid_figures(repeats: int) -> bool:
@@ -277,6 +332,8 @@ def grid_figures(repeats: int) -> bool:
     t_dijk, d = _median_time(lambda: dijkstra_matrix(grid, nodes), repeats)
     t_total, _ = _median_time(lambda: GridCosts.compute(inst), repeats)
     agree = np.allclose(a, d, rtol=1e-12, atol=1e-9)
+    _row("grid", figure="501", threads=threads, build_s=t_grid, astar_s=t_astar, dijkstra_s=t_dijk,
+         model_s=t_total, agree=bool(agree), max_diff=float(np.abs(a - d).max()))  # fmt: skip
     print("Cost matrix: 100 waypoints, 501 x 501 grid (1 m), 50 random obstacles (25 walls, 25 boxes)")
     print(f"  obstacle test of all moves          {t_grid:8.3f} s")
     print(f"  A* pairwise (numba, {threads} threads)      {t_astar:8.3f} s   (1 run)")
@@ -286,6 +343,7 @@ def grid_figures(repeats: int) -> bool:
     big = random_obstacle_map(800, 200, 1000.0, seed=1)
     grid = Grid.build(big.bounds, 1.0, Obstacles(big.obstacles))
     t_big, _ = _median_time(lambda: dijkstra_matrix(grid, grid.nearest_node(big.xy)), 1)
+    _row("grid", figure="1001", threads=threads, dijkstra_s=t_big)
     print("Cost matrix: 800 waypoints, 1001 x 1001 grid (1 m), 200 random obstacles")
     print(f"  Dijkstra per source ({threads} threads)     {t_big:8.1f} s   (1 run) target <= 60 s, 2 cores\n")
     return agree

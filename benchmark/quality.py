@@ -15,8 +15,11 @@ of the best known value above it.
 
 from __future__ import annotations
 
+import datetime
 import itertools
+import json
 import statistics
+import subprocess
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -33,11 +36,44 @@ from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
 from .runner.metadata import machine
 
+ROWS: list[dict] = []  # what `--json-out` writes: one dict per printed row, in print order
+
 DYNAMIC = INSTANCES / "dynamic"
 
 SUITES = ("mtsplib", "mils200", "seed", "fronts", "exact", "bounds", "limits", "dynamic")
 LIMIT_MAPS = (12, 15, 18, 21)  # waypoints of the generated open maps (10, 13, 16, 19 tasks), N_v = 3
 LIMIT_FACTORS = (1.00, 1.03, 1.10)  # flight-time limit / the exact min-max optimum
+
+
+def _row(suite: str, **fields) -> None:
+    """Keep a printed row's numbers for `--json-out` (they are recorded as printed, not recomputed)."""
+    ROWS.append({"suite": suite, **fields})
+
+
+def write_json(path: str, args) -> None:
+    """The rows of this invocation with the command, machine, commit and date (`--json-out FILE`)."""
+    from . import ROOT
+
+    command = ["uavbench", "quality", "--solver", args.solver]
+    command += [x for suite in args.suite for x in ("--suite", suite)]
+    command += ["--time-limit", f"{args.time_limit:g}", "-j", str(args.jobs)]
+    command += [x for k, v in (args.param or []) for x in ("--param", f"{k}={json.dumps(v)}")]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
+                                timeout=10).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    out = {
+        "command": " ".join(command),
+        "machine": machine(),
+        "commit": commit,
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "solver": args.solver,
+        "params": dict(args.param or []),
+        "time_limit": args.time_limit,
+        "rows": ROWS,
+    }
+    Path(path).write_text(json.dumps(out, indent=1, allow_nan=True) + "\n")
 
 
 def suite_jobs(suite: str) -> list[tuple[str, int]]:
@@ -80,6 +116,9 @@ def seed_suite(solver: str, params: dict, seeds: int = 20, iterations: int = 100
         f2 = [validate(problem, r.routes, m, r.f1, r.f2).f2 for r in runs]
         gaps = [max(0.0, (v - opt.f2) / opt.f2 * 100) for v in f2]  # noise below 0 is 0
         hits = sum(g < 1e-6 for g in gaps)
+        _row("seed", n_uavs=m, optimum=opt.f2, median_f2=statistics.median(f2),
+             median_gap=statistics.median(gaps), hits=hits, runs=seeds,
+             ms=statistics.median(r.wall_time for r in runs) * 1e3)  # fmt: skip
         print(
             f"{m:>3} {opt.f2:>9.4f} {statistics.median(f2):>10.4f} {statistics.median(gaps):>13.3f} "
             f"{hits:>10} / {seeds} {statistics.median(r.wall_time for r in runs) * 1e3:>9.1f}"
@@ -125,11 +164,14 @@ def fronts_suite(solver: str, params: dict, seconds: float, seeds: int = 10, ite
             ]
             got = [hv_ratio(np.array([problem.objectives(r) for r in res.archive]), exact) for res in runs]
             ratios += got
+            _row("fronts", map=label, n_uavs=m, points=len(exact), median=statistics.median(got),
+                 worst=min(got), ms=statistics.median(r.wall_time for r in runs) * 1e3)  # fmt: skip
             print(
                 f"{label:<28} {m:>3} {len(exact):>5} {statistics.median(got):>12.3f} {min(got):>7.3f} "
                 f"{statistics.median(r.wall_time for r in runs) * 1e3:>9.1f}",
                 flush=True,
             )
+    _row("fronts", summary=True, median=statistics.median(ratios), runs=len(ratios))
     print(f"median ratio {statistics.median(ratios):.3f} over {len(ratios)} runs (goal >= 0.95)")
     large_fronts(solver, params, seeds, iterations, seconds)
 
@@ -161,6 +203,9 @@ def large_fronts(solver: str, params: dict, seeds: int, iterations: int, seconds
             bounds = bound_set(problem, m, ladder, top_bound(problem, pooled), 10 * seconds)
             values = [hypervolume_gap(a, bounds)["relative_gap"] for a in archives]
             kind = f"bound set, {len(bounds.steps)}"
+        _row("fronts-large", map=f"generated {n} wp open", n_uavs=m, reference=kind, exact=complete,
+             median=statistics.median(values),
+             worst=max(values) if not complete else min(values))  # fmt: skip
         print(f"{f'generated {n} wp open':<28} {kind:>16} {statistics.median(values):>8.4f} "
               f"{max(values) if not complete else min(values):>8.4f}", flush=True)  # fmt: skip
 
@@ -183,12 +228,15 @@ def exact_suite(solver: str, params: dict, seconds: float, maps=None, name: str 
                 gaps[objective].append(gap)
                 row.append(gap)
                 times.append(res.wall_time)
+            _row(name, map=label, n_uavs=m, f1_gap=row[0], f2_gap=row[1], s_sum=times[0], s_max=times[1])
             print(
                 f"{label:<28} {m:>3} {row[0]:>9.3f} {row[1]:>9.3f} {times[0]:>8.2f} {times[1]:>8.2f}",
                 flush=True,
             )
     for objective, values in gaps.items():
         hits = sum(abs(g) < 1e-6 for g in values)
+        _row(name, summary=True, objective=objective, median=statistics.median(values), worst=max(values),
+             hits=hits, cases=len(values))  # fmt: skip
         print(
             f"{objective}: median gap {statistics.median(values):.3f} %, worst {max(values):.3f} %, "
             f"at the optimum {hits} / {len(values)}"
@@ -223,10 +271,13 @@ def limits_suite(solver: str, params: dict, seconds: float, seeds: int = 10) -> 
             median = statistics.median(row) if row else float("nan")
             worst = max(row) if row else float("nan")
             label = f"generated {n - 2} tasks (seed {n})"
+            _row("limits", map=label, factor=factor, feasible=len(row), runs=seeds, median=median,
+                 worst=worst, median_s=statistics.median(times))  # fmt: skip
             print(f"{label:<26} {factor:>6.2f} {len(row):>5} / {seeds} {median:>16.3f} {worst:>8.3f} "
                   f"{statistics.median(times):>9.2f}", flush=True)  # fmt: skip
     median, worst = (statistics.median(gaps), max(gaps)) if gaps else (float("nan"), float("nan"))
     share = 100 * sum(found) / len(found)
+    _row("limits", summary=True, feasible_share=share, runs=len(found), median=median, worst=worst)
     print(f"feasible in {share:.1f} % of {len(found)} runs; median f1 gap {median:.3f} % "
           f"(worst {worst:.3f} %) to the exact constrained optimum")  # fmt: skip
 
@@ -256,6 +307,9 @@ def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
             ref = refs[(r["instance"], r["m"])]
             gap = (ref.value - r["bound"]) / r["bound"] * 100
             gaps.append(gap)
+            _row("bounds", instance=r["instance"], m=r["m"], best_known=ref.value, bound=r["bound"],
+                 gap=gap, time=r["time"], check=r["check"], rejected=r["rejected"],
+                 unchecked=r["unchecked"])  # fmt: skip
             print(
                 f"{r['instance']:<12} {r['m']:>3} {ref.value:>12.4f} {r['bound']:>12.4f} {gap:>7.2f} "
                 f"{r['time']:>7.1f} {r['check']:>7.1f}"
@@ -263,10 +317,19 @@ def bounds_suite(refs, seconds: float, n_jobs: int) -> None:
                 + (f"  ({r['unchecked']} higher too large for the checker)" if r["unchecked"] else ""),
                 flush=True,
             )
+    _row("bounds", summary=True, median=statistics.median(gaps), worst=max(gaps), cases=len(gaps))
     print(f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} cases")
 
 
 def main(args) -> int:
+    ROWS.clear()
+    code = _main(args)
+    if getattr(args, "json_out", None):
+        write_json(args.json_out, args)
+    return code
+
+
+def _main(args) -> int:
     refs = load_references()
     if "bounds" in args.suite:
         bounds_suite(refs, args.time_limit, args.jobs)
@@ -299,12 +362,16 @@ def main(args) -> int:
             if ref and r["valid"]:
                 gaps.append(gap)
             mark = "*" if ref and ref.proven else " "
+            _row("gaps", instance=r["instance"], m=r["m"], reference=ref.value if ref else None,
+                 proven=bool(ref and ref.proven), f2=r["f2"], gap=gap, time=r["time"],
+                 valid=r["valid"])  # fmt: skip
             print(
                 f"{r['instance']:<12} {r['m']:>3} {ref.value if ref else float('nan'):>11.4f}{mark} "
                 f"{r['f2']:>12.4f} {gap:>8.2f} {r['time']:>7.1f}" + ("" if r["valid"] else "  INVALID"),
                 flush=True,
             )
     if gaps:
+        _row("gaps", summary=True, median=statistics.median(gaps), worst=max(gaps), runs=len(gaps))
         print(
             f"median gap {statistics.median(gaps):.2f} %, worst {max(gaps):.2f} % over {len(gaps)} runs "
             "(* = proven optimal reference)"
