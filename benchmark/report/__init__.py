@@ -1,8 +1,9 @@
 """`uavbench report`: HTML pages from the results store alone (no re-solving), offline, PNG figures.
 
-Writes reports/<experiment>/index.html (sections 1-9), one page per instance, figures/ and tables/
-(a CSV beside every table). Every string from a file or the store is HTML-escaped (jinja2 autoescape,
-pandas `to_html(escape=True)`).
+Writes reports/<experiment>/index.html (the digest: per instance family who is best, by how much, how
+far from proven optima; runs below a proven value), one page per section 1-9 (`SECTIONS`), one page per
+instance, figures/ and tables/ (a CSV beside every table). Every string from a file or the store is
+HTML-escaped (jinja2 autoescape, pandas `to_html(escape=True)`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from ..library.readers import read_instance
 from ..library.references import seed_map_hash
 from ..runner.run import experiment_store
 from . import analysis, figures, timeline
+from .digest import digest
+from .numbers import formatters, number
 from .plot import plot_routes
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -45,13 +48,34 @@ class _Writer:
             border=0,
             na_rep="",
             escape=True,
-            float_format=analysis.display,
+            formatters=formatters(df),
         )
         return {"html": html, "csv": csv}
 
     def figure(self, name: str, ext: str = "png") -> tuple[Path, str]:
         rel = f"figures/{_slug(name)}.{ext}"
         return self.out / rel, rel
+
+
+SECTIONS = [  # (page, link, heading, what it holds): a page each, linked from the index and every page's bar
+    ("summary", "Summary", "1. Summary by instance family", "gap to the reference, certified gap, success "
+     "and time per family, solver and objective; the references used; runs below a proven value"),
+    ("table4", "Table 4", "2. The seed paper's Table 4, side by side", "the paper's Dist, T_max and CPU "
+     "time beside ours and the exact optima, with the differences stated"),
+    ("pareto", "Pareto", "3. Pareto fronts", "hypervolumes of every set drawn (the fronts are on the "
+     "instance pages)"),
+    ("convergence", "Convergence", "4. Convergence", "best f2 and f1 per iteration of the colonies, mean "
+     "over seeds"),
+    ("routes", "Routes", "5. Route maps", "the best solution of each solver on the seed map (every "
+     "instance's on its page)"),
+    ("fleet", "Fleet", "6. Fleet-size advice", "the smallest fleet within 5 % of the best T_max; T_max and "
+     "f1 against N_v"),
+    ("scaling", "Scaling", "7. Scaling", "median solve time against waypoints per solver"),
+    ("statistics", "Statistics", "8. Statistics", "paired Wilcoxon signed-rank tests (Holm) and a "
+     "performance profile"),
+    ("metadata", "Metadata", "9. Run metadata", "machine, cores, commit, package versions, seeds, the "
+     "experiment file"),
+]  # fmt: skip
 
 
 def write_report(
@@ -65,6 +89,8 @@ def write_report(
     out = Path(out or ROOT / "reports" / experiment)
     w = _Writer(out)
     env = Environment(loader=FileSystemLoader(TEMPLATES), autoescape=select_autoescape(["html"]))
+    env.globals.update(experiment=experiment, sections=SECTIONS)
+    env.filters["number"] = number
     refs = analysis.references(df)
     runs = analysis.with_gaps(df, refs)
     instances = {path: read_instance(ROOT / path) for path in sorted(df.instance.unique())}
@@ -73,7 +99,7 @@ def write_report(
     hv_rows, conv_figs, route_figs, fleet_figs, pages = [], [], [], [], []
     for path, inst in instances.items():
         page = f"instance-{_slug(inst.name)}.html"
-        pages.append({"name": inst.name, "page": page})
+        pages.append({"name": inst.name, "page": page, "family": analysis.family(path), "n": inst.n})
         blocks = _instance_blocks(
             w,
             df[df.instance == path],
@@ -100,7 +126,7 @@ def write_report(
         )
         (out / page).write_text(
             env.get_template("instance.html").render(
-                experiment=experiment,
+                page=page,
                 name=inst.name,
                 description=inst.description,
                 path=path,
@@ -111,12 +137,79 @@ def write_report(
             )
         )
 
-    scaling_path, scaling_src = w.figure("scaling")
-    figures.scaling(runs[runs.success], scaling_path)
-    ratios = analysis.performance_profile(runs)
-    profile_path, profile_src = w.figure("performance-profile")
-    figures.profile(ratios, profile_path)
+    flagged = analysis.below_proven(df, refs)
+    seed_routes = [f for f in route_figs if f["seed_map"]]
     last = meta.iloc[-1].metadata if len(meta) else {}
+    context = {
+        "summary": dict(
+            summary=w.table(analysis.summary(runs), "summary"),
+            refs=w.table(analysis.references_shown(refs), "references"),
+            flagged=w.table(flagged, "below-proven"),
+            n_flagged=len(flagged),
+        ),
+        "table4": _table4(w, runs, refs, speed),
+        "pareto": dict(hv=w.table(pd.DataFrame(hv_rows), "hypervolumes")),
+        "convergence": dict(convergence=conv_figs),
+        "routes": dict(routes=seed_routes or route_figs[:2]),
+        "fleet": dict(fleet=w.table(analysis.fleet_advice(runs, refs), "fleet-advice"), figures=fleet_figs),
+        "scaling": dict(scaling=_scaling(w, runs)),
+        "statistics": _statistics(w, runs),
+        "metadata": _metadata(w, df, meta, last),
+    }
+    for page, _, heading, _ in SECTIONS:
+        html = env.get_template(f"{page}.html").render(heading=heading, page=page, **context[page])
+        (out / f"{page}.html").write_text(html)
+    html = env.get_template("index.html").render(
+        page="index",
+        description=_description(last),
+        n_rows=len(df),
+        solvers=sorted(df.solver.unique()),
+        instances=pages,
+        machine=last.get("machine", ""),
+        commit=last.get("commit", "")[:12],
+        digest=w.table(digest(runs, refs), "digest"),
+        flagged=flagged.head(FLAGS_SHOWN).to_dict("records"),
+        n_flagged=len(flagged),
+        route=(seed_routes or route_figs)[:1],
+    )
+    (out / "index.html").write_text(html)
+    return out / "index.html"
+
+
+FLAGS_SHOWN = 5  # runs below a proven value listed on the index (all of them on the summary page)
+
+
+def _table4(w, runs, refs, speed) -> dict:
+    tables = analysis.table4(runs, refs, speed)
+    return dict(
+        tables=[(label, w.table(t, f"table4-{label.split()[0]}")) for label, t in tables.items()],
+        notes=analysis.table4_notes(tables),
+    )
+
+
+def _scaling(w, runs) -> dict:
+    path, src = w.figure("scaling")
+    figures.scaling(runs[runs.success], path)
+    caption = (
+        "Median wall time per solver against the number of waypoints (log scale), over every stored run "
+        "of this experiment."
+    )
+    return {"src": src, "caption": caption}
+
+
+def _statistics(w, runs) -> dict:
+    path, src = w.figure("performance-profile")
+    figures.profile(analysis.performance_profile(runs), path)
+    caption = (
+        "Performance profile on f2: for each solver, the share of configurations (instance, cost model, "
+        "N_v) where its median f2 is within a factor tau of the best solver's."
+    )
+    return dict(
+        tests=w.table(analysis.paired_tests(runs), "paired-tests"), profile={"src": src, "caption": caption}
+    )
+
+
+def _metadata(w, df, meta, last) -> dict:
     meta_table = pd.DataFrame(
         [
             {
@@ -131,40 +224,10 @@ def write_report(
         ]
     )
     seeds = df.groupby("solver").seed.nunique().rename("distinct seeds").reset_index()
-    table4 = analysis.table4(runs, refs, speed)
-    html = env.get_template(
-        "index.html"
-    ).render(
-        experiment=experiment,
-        description=_description(last),
-        n_rows=len(df),
-        instances=pages,
-        summary=w.table(analysis.summary(runs), "summary"),
-        refs=w.table(analysis.references_shown(refs), "references"),
-        table4=[(label, w.table(t, f"table4-{label.split()[0]}")) for label, t in table4.items()],
-        table4_notes=analysis.table4_notes(table4),
-        hv=w.table(pd.DataFrame(hv_rows), "hypervolumes"),
-        convergence=conv_figs[:2],
-        routes=sorted(route_figs, key=lambda f: not f["seed_map"])[:2],  # the seed map, with its obstacles
-        fleet=w.table(analysis.fleet_advice(runs, refs), "fleet-advice"),
-        fleet_figures=fleet_figs[:2],
-        scaling={
-            "src": scaling_src,
-            "caption": "Median wall time per solver against the number of waypoints "
-            "(log scale), over every stored run of this experiment.",
-        },
-        tests=w.table(analysis.paired_tests(runs), "paired-tests"),
-        profile={
-            "src": profile_src,
-            "caption": "Performance profile on f2: for each solver, the share of "
-            "configurations (instance, cost model, N_v) where its median f2 is within a factor tau of the "
-            "best solver's.",
-        },
+    return dict(
         meta=w.table(pd.concat([meta_table, seeds], axis=1), "metadata"),
         experiment_text=last.get("experiment_text", ""),
     )
-    (out / "index.html").write_text(html)
-    return out / "index.html"
 
 
 def _description(meta: dict) -> str:
@@ -273,7 +336,7 @@ def _instance_blocks(
         fr = runs[(runs.model == model) & runs.success & (runs.objective == "max")]
         if fr.n_uavs.nunique() > 1:
             fpath, src = w.figure(f"{inst.name}-{model}-fleet")
-            proven = fr.status == "optimal"  # ilp-*, dp (and any solver on a mission with nothing to visit)
+            proven = analysis.proven_runs(fr)  # dp, ilp-*, bnp
             heur = fr[~proven]
             exact = fr[proven].groupby("n_uavs")[["t_max", "f1"]].min().reset_index()
             figures.fleet(heur, exact, fpath)

@@ -2,68 +2,113 @@
 
 from __future__ import annotations
 
+import functools
+
 import moocore
 import numpy as np
 import pandas as pd
 from scipy import stats
 
+from solvers.errors import InputError
+from solvers.registry import solver_class
+
 from ..library.references import load_paper_table4, load_references, seed_map_hash
+from .numbers import number
 
 CONFIG = ["instance_name", "model", "n_uavs"]
 OK = ("optimal", "feasible")
 REF_TOLERANCE = 1e-5  # relative: a run this close to a shipped value is at it, not better
+NOISE = 1e-9  # relative: float noise between two sums of the same legs
+
+
+@functools.cache
+def proves_optimality(solver: str) -> bool:
+    """Whether the solver's class declares that it proves optimality (dp, ilp-*, bnp): only its `optimal` is
+    taken as proven. A solver the registry does not know here (a plug-in not registered) proves nothing."""
+    try:
+        return solver_class(solver).proves_optimality
+    except InputError:
+        return False
+
+
+def proven_runs(rows: pd.DataFrame) -> pd.Series:
+    """The rows whose `optimal` status is a proof: claimed by a solver that proves optimality."""
+    return (rows.status == "optimal") & rows.solver.map(proves_optimality).astype(bool)
 
 
 def references(df: pd.DataFrame) -> pd.DataFrame:
     """Per configuration and objective: the value to score against, and where it comes from.
 
-    An `optimal` row (ilp-*, dp) gives the exact optimum (proven); else a shipped best known value (euclidean
-    instances, `instances/references.csv`), proven or not; else the best any solver found here (not proven).
+    An `optimal` row of a solver that proves optimality gives the exact optimum (proven); else a shipped
+    best known value (euclidean instances, `instances/references.csv`), proven or not; else the best any
+    solver found here (not proven). A value taken as proven (an exact optimum, a shipped proven value or
+    certified lower bound) that a valid run lies below, beyond rounding, is refuted: it is neither the
+    reference nor a lower bound, and `refuted` names it; `refuted_below` is the value below which a run
+    refutes it (`below_proven` lists those runs).
     """
     rows = []
     known = {"max": load_references("max"), "sum": load_references("sum")}
-    good = df[df.status.isin(OK) & (df.valid == 1) & (df.objective != "pareto")]
-    for (name, model, m), g in good.groupby(CONFIG):
+    valid = df[(df.valid == 1) & (df.objective != "pareto")]
+    for (name, model, m), g in valid.groupby(CONFIG):
         for objective, col in (("sum", "f1"), ("max", "f2")):
             if not (g.objective == objective).any():
                 continue  # nobody optimised it here: no reference to list
-            exact = g[(g.status == "optimal") & (g.objective == objective)]  # proven, by any solver
+            found = g[col].min()
+            exact = g[proven_runs(g) & (g.objective == objective)].groupby("solver")[col].min()
             ref = known[objective].get((name, m)) if model == "euclidean" else None
+            # what would be taken as proven, and how close a run may come below it (a shipped value carries
+            # 2 to 4 decimals: within REF_TOLERANCE it is equal; our own values: float noise)
+            claims = [(v, f"optimal from {s} ({number(v)})", NOISE) for s, v in exact.items()]
+            if ref is not None and (ref.proven or ref.lower_bound is not None):
+                what = "proven value" if ref.proven else "certified bound"
+                value = ref.value if ref.proven else ref.lower_bound
+                shown = ref.printed if ref.proven else number(value)
+                claims.append((value, f"shipped {what} ({shown})", REF_TOLERANCE))
+            refuted = [c for c in claims if found < c[0] * (1 - c[2])]
+            standing = [c[0] for c in claims if c not in refuted]
+            exact = exact[exact.isin(standing)]
+            bound = max(standing, default=None)
             if len(exact):
-                best = exact[col].min()
-                rows.append((name, model, m, objective, best, True, "exact", None, best))
-            elif ref is not None:
-                found = g[col].min()
-                # shipped values carry 2 to 4 decimals: within REF_TOLERANCE they are equal, and nothing
-                # beats a proven optimum
+                row = (exact.min(), True, "exact", None)
+            elif ref is not None and not (ref.proven and ref.value not in standing):
                 beats = not ref.proven and found < ref.value * (1 - REF_TOLERANCE)
                 source = "found here (beats best known)" if beats else "best known"
-                value, printed = (found, None) if beats else (ref.value, ref.printed)
-                bound = ref.value if ref.proven else ref.lower_bound
-                rows.append((name, model, m, objective, value, ref.proven, source, printed, bound))
+                row = (found, False, source, None) if beats else (ref.value, ref.proven, source, ref.printed)
             else:
-                rows.append((name, model, m, objective, g[col].min(), False, "best found here", None, None))
-    columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed", "lower_bound"]
+                row = (found, False, "best found here" + (" (below a proven value)" if refuted else ""), None)
+            below = max((v * (1 - t) for v, _, t in refuted), default=np.nan)
+            rows.append((name, model, m, objective, *row, bound, "; ".join(c[1] for c in refuted), below))
+    columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed"]
+    columns += ["lower_bound", "refuted", "refuted_below"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def below_proven(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
+    """The valid runs below a value the report would take as proven (see `references`): a false proof, a
+    solver that lies `optimal`, or a shipped value on other distances. One row a run and refuted objective."""
+    valid = df[(df.valid == 1) & (df.objective != "pareto")]
+    out = []
+    for objective, col in (("max", "f2"), ("sum", "f1")):
+        r = refs[(refs.objective == objective) & refs.refuted_below.notna()]
+        hit = valid.merge(r, on=CONFIG, suffixes=("", "_ref"))
+        hit = hit[hit[col] < hit.refuted_below]
+        out.append(hit.assign(refuted_objective=objective, value=hit[col]))
+    flagged = pd.concat(out)
+    columns = {"instance_name": "instance", "model": "model", "n_uavs": "N_v", "refuted_objective": "refutes"}
+    columns |= {"solver": "solver", "objective": "run objective", "status": "status", "seed": "seed"}
+    columns |= {"value": "value", "refuted": "refuted"}
+    return flagged[list(columns)].rename(columns=columns).reset_index(drop=True)
 
 
 def references_shown(refs: pd.DataFrame) -> pd.DataFrame:
     """The references table as the report shows it: a shipped value with exactly its printed digits,
     ours rounded like every other measurement."""
     shown = refs.assign(
-        reference=[p if isinstance(p, str) else display(v) for v, p in zip(refs.reference, refs.printed)],
+        reference=[p if isinstance(p, str) else number(v) for v, p in zip(refs.reference, refs.printed)],
         # a lower bound is rounded down, so the page never shows more than was proven
-        lower_bound=[display(np.floor(v * 1e4) / 1e4) if pd.notna(v) else "" for v in refs.lower_bound],
+        lower_bound=[number(np.floor(v * 1e4) / 1e4) if pd.notna(v) else "" for v in refs.lower_bound],
     )
-    return shown.drop(columns="printed")
-
-
-def display(value) -> str:
-    """How the report prints a number it measured: 4 decimals, or 3 significant digits below 0.01."""
-    if value is None or pd.isna(value):
-        return ""
-    value = float(value)
-    return f"{value:.4f}" if value == 0 or abs(value) >= 0.01 else f"{value:.3g}"
+    return shown.drop(columns=["printed", "refuted_below"])
 
 
 def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
@@ -71,20 +116,21 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     value = np.where(runs.objective == "sum", runs.f1, runs.f2)
     gap = (value - runs.reference) / runs.reference * 100
     # rounding noise is no gap; a shipped value is only as exact as its printed decimals
-    noise = np.where(runs.reference_source == "best known", REF_TOLERANCE * 100, 1e-7)
+    noise = np.where(runs.reference_source == "best known", REF_TOLERANCE * 100, NOISE * 100)
     runs["gap_pct"] = np.where(np.abs(gap) < noise, 0.0, gap)
     # to a proven lower bound (an exact optimum, a shipped certified bound, or the one this run's job
     # certified itself, the larger): the run is at most this far from optimal
     own = runs.get("certified_bound", pd.Series(np.nan, index=runs.index))
     lower = np.fmax(runs.lower_bound.astype(float), pd.to_numeric(own, errors="coerce"))
     certified = (value - lower) / lower * 100
-    runs["certified_gap_pct"] = np.where(np.abs(certified) < 1e-7, 0.0, certified)
+    runs["certified_gap_pct"] = np.where(np.abs(certified) < NOISE * 100, 0.0, certified)
     runs["success"] = runs.status.isin(OK) & (runs.valid == 1)
     return runs
 
 
 FAMILIES = {"instances/seed/": "seed map", "instances/mtsplib/": "MTSPLib", "instances/mils/": "MILS",
-            "instances/scaling/": "generated"}  # fmt: skip
+            "instances/scaling/": "generated", "instances/geo/": "geographic",
+            "instances/dynamic/": "dynamic"}  # fmt: skip
 
 
 def family(instance_path: str) -> str:
@@ -113,7 +159,7 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             "median setup s": g.setup_time.median(),  # one-off per process, not in the time
         }
     )
-    return out.reset_index().round(3)
+    return out.reset_index()
 
 
 TABLE4 = {"dist": ("Dist (m)", "f1"), "t_max": ("T_max (s)", "t_max"), "cpu_time": ("CPU (s)", "cpu_time")}

@@ -14,7 +14,7 @@ import seaborn as sns  # noqa: E402
 from solvers.bounds.front import BoundSet, hypervolume  # noqa: E402
 
 from ..runner.jobs import expand  # noqa: E402
-from .analysis import hv_ratio, mean_ci, nondominated  # noqa: E402
+from .analysis import hv_ratio, mean_ci, nondominated, proven_runs  # noqa: E402
 
 sns.set_theme(style="whitegrid", context="paper")
 ARCHIVE_SOLVERS = ("aco", "aco-ls")  # a Pareto archive a run, pooled; every other solver: one point a run
@@ -47,7 +47,7 @@ def pareto(rows: pd.DataFrame, path, f2_bound: float | None = None) -> list[dict
     (dotted) and each set gets its certified HV gap: the corners' hypervolume less its own, over the
     corners' (the true front's hypervolume lies between the two)."""
     sets = {}
-    exact = rows[(rows.objective == "pareto") & (rows.status == "optimal")]
+    exact = rows[(rows.objective == "pareto") & proven_runs(rows)]
     if len(exact):
         sets["exact front"] = np.array([[a["f1"], a["f2"]] for a in exact.iloc[0].archive])
     for solver in ARCHIVE_SOLVERS:
