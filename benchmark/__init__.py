@@ -1,7 +1,8 @@
 """uavbench harness: CLI, instance files, runner, store, analysis and reports."""
 
+from importlib.metadata import version
 from pathlib import Path
 
-__version__ = "0.1.0"
-ROOT = Path(__file__).resolve().parent.parent  # the project: instances/, results/, reports/
+__version__ = version("uavbench")  # one source: pyproject.toml
+ROOT = Path(__file__).resolve().parent.parent  # the project: instances/, benchmark/experiments/
 INSTANCES = ROOT / "instances"

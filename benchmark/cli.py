@@ -21,7 +21,7 @@ from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
 from solvers.interface import OBJECTIVES, Budget
 from solvers.problem import Problem
-from solvers.registry import SOLVERS, get_solver
+from solvers.registry import SOLVERS, exact_front, get_solver
 from solvers.validator import validate
 
 from . import __version__
@@ -411,7 +411,7 @@ def cmd_front(args) -> int:
         problem = Problem.from_instance(inst, args.model)
         solver = get_solver(args.solver)
         t0 = time.perf_counter()
-        if hasattr(solver, "pareto"):
+        if exact_front(args.solver):
             points, exact = solver.pareto(problem, args.uavs, args.time_limit)
             solutions = [routes for _, _, routes in points]
         else:
@@ -655,7 +655,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("solve", help="solve one instance with one solver and validate the routes")
     c.add_argument("file", metavar="FILE")
-    c.add_argument("--solver", required=True, help=f"solver name ({', '.join(sorted(SOLVERS))})")
+    c.add_argument(
+        "--solver", required=True, help=f"solver name ({', '.join(sorted(SOLVERS))}, or a plug-in's)"
+    )
     c.add_argument("--uavs", type=_positive(int, MAX_UAVS), required=True, help="fleet size N_v")
     c.add_argument(
         "--objective", choices=OBJECTIVES, default="sum", help="sum = f1 (eq. 2), max = f2 (eq. 3)"
@@ -921,7 +923,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.set_defaults(run=cmd_gppc)
 
-    c = sub.add_parser("worker", help=argparse.SUPPRESS)  # the runner's isolated job process
+    c = sub.add_parser("worker")  # the runner's isolated job process: no help, so not listed
     c.set_defaults(run=cmd_worker)
     return p
 

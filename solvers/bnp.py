@@ -31,7 +31,7 @@ DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
 
 
 class BnpSolver(Solver):
-    proves_infeasibility = True
+    proves_optimality = proves_infeasibility = True
     name = "bnp"
 
     def __init__(

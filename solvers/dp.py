@@ -255,7 +255,7 @@ def _timed_tables(problem: Problem, tasks: np.ndarray):
 
 
 class DpSolver(Solver):
-    proves_infeasibility = True
+    proves_optimality = proves_infeasibility = True
     """Registry name `dp`: proven lexicographic optima and whole exact Pareto fronts, up to `max_tasks`."""
 
     name = "dp"

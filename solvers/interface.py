@@ -56,7 +56,10 @@ class SolveResult:
 
 class Solver(ABC):
     name: str = ""
-    proves_infeasibility = False  # exact solvers: their `infeasible` is a proof; a heuristic's is not
+    # What a solver may claim, declared by its class (exact solvers set both): `optimal` and a `bound` only
+    # with proves_optimality, `infeasible` only with proves_infeasibility; `solve` demotes the rest
+    proves_optimality = False
+    proves_infeasibility = False
     time_dependent = False  # solves dynamic missions itself; else `solve` gives it static variants
 
     def solve(
@@ -90,10 +93,9 @@ class Solver(ABC):
             result = SolveResult(routes, "optimal", f1, f2, bound=f1 if objective == "sum" else f2)
         result.wall_time = time.perf_counter() - t0
         result.setup_time = setup_time
+        if problem.tasks and unreachable is None:
+            _earned_status(self, result)
         _honest_status(problem, n_uavs, result)
-        if not self.proves_infeasibility and unreachable is None and not result.routes:
-            if result.status in ("infeasible", "timeout"):  # a search that found nothing proves nothing
-                result.status = "no_solution"
         return result
 
     def _solve_static(self, problem, n_uavs, objective, budget, rng) -> SolveResult:
@@ -179,6 +181,34 @@ def _beyond_the_limit(problem: Problem) -> str | None:
             return (f"waypoint {problem.ids[k]}: its round trip alone ({trip:.6g} m) exceeds the flight-time "
                     f"limit ({limit:.6g} m)")  # fmt: skip
     return None
+
+
+def _earned_status(solver: Solver, result: SolveResult) -> None:
+    """A solver's claims count only as far as its class declares that it proves them: an unearned
+    `optimal` is stored as `feasible`, an unearned bound is dropped, an unearned `infeasible` is
+    `no_solution` (or `feasible` with routes), and so is a `timeout` without routes (a search that found
+    nothing proves nothing); `info["status_note"]` says what was demoted and why. A status outside
+    STATUSES is an error of the solver."""
+    name = solver.name or type(solver).__name__
+    notes = []
+    if result.status not in STATUSES:
+        notes.append(f"{name} returned the unknown status {result.status!r}")
+        result.status, result.routes = "error", []
+    if not solver.proves_optimality:
+        if result.status == "optimal":
+            notes.append(f"{name} claimed optimal, but does not declare proves_optimality")
+            result.status = "feasible"
+        if result.bound is not None:
+            notes.append(f"{name} claimed a bound, but does not declare proves_optimality")
+            result.bound = None
+    if not solver.proves_infeasibility:
+        if result.status == "infeasible":
+            notes.append(f"{name} claimed infeasible, but does not declare proves_infeasibility")
+            result.status = "feasible" if result.routes else "no_solution"
+        elif result.status == "timeout" and not result.routes:  # a search that found nothing
+            result.status = "no_solution"
+    if notes:
+        result.info["status_note"] = "; ".join(notes)
 
 
 def _honest_status(problem: Problem, n_uavs: int, result: SolveResult) -> None:

@@ -119,8 +119,8 @@ class OrToolsSolver(Solver):
             info["reason"] = "OR-Tools found no solution within max_flight_time and the time limit"
             return SolveResult([], "no_solution", history=history, info=info)
         f1, f2 = problem.objectives(best)
-        status = "optimal" if statuses and all(s == "ROUTING_OPTIMAL" for s in statuses) else "feasible"
-        return SolveResult(best, status, f1=f1, f2=f2, history=history, info=info)
+        # OR-Tools' ROUTING_OPTIMAL ends a local search, on integer costs: no proof of the optimum
+        return SolveResult(best, "feasible", f1=f1, f2=f2, history=history, info=info)
 
     def _score(self, objective: str, f: tuple[float, float]) -> tuple[float, ...]:
         """What "better" means: the objective, then the other one as a tie-break."""

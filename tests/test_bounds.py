@@ -371,11 +371,10 @@ def test_an_experiment_job_certifies_its_own_bound_and_the_report_uses_it(tmp_pa
     import sqlite3
 
     import pandas as pd
-    from conftest import ROOT
 
     exp = tmp_path / "boundcheck.toml"
     exp.write_text(
-        f'name = "boundcheck"\n[[group]]\ninstances = ["{SEED.relative_to(ROOT)}"]\nfleet = [2]\n'
+        f'name = "boundcheck"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
         'objectives = ["max", "sum"]\nsolvers = [{ name = "greedy", repetitions = 2, bound = 10.0 }]\n'
     )
     r = run_cli("bench", exp, "--results", tmp_path / "results", "--no-progress")

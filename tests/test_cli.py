@@ -93,6 +93,7 @@ def test_help_everywhere():
     for cmd in ([], ["check"], ["costs"], ["solve"], ["perf"]):
         r = run_cli(*cmd, "--help")
         assert r.returncode == 0 and "usage: uavbench" in r.stdout
+        assert "SUPPRESS" not in r.stdout and "worker" not in r.stdout  # the runner's own command is hidden
 
 
 def test_console_script_is_installed():

@@ -188,7 +188,7 @@ def test_an_experiment_stores_bound_sets_and_the_report_draws_them(tmp_path):
 
     exp = tmp_path / "frontcheck.toml"
     exp.write_text(
-        f'name = "frontcheck"\n[[group]]\ninstances = ["{SEED.relative_to(ROOT)}"]\nfleet = [2]\n'
+        f'name = "frontcheck"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
         'objectives = ["max"]\nsolvers = [{ name = "aco-ls", repetitions = 2, iterations = 100, '
         "bound_set = 30.0 }]\n"
     )

@@ -435,7 +435,7 @@ def test_every_leg_of_the_shipped_mission_keeps_its_clearance():
 def test_export_plan_writes_the_best_stored_result(tmp_path):
     exp = tmp_path / "geoexp.toml"
     exp.write_text(
-        f'name = "geoexp"\n[[group]]\ninstances = ["{MISSION.relative_to(ROOT)}"]\nfleet = [2]\n'
+        f'name = "geoexp"\n[[group]]\ninstances = ["{MISSION}"]\nfleet = [2]\n'
         'objectives = ["max"]\n'
         'solvers = [{ name = "greedy", repetitions = 2 }, { name = "aco-ls", iterations = 50 }]\n'
     )

@@ -179,7 +179,7 @@ def test_memory_estimates_are_refused_only_above_half_the_available_memory():
 GROUP = f"""
 name = "empty"
 [[group]]
-instances = ["{SEED.relative_to(ROOT)}"]
+instances = ["{SEED}"]
 {{extra}}
 solvers = [{{{{ name = "greedy"{{solver}} }}}}]
 """
@@ -210,7 +210,7 @@ def test_an_empty_list_is_a_mistake_not_the_default(tmp_path, extra, solver, fie
 def test_empty_instances_or_solvers_name_the_group(tmp_path, key):
     text = GROUP.format(extra="", solver="")
     text = (
-        text.replace(f'instances = ["{SEED.relative_to(ROOT)}"]', "instances = []")
+        text.replace(f'instances = ["{SEED}"]', "instances = []")
         if key == "instances"
         else (text.replace('solvers = [{ name = "greedy" }]', "solvers = []"))
     )

@@ -18,7 +18,7 @@ name = "{name}"
 seed = 5
 grace = {grace}
 [[group]]
-instances = ["instances/seed/aguiar16.toml"]
+instances = ["{SEED}"]
 models = ["grid", "visibility"]
 fleet = [2, 4]
 objectives = ["max"]
@@ -34,7 +34,7 @@ solvers = [
 
 def _experiment(tmp_path, name="small", grace=60.0, extra=""):
     path = tmp_path / f"{name}.toml"
-    path.write_text(SMALL_EXPERIMENT.format(name=name, grace=grace, extra=extra))
+    path.write_text(SMALL_EXPERIMENT.format(name=name, grace=grace, extra=extra, SEED=SEED))
     return path
 
 
@@ -70,12 +70,12 @@ def test_rerun_skips_stored_jobs_and_force_reruns(tmp_path):
 
 def test_kill_minus_nine_loses_no_finished_result(tmp_path):
     exp = tmp_path / "slow.toml"
-    exp.write_text("""
+    exp.write_text(f"""
 name = "slow"
 [[group]]
-instances = ["instances/seed/aguiar16.toml"]
+instances = ["{SEED}"]
 fleet = [2, 3, 4, 5]
-solvers = [{ name = "aco", repetitions = 3, time_limit = 0.4 }]
+solvers = [{{ name = "aco", repetitions = 3, time_limit = 0.4 }}]
 """)
     env = dict(os.environ)
     proc = subprocess.Popen(
@@ -126,7 +126,7 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)
     exp = tmp_path / "faulty.toml"
     exp.write_text(
-        SMALL_EXPERIMENT.format(name="faulty", grace=3.0, extra="")
+        SMALL_EXPERIMENT.format(name="faulty", grace=3.0, extra="", SEED=SEED)
         .replace('models = ["grid", "visibility"]', 'models = ["grid"]')
         .split("solvers = [")[0]
         + 'solvers = [{ name = "greedy", repetitions = 2 }, { name = "test-crash" }, { name = "test-hang" }, '
@@ -233,7 +233,7 @@ solvers = [{{ name = "greedy" }}]
 )
 def test_bad_experiment_files_fail_before_any_job(tmp_path, edit, expected):
     exp = tmp_path / "bad.toml"
-    exp.write_text(edit(SMALL_EXPERIMENT.format(name="bad", grace=60.0, extra="")))
+    exp.write_text(edit(SMALL_EXPERIMENT.format(name="bad", grace=60.0, extra="", SEED=SEED)))
     r = run_cli("bench", exp, "--results", tmp_path / "results", "--no-progress")
     assert r.returncode == 2 and expected in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert sorted(os.listdir(tmp_path)) == ["bad.toml"]  # nothing written, inside or outside

@@ -11,7 +11,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT, SEED
+from conftest import SEED
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.xdist_group("store")  # one worker builds the module's 
 EXPERIMENT = f"""
 name = "storecheck"
 [[group]]
-instances = ["{SEED.relative_to(ROOT)}"]
+instances = ["{SEED}"]
 fleet = [2]
 solvers = [{{ name = "greedy", repetitions = 2 }}]
 """

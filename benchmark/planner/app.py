@@ -48,7 +48,7 @@ from starlette.concurrency import run_in_threadpool
 from solvers.errors import InputError
 from solvers.interface import OBJECTIVES
 from solvers.problem import Problem
-from solvers.registry import SOLVERS
+from solvers.registry import names as solver_names
 from solvers.validator import validate
 
 from ..geo.plans import export_plans
@@ -384,9 +384,9 @@ def _number(body: dict, key: str, default, kind=float, low=None, high=None):
 
 def _solver_spec(body: dict, mission: dict) -> dict:
     solver = body.get("solver", "aco")
-    if solver not in SOLVERS:
+    if solver not in solver_names():
         raise InputError(
-            "request", "solver", f"unknown solver {solver!r} (known: {', '.join(sorted(SOLVERS))})"
+            "request", "solver", f"unknown solver {solver!r} (known: {', '.join(solver_names())})"
         )
     objective = body.get("objective", "max")
     if objective not in OBJECTIVES:
@@ -446,7 +446,7 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         except InputError as e:
             check = {"ok": False, "error": _error(e)}
         return {"mission": mission, "version": version, "check": check, "origin": planner.origin,
-                "solvers": sorted(SOLVERS), "tiles": planner.tiles,
+                "solvers": solver_names(), "tiles": planner.tiles,
                 "attribution": OSM_ATTRIBUTION if planner.tiles == OSM_TILES else ""}  # fmt: skip
 
     @app.get("/api/state")

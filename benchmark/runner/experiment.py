@@ -13,6 +13,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -23,7 +24,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
 from solvers.interface import MAX_SECONDS
-from solvers.registry import front_solvers, get_solver
+from solvers.registry import exact_front, front_solvers, get_solver
 
 from .. import ROOT, __version__
 from ..library.readers import load_toml, read_instance
@@ -178,7 +179,8 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
     for g, group in enumerate(spec.group):
         files = []
         for i, pattern in enumerate(group.instances):
-            hits = sorted(glob.glob(str(ROOT / pattern) if not Path(pattern).is_absolute() else pattern))
+            here = glob.escape(str(path.parent.resolve()))  # a relative pattern: from the file's folder
+            hits = sorted(glob.glob(pattern if Path(pattern).is_absolute() else os.path.join(here, pattern)))
             if not hits:
                 raise InputError(src, f"group[{g}].instances[{i}]", f"{pattern!r} matches no file")
             files += hits
@@ -191,7 +193,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                     get_solver(sol.name, **grid)
                 except InputError as e:
                     raise InputError(src, f"group[{g}].solvers[{s}]", f"{e.field}: {e.reason}") from None
-            if "pareto" in (sol.objectives or group.objectives) and sol.name not in front_solvers():
+            if "pareto" in (sol.objectives or group.objectives) and not exact_front(sol.name):
                 raise InputError(
                     src,
                     f"group[{g}].objectives",

@@ -55,7 +55,11 @@ def execute(job: dict) -> dict:
         )
         routes, archive, status, wall = res.routes, res.archive, res.status, res.wall_time
         claim_f1, claim_f2, bound, history = res.f1, res.f2, res.bound, res.history
-        info = {k: v for k, v in res.info.items() if k in ("iterations", "gap", "reason", "model", "backend")}
+        info = {
+            k: v
+            for k, v in res.info.items()
+            if k in ("iterations", "gap", "reason", "model", "backend", "status_note")
+        }
     cpu = time.process_time() - cpu0
     out = {
         "status": status,
@@ -67,7 +71,7 @@ def execute(job: dict) -> dict:
         "certified_bound": None,
         "bound_set": [],
         "history": improvements(history),
-        "message": info.get("reason", ""),
+        "message": "; ".join(filter(None, [info.get("reason"), info.get("status_note")])),
         "info": info,
         "f1": None,
         "f2": None,

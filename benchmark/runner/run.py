@@ -17,7 +17,6 @@ from tqdm import tqdm
 
 from solvers.errors import InputError
 
-from .. import ROOT
 from .experiment import load_experiment
 from .metadata import metadata
 from .store import Store
@@ -25,7 +24,8 @@ from .worker import WorkerProcess
 
 
 def results_dir(path: str | Path | None = None) -> Path:
-    return Path(path or os.environ.get("UAVBENCH_RESULTS") or ROOT / "results")
+    """--results, else $UAVBENCH_RESULTS, else results/ in the current directory."""
+    return Path(path or os.environ.get("UAVBENCH_RESULTS") or "results").resolve()
 
 
 def experiment_store(experiment: str, results: str | Path | None = None) -> Store:

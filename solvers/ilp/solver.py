@@ -31,7 +31,7 @@ STARTS = ("aco-ls", "greedy", "none")
 
 
 class IlpSolver(Solver):
-    proves_infeasibility = True
+    proves_optimality = proves_infeasibility = True
     backend = "highs"
 
     def __init__(
