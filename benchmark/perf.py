@@ -290,6 +290,7 @@ def write_json(path: str, args, sections: list[str]) -> None:
     """The rows of this invocation with the command, machine, commit and date (`--json-out FILE`)."""
     import datetime
     import json
+    import os
     import subprocess
     from pathlib import Path
 
@@ -309,6 +310,7 @@ def write_json(path: str, args, sections: list[str]) -> None:
         "machine": machine(),
         "commit": commit,
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "load": [round(x, 2) for x in os.getloadavg()],  # 1, 5, 15 min at the end: others sharing the cores
         "repeats": args.repeats,
         "sections": sections,
         "rows": ROWS,

@@ -18,6 +18,7 @@ from __future__ import annotations
 import datetime
 import itertools
 import json
+import os
 import statistics
 import subprocess
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -68,6 +69,7 @@ def write_json(path: str, args) -> None:
         "machine": machine(),
         "commit": commit,
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "load": [round(x, 2) for x in os.getloadavg()],  # 1, 5, 15 min at the end: others sharing the cores
         "solver": args.solver,
         "params": dict(args.param or []),
         "time_limit": args.time_limit,
