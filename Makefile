@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup lint format test test-slow test-all perf bench report clean
+.PHONY: setup lint format test test-slow test-all perf bench report docs clean
 
 EXPERIMENT ?= default
 
@@ -13,7 +13,7 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -qq --upgrade pip
-	$(PY) -m pip install -qq -e '.[test]'
+	$(PY) -m pip install -qq -e '.[test,docs]'
 	$(PY) -m pip install -qq -e '.[lkh]' || echo "make setup: LKHpy (LKH-3, the lkh solver) did not install here; lkh will say so when asked"
 	touch $(STAMP)
 
@@ -48,5 +48,10 @@ bench: setup
 report: setup
 	$(PY) -m benchmark report $(EXPERIMENT)
 
+# the documentation site into site/ (open site/index.html); --strict: a broken link or a failed generated page
+# (docs/hooks.py) fails the build
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
+
 clean:
-	rm -rf $(VENV) .pytest_cache .cache
+	rm -rf $(VENV) .pytest_cache .cache site
