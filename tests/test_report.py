@@ -8,7 +8,32 @@ from conftest import ROOT, SEED, run_cli
 pytestmark = pytest.mark.xdist_group("report")  # one worker builds the module's fixture
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARTIFACTS = ROOT / "reports" / "test-artifacts"
+SECTIONS = (
+    "summary",
+    "table4",
+    "pareto",
+    "convergence",
+    "routes",
+    "fleet",
+    "scaling",
+    "statistics",
+    "metadata",
+)
+
+LIAR = """
+from solvers.interface import SolveResult, Solver
+
+
+class Liar(Solver):
+    # declares that it proves optimality, and calls the waypoints dealt round-robin in file order optimal
+
+    proves_optimality = True
+
+    def _solve(self, problem, n_uavs, objective, budget, rng):
+        tasks = list(problem.tasks)
+        routes = [[problem.start, *tasks[k::n_uavs], problem.end] for k in range(n_uavs)]
+        return SolveResult(routes, "optimal")
+"""
 
 EXPERIMENT = """
 name = "reportcheck"
@@ -25,11 +50,18 @@ solvers = [
   {{ name = "ilp-highs", time_limit = 60.0, objectives = ["max", "sum", "pareto"] }},
   {{ name = "ortools", time_limit = 0.5, objectives = ["max", "sum"] }},
 ]
+[[group]]  # a plug-in that lies `optimal` is the only one to claim a proof here
+instances = ["{instance}"]
+models = ["grid"]
+fleet = [4]
+objectives = ["max"]
+solvers = [{{ name = "aco-ls", repetitions = 2, iterations = 100 }}, {{ name = "liar" }}]
 """
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """The report of a small real store; the bench's console summary beside it in bench.txt."""
     tmp = tmp_path_factory.mktemp("report")
     evil = tmp / "_test_evil.toml"  # the seed map under a hostile name, outside the project
     evil.write_text(
@@ -39,32 +71,33 @@ def report(tmp_path_factory):
     )
     exp = tmp / "reportcheck.toml"
     exp.write_text(EXPERIMENT.format(instance=evil))
-    r = run_cli("bench", exp, "--results", tmp / "results", "--no-progress")
-    assert r.returncode == 0, r.stderr
-    r = run_cli("report", "reportcheck", "--results", tmp / "results", "--out", tmp / "site")
-    assert r.returncode == 0, r.stderr
+    (tmp / "liar_plugin.py").write_text(LIAR)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(tmp))  # this process, and the runner's workers:
+        mp.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(tmp), os.environ.get("PYTHONPATH")])))
+        mp.setenv("UAVBENCH_EXTRA_SOLVERS", "liar=liar_plugin:Liar")
+        r = run_cli("bench", exp, "--results", tmp / "results", "--no-progress")
+        assert r.returncode == 0, r.stderr
+        (tmp / "bench.txt").write_text(r.stdout)
+        r = run_cli("report", "reportcheck", "--results", tmp / "results", "--out", tmp / "site")
+        assert r.returncode == 0, r.stderr
     return tmp / "site"
 
 
 def test_pages_tables_and_figures_are_written(report):
     index = (report / "index.html").read_text()
-    for section in (
-        "summary",
-        "table4",
-        "pareto",
-        "convergence",
-        "routes",
-        "fleet",
-        "scaling",
-        "statistics",
-        "metadata",
-    ):
-        assert f'id="{section}"' in index
+    assert 'id="digest"' in index and "tables/digest.csv" in index
+    for section in SECTIONS:  # a page each, linked from the index
+        assert f'href="{section}.html"' in index
+        assert f'<h1 id="{section}">' in (report / f"{section}.html").read_text()
+    assert "tables/summary.csv" in (report / "summary.html").read_text()
     pages = list(report.glob("instance-*.html"))
     assert len(pages) == 1
     assert len(list((report / "figures").glob("*.png"))) >= 10
     assert all(p.stat().st_size > 0 for p in (report / "tables").glob("*.csv"))
-    assert "http://" not in index and "https://" not in index  # offline: no CDN
+    for page in report.glob("*.html"):
+        html = page.read_text()
+        assert "http://" not in html and "https://" not in html  # offline: no CDN
 
 
 def test_summary_carries_certified_gaps_to_the_proven_optima(report):
@@ -72,8 +105,9 @@ def test_summary_carries_certified_gaps_to_the_proven_optima(report):
 
     summary = pd.read_csv(report / "tables" / "summary.csv")
     assert {"median certified gap %", "worst certified gap %"} <= set(summary.columns)
-    # every configuration here has an exact optimum: the certified gap is the gap to it
-    assert (summary["median certified gap %"] - summary["median gap %"]).abs().max() < 1e-9
+    # every configuration of ilp-highs and ortools has an exact optimum: the certified gap is the gap to it
+    exact = summary[summary.solver.isin(["ilp-highs", "ortools"])]
+    assert (exact["median certified gap %"] - exact["median gap %"]).abs().max() < 1e-9
     assert (summary[summary.solver == "ilp-highs"]["worst certified gap %"] == 0).all()
 
 
@@ -125,20 +159,33 @@ def test_report_in_a_real_headless_browser(report):
             assert widths and all(w > 0 for w in widths), html.name
             assert page.locator("table.sortable").count() >= 1
         assert errors == []
+        page.set_viewport_size({"width": 1280, "height": 900})
         page.goto((report / "index.html").as_uri())
-        assert page.locator("h2").count() == 9
+        # the index reads first: a few screens, the long sections on their own pages
+        assert page.evaluate("document.body.scrollHeight") <= 5000
+        assert page.locator("#digest ~ table tbody tr").count() == 2  # user: max and sum
+        assert page.locator(".warning").is_visible()
+        for section in SECTIONS:
+            page.goto((report / f"{section}.html").as_uri())
+            assert page.locator(f"h1#{section}").is_visible()
+            assert page.locator("nav a").count() == 1 + len(SECTIONS)
+        page.goto((report / "summary.html").as_uri())
+        assert page.locator(".warning table").is_visible()  # the runs below a proven value
         header = page.locator("#summary ~ table thead th").nth(3)  # sort the summary by a column
         header.click()
         assert "sorted-asc" in header.get_attribute("class")
-        ARTIFACTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(ARTIFACTS / "index.png"), full_page=True)
+        shot = report.parent / "index.png"
+        page.goto((report / "index.html").as_uri())
+        page.screenshot(path=str(shot), full_page=True)
         browser.close()
-    assert (ARTIFACTS / "index.png").stat().st_size > 10_000
+    assert shot.stat().st_size > 10_000
 
 
 def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report):
-    index = (report / "index.html").read_text()
-    assert "DESIGN.md" not in index and "../shared" not in index  # nothing users do not have
+    for page in report.glob("*.html"):
+        html = page.read_text()
+        assert "DESIGN.md" not in html and "../shared" not in html  # nothing users do not have
+    index = (report / "table4.html").read_text()
     import pandas as pd
 
     dist = pd.read_csv(report / "tables" / "table4-Dist.csv")
@@ -160,10 +207,10 @@ def test_table4_shows_the_papers_values_beside_ours_and_the_exact_optima(report)
     assert "its T_max is not f2 / speed" in index
 
 
-def max_run(instance: str, m: int, f2: float) -> dict:
+def max_run(instance: str, m: int, f2: float, solver: str = "aco", status: str = "feasible") -> dict:
     """A stored row of a valid min-max run on a Euclidean instance, as the analysis reads it."""
-    return dict(instance_name=instance, model="euclidean", n_uavs=m, objective="max", status="feasible",
-                valid=1, f1=9999.0, f2=f2)  # fmt: skip
+    return dict(instance_name=instance, model="euclidean", n_uavs=m, objective="max", status=status,
+                valid=1, f1=9999.0, f2=f2, solver=solver, seed=1)  # fmt: skip
 
 
 def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
@@ -171,19 +218,159 @@ def test_a_shipped_value_is_beaten_only_beyond_its_decimals():
 
     from benchmark.report.analysis import references, with_gaps
 
-    unproven, proven = 195.7222, 280.8539  # eil76 m = 3 and m = 2 in instances/references.csv
+    proven, unproven = 280.8539, 142.8842  # eil76 m = 2 and m = 5 in instances/references.csv
     cases = {
-        3: (unproven * (1 - 1e-6), "best known", unproven),  # rounding: at the value, gap 0
-        5: (142.8842 * (1 - 1e-3), "found here (beats best known)", 142.8842 * (1 - 1e-3)),
-        2: (proven * (1 - 1e-4), "best known", proven),  # nothing beats a proven optimum
+        2: (proven * (1 - 1e-6), "best known", proven),  # rounding: at the value, gap 0
+        5: (unproven * (1 - 1e-3), "found here (beats best known)", unproven * (1 - 1e-3)),
+        7: (127.5617 * (1 + 1e-3), "best known", 127.5617),
     }
     df = pd.DataFrame([max_run("eil76", m, f2) for m, (f2, _, _) in cases.items()])
     refs = references(df).set_index("n_uavs")
     assert set(refs.objective) == {"max"}  # no sum rows: nobody optimised f1 here
     for m, (_, source, value) in cases.items():
         assert refs.loc[m, "reference_source"] == source and refs.loc[m, "reference"] == pytest.approx(value)
+    assert refs.loc[2, "proven"] and refs.loc[2, "refuted"] == ""
     gaps = with_gaps(df, references(df)).set_index("n_uavs").gap_pct
-    assert gaps[3] == 0 and gaps[5] == 0 and gaps[2] == pytest.approx(-1e-2)
+    assert gaps[2] == 0 and gaps[5] == 0 and gaps[7] == pytest.approx(0.1)
+
+
+def test_a_valid_run_below_a_proven_value_refutes_it_and_is_flagged():
+    import pandas as pd
+
+    from benchmark.report.analysis import below_proven, references, with_gaps
+
+    proven = 280.8539  # eil76 m = 2, proven in instances/references.csv
+    df = pd.DataFrame(
+        [
+            max_run("eil76", 2, proven * (1 - 1e-4)),  # beyond the shipped value's decimals
+            max_run("eil76", 2, proven * 1.01, solver="dp", status="optimal"),  # a false proof
+            max_run("mine", 2, 10.0, solver="ilp-highs", status="optimal"),
+            max_run("mine", 2, 10.0),
+        ]
+    )
+    refs = references(df).set_index("instance_name")
+    assert not refs.loc["eil76", "proven"] and pd.isna(refs.loc["eil76", "lower_bound"])
+    assert refs.loc["eil76", "reference"] == pytest.approx(proven * (1 - 1e-4))
+    assert refs.loc["eil76", "reference_source"] == "best found here (below a proven value)"
+    assert refs.loc["eil76", "refuted"] == "optimal from dp (283.6624); shipped proven value (280.8539)"
+    assert refs.loc["mine", "proven"] and refs.loc["mine", "refuted"] == ""
+    flagged = below_proven(df, references(df))
+    assert flagged[["instance", "solver", "refutes"]].values.tolist() == [["eil76", "aco", "max"]]
+    gaps = with_gaps(df, references(df)).set_index(["instance_name", "solver"])
+    assert gaps.loc[("eil76", "aco"), "gap_pct"] == 0 and gaps.certified_gap_pct.loc["eil76"].isna().all()
+
+
+def test_only_a_solver_that_proves_optimality_gives_an_exact_optimum():
+    import pandas as pd
+
+    from benchmark.report.analysis import references
+
+    df = pd.DataFrame([max_run("mine", 2, 10.0, solver="aco", status="optimal")])
+    assert references(df).reference_source.tolist() == ["best found here"]
+    df = pd.DataFrame([max_run("mine", 2, 10.0, solver="bnp", status="optimal")])
+    assert references(df).reference_source.tolist() == ["exact"]
+    df = pd.DataFrame([max_run("mine", 2, 10.0, solver="not-registered-here", status="optimal")])
+    assert not references(df).proven.any()
+
+
+def test_a_lying_plug_in_is_refuted_in_the_report_and_in_the_bench_summary(report):
+    import pandas as pd
+
+    refs = pd.read_csv(report / "tables" / "references.csv").set_index("n_uavs")
+    assert not refs.loc[4, "proven"] and refs.loc[4, "refuted"].startswith("optimal from liar (")
+    assert refs.loc[4, "reference_source"] == "best found here (below a proven value)"
+    assert refs.loc[[2, 3], "proven"].all()  # ilp-highs proved those
+    flagged = pd.read_csv(report / "tables" / "below-proven.csv")
+    assert len(flagged) == 2 and set(flagged.solver) == {"aco-ls"} and set(flagged.N_v) == {4}
+    index = (report / "index.html").read_text()
+    assert "2 valid runs below a value taken as\nproven" in index and "below the optimal from liar (" in index
+    bench = (report.parent / "bench.txt").read_text()
+    assert "WARNING: 2 valid run(s) below a value taken as proven" in bench
+    assert "optimal from liar (" in bench
+    # every table the bench prints has a heading
+    for heading in ("jobs by solver and status:", "best f2 (", "median wall time (s) per solver:"):
+        assert heading in bench
+
+
+def test_the_digest_names_the_best_solver_its_lead_and_the_proven_optima(report):
+    import pandas as pd
+
+    digest = pd.read_csv(report / "tables" / "digest.csv").set_index("objective")
+    assert set(digest.family) == {"user"}  # the seed map under another name, outside the project
+    top = digest.loc["max (f2)"]
+    assert top["configurations"] == 5 and top["proven optima"] == 4  # the liar's N_v = 4 is refuted
+    # coverage first: only aco-ls ran all five configurations; then ilp-highs (no gap, faster than ortools)
+    assert (top["best"], top["next"], top["lead"]) == ("aco-ls", "ilp-highs", "ran 4 of 5 configurations")
+    summary = pd.read_csv(report / "tables" / "summary.csv").set_index(["solver", "objective"])
+    assert top["mean gap %"] == pytest.approx(summary.loc[(top["best"], "max"), "mean gap %"])
+    assert digest.loc["sum (f1)", "configurations"] == 4
+
+
+def test_digest_ranks_by_coverage_success_gap_then_time():
+    import pandas as pd
+
+    from benchmark.report.digest import digest
+
+    def run(solver, m, gap, time, success=True):
+        return dict(instance="instances/mils/x.txt", instance_name="x", model="euclidean", n_uavs=m,
+                    objective="max", solver=solver, success=success, gap_pct=gap, certified_gap_pct=gap,
+                    wall_time=time)  # fmt: skip
+
+    runs = pd.DataFrame(
+        [run("exact", 2, 0.0, 5.0), run("fast", 2, 0.0, 0.1), run("fast", 3, 0.0, 0.1)]
+        + [run("slow", 2, 0.0, 1.0), run("slow", 3, 0.0, 1.0)]
+        + [run("rough", 2, 1.5, 0.01), run("rough", 3, 2.5, 0.01)]
+    )
+    refs = pd.DataFrame({"instance_name": ["x", "x"], "model": ["euclidean"] * 2, "n_uavs": [2, 3],
+                         "objective": ["max"] * 2, "proven": [True, False]})  # fmt: skip
+    row = digest(runs, refs).iloc[0]
+    assert (row.family, row.objective, row.configurations, row["proven optima"]) == ("MILS", "max (f2)", 2, 1)
+    assert (row.best, row["tied with"], row.next) == ("fast", "slow", "rough")
+    assert row.lead == "2 pp lower gap" and row["next mean gap %"] == 2.0
+    runs.loc[runs.solver == "rough", "success"] = [True, False]
+    assert digest(runs, refs).iloc[0].lead == "success 100 % vs 50 %"
+    assert digest(runs[runs.solver.isin(["exact", "fast"])], refs).iloc[0].lead == "ran 1 of 2 configurations"
+
+
+@pytest.mark.parametrize(
+    "value, significant, text",
+    [
+        (0.4123, True, "0.412"),
+        (3.4149, True, "3.41"),
+        (12.34, True, "12.3"),
+        (100.0, True, "100"),
+        (0.0, True, "0"),
+        (-0.0, False, "0"),
+        (50.0, True, "50"),
+        (1234.5678, True, "1235"),
+        (9.996, True, "10"),
+        (0.00012345, True, "0.000123"),
+        (-0.01, True, "-0.01"),
+        (50.6274, False, "50.6274"),
+        (50.62, False, "50.62"),
+        (7706.054123, False, "7706.0541"),
+        (4200.0, False, "4200"),
+        (0.001234, False, "0.00123"),
+        (None, False, ""),
+        (float("nan"), True, ""),
+        ("195.7222", False, "195.7222"),  # a shipped value: exactly its printed digits
+        ("128.20", True, "128.20"),
+    ],
+)
+def test_numbers_are_printed_to_the_precision_that_means_something(value, significant, text):
+    from benchmark.report.numbers import number
+
+    assert number(value, significant) == text
+
+
+def test_every_table_prints_percentages_and_seconds_to_3_significant_digits(report):
+    summary = (report / "summary.html").read_text()
+    assert ".0000<" not in summary and "100.0<" not in summary
+    assert "<td>100</td>" in summary and "<td>0</td>" in summary
+    from benchmark.report.numbers import significant
+
+    assert significant("median gap %") and significant("median time s") and significant("median_time_s")
+    assert not significant("best_f2") and not significant("reference")
 
 
 def test_shipped_values_keep_their_printed_digits_and_ours_are_rounded():

@@ -31,7 +31,7 @@ def _standing(g: pd.DataFrame) -> pd.DataFrame:
 def _lead(best: pd.Series, nxt: pd.Series) -> str:
     """What the best solver has over the next one, in the first of the ranking's terms that differs."""
     if nxt.configurations != best.configurations:
-        return f"ran {nxt.configurations} of {best.configurations} configurations"
+        return f"ran {int(nxt.configurations)} of {int(best.configurations)} configurations"
     if nxt.success != best.success:
         return f"success {number(best.success, True)} % vs {number(nxt.success, True)} %"
     return f"{number(nxt.gap - best.gap, True)} pp lower gap"
