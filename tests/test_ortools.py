@@ -15,18 +15,21 @@ from solvers.validator import validate
 @pytest.mark.parametrize(
     "n_tasks, n_uavs, closed, seed", [(8, 3, False, 1), (8, 2, True, 2), (7, 4, False, 3), (6, 3, True, 4)]
 )
-def test_min_sum_equals_the_exact_optimum_and_min_max_is_no_worse_in_f2(n_tasks, n_uavs, closed, seed):
+def test_min_sum_and_min_max_reach_the_exact_optimum(n_tasks, n_uavs, closed, seed):
+    """An iteration budget (10 solutions a start, the time limit only a cap): the same search on any load.
+    Measured: both objectives at dp's optimum on all four maps (to 1e-16) with 10 solutions a start; with
+    2 or 5, min-max misses it by up to 14 % (so the budget is what this test checks, not luck)."""
     p = tiny_problem(n_tasks, closed, seed)
-    solver = get_solver("ortools")
-    s = solver.solve(p, n_uavs, "sum", Budget(time_limit=0.6))
-    m = solver.solve(p, n_uavs, "max", Budget(time_limit=0.6))
+    solver = get_solver("ortools", solution_limit=10)
+    s = solver.solve(p, n_uavs, "sum", Budget(time_limit=30))
+    m = solver.solve(p, n_uavs, "max", Budget(time_limit=30))
     for r in (s, m):
         rep = validate(p, r.routes, n_uavs, r.f1, r.f2)
         assert rep.valid, rep.violations
     exact = get_solver("dp")
-    assert s.f1 == pytest.approx(exact.solve(p, n_uavs, "sum").f1, abs=1e-6)
+    assert s.f1 == pytest.approx(exact.solve(p, n_uavs, "sum").f1, rel=1e-9)
     assert m.f2 <= s.f2 + 1e-9
-    assert m.f2 >= exact.solve(p, n_uavs, "max").f2 - 1e-9
+    assert m.f2 == pytest.approx(exact.solve(p, n_uavs, "max").f2, rel=1e-9)
 
 
 def test_seed_map_min_max_with_obstacles_and_anytime_trace():
@@ -39,11 +42,19 @@ def test_seed_map_min_max_with_obstacles_and_anytime_trace():
     assert f2[-1] == pytest.approx(r.f2)
 
 
-def test_time_limit_is_honoured_within_a_second():
+def test_the_time_limit_is_what_ends_every_start():
+    """Guided local search never stops on its own: each start runs to its share of the budget and stops
+    there, so the run spends the budget (less the < 0.01 s a start per skipped share) and every start
+    reports the limit as its end. How far past the limit it ends is load, left to `make perf`."""
     p = Problem.from_instance(read_instance(DATA / "eil51.tsp"))
-    r = get_solver("ortools").solve(p, 3, "max", Budget(time_limit=2.0))
-    assert r.wall_time < 3.0 and r.status == "feasible"
-    assert validate(p, r.routes, 3).valid
+    r = get_solver("ortools").solve(p, 3, "max", Budget(time_limit=0.3))
+    assert r.status == "feasible" and validate(p, r.routes, 3, r.f1, r.f2).valid
+    statuses = r.info["statuses"]
+    assert 1 <= len(statuses) <= len(r.info["strategies"])
+    assert set(statuses) == {"ROUTING_PARTIAL_SUCCESS_LOCAL_OPTIMUM_NOT_REACHED"}  # stopped by the limit
+    assert r.wall_time >= 0.3 - 0.01 * (len(r.info["strategies"]) - len(statuses)) - 1e-3  # ms rounding
+    t = [h[0] for h in r.history]
+    assert t == sorted(t) and t[-1] <= r.wall_time
 
 
 def test_integer_scaling_error_stays_under_its_bound():
@@ -85,7 +96,10 @@ def test_balanced_start_for_min_max():
     routes = balanced_routes(p, 5)
     assert routes == balanced_routes(p, 5) and validate(p, routes, 5).valid
     lengths = [p.route_length(r) for r in routes]
-    assert max(lengths) < 0.6 * sum(lengths)  # no UAV does most of the work
-    r = get_solver("ortools", first_solution="BALANCED_GREEDY").solve(p, 5, "max", Budget(time_limit=1.0))
+    assert max(lengths) < 0.25 * sum(lengths)  # near 1 / 5 each (0.228 measured)
+    # 100 solutions (the time limit only a cap): the same search on any load
+    solver = get_solver("ortools", first_solution="BALANCED_GREEDY", solution_limit=100)
+    r = solver.solve(p, 5, "max", Budget(time_limit=30))
     assert r.status == "feasible" and validate(p, r.routes, 5, r.f1, r.f2).valid
     assert r.f2 <= max(lengths) + 1e-9  # the search starts there and only improves
+    assert r.f2 < 0.8 * max(lengths)  # and it does improve: 135.69 = 0.764 x 177.58 measured
