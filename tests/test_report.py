@@ -369,8 +369,8 @@ def test_every_table_prints_percentages_and_seconds_to_3_significant_digits(repo
     assert "<td>100</td>" in summary and "<td>0</td>" in summary
     from benchmark.report.numbers import significant
 
-    assert significant("median gap %") and significant("median time s") and significant("median_time_s")
-    assert not significant("best_f2") and not significant("reference")
+    assert significant("median gap %") and significant("median time s") and significant("best T_max s")
+    assert not significant("best f2") and not significant("reference")
 
 
 def test_shipped_values_keep_their_printed_digits_and_ours_are_rounded():

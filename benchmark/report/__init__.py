@@ -116,11 +116,13 @@ def write_report(
             runs[runs.instance == path]
             .groupby(["model", "n_uavs", "objective", "solver"])
             .agg(
-                runs=("key", "size"),
-                best_f1=("f1", "min"),
-                best_f2=("f2", "min"),
-                median_gap_pct=("gap_pct", "median"),
-                median_time_s=("wall_time", "median"),
+                **{
+                    "runs": ("key", "size"),
+                    "best f1": ("f1", "min"),
+                    "best f2": ("f2", "min"),
+                    "median gap %": ("gap_pct", "median"),
+                    "median time s": ("wall_time", "median"),
+                }
             )
             .reset_index()
         )

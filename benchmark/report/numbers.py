@@ -30,8 +30,8 @@ def number(value, significant: bool = False) -> str:
 
 def significant(column: str) -> bool:
     """Whether a column holds percentages or seconds (3 significant digits) by its name: `%` in it, or a
-    name that ends in ` s` / `_s`."""
-    return "%" in column or column.endswith((" s", "_s"))
+    name that ends in ` s`."""
+    return "%" in column or column.endswith(" s")
 
 
 def formatters(df: pd.DataFrame) -> dict:
