@@ -16,16 +16,18 @@ from solvers.validator import validate
 @pytest.mark.parametrize(
     "n_tasks, n_uavs, closed, seed", [(6, 2, True, 1), (6, 3, False, 3), (7, 2, False, 4)]
 )
-def test_min_sum_is_the_optimum_and_min_max_no_better_than_it(n_tasks, n_uavs, closed, seed):
+def test_min_sum_and_min_max_reach_the_optimum(n_tasks, n_uavs, closed, seed):
+    """Measured: both objectives at dp's optimum on the three maps with budgets down to 0.1 s (min-max's
+    probes then get 0.011 s each); 0.3 s keeps a margin of three on a loaded machine."""
     p = tiny_problem(n_tasks, closed, seed)
     dp, solver = get_solver("dp"), get_solver("pyvrp")
-    s = solver.solve(p, n_uavs, "sum", Budget(time_limit=0.5), seed=1)
-    m = solver.solve(p, n_uavs, "max", Budget(time_limit=1.0), seed=1)
+    s = solver.solve(p, n_uavs, "sum", Budget(time_limit=0.3), seed=1)
+    m = solver.solve(p, n_uavs, "max", Budget(time_limit=0.3), seed=1)
     for r in (s, m):
         assert r.status == "feasible" and validate(p, r.routes, n_uavs, r.f1, r.f2).valid
     # idle UAVs cost start -> end (the dummy clients): open tours reach the real min-sum optimum too
-    assert s.f1 == pytest.approx(dp.solve(p, n_uavs, "sum").f1, abs=1e-6)
-    assert m.f2 >= dp.solve(p, n_uavs, "max").f2 - 1e-9
+    assert s.f1 == pytest.approx(dp.solve(p, n_uavs, "sum").f1, rel=1e-9)
+    assert m.f2 == pytest.approx(dp.solve(p, n_uavs, "max").f2, rel=1e-9)  # the bisection ends on it
     f2 = [h[2] for h in m.history]
     assert f2 == sorted(f2, reverse=True) and f2[-1] == pytest.approx(m.f2)
 
