@@ -9,11 +9,14 @@ from benchmark.library.generate import generated_problem
 from benchmark.library.references import INSTANCES, load_references
 
 
-def test_a_mtsplib_run_is_validated_and_never_beats_a_proven_optimum():
+def test_a_mtsplib_run_is_validated_and_meets_the_proven_optimum():
+    """One LKH-3 run of one trial (the time limit only a cap): the same search on any load, and it reaches
+    the proven 112.0714 (measured: 112.07140581 in 0.1 s; 2 s of default runs found the same)."""
     ref = load_references()[("eil51", 7)]
-    assert ref.proven
-    r = quality.run_job(str(INSTANCES / "mtsplib" / "eil51.tsp"), 7, "lkh", {}, 2.0)
-    assert r["valid"] and r["f2"] >= ref.value - 1e-6
+    assert ref.proven and ref.printed == "112.0714"
+    one_trial = {"runs": 1, "max_trials": 1}
+    r = quality.run_job(str(INSTANCES / "mtsplib" / "eil51.tsp"), 7, "lkh", one_trial, 30.0)
+    assert r["valid"] and r["f2"] == pytest.approx(ref.value, abs=0.5e-4)  # to the reference's 4 decimals
 
 
 def test_exact_suite_gaps_against_dp(monkeypatch, capsys):
