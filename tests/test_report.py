@@ -119,10 +119,14 @@ def test_pareto_captions_name_every_solver_drawn(report):
 
 
 def test_user_strings_are_escaped(report):
-    for page in [report / "index.html", *report.glob("instance-*.html")]:
+    pages = list(report.glob("*.html"))
+    assert len(pages) == 2 + len(SECTIONS)  # the index, the instance page, a page per section
+    for page in pages:
         html = page.read_text()
         assert "<script>alert(1)" not in html and "<img src=x" not in html
-    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in next(report.glob("instance-*.html")).read_text()
+    escaped = "&lt;script&gt;alert(1)&lt;/script&gt;"
+    for page in ("instance-*.html", "index.html", "summary.html"):  # the name in a table and in the warning
+        assert escaped in next(report.glob(page)).read_text()
 
 
 def test_report_needs_results(tmp_path):
