@@ -132,7 +132,11 @@ def test_references_proven_by_the_depot_bound_meet_it():
         p = Problem.from_instance(read_instance(INSTANCES / r["file"]))
         assert r["proven_optimal"] == "true"
         bound = 2 * p.matrix[p.start].max()
-        assert float(r["value"]) == pytest.approx(bound, abs=5e-3), r["instance"]  # sources round to 0.01
+        # the value to its printed digits (4 decimals), but where the source printed 2 (MILS Table A.1,
+        # padded with zeros in the file): the proof says "to the printed precision" for those
+        digits = 2 if r["proof"].endswith("to the printed precision") else len(r["value"].split(".")[1])
+        assert float(r["value"]) == pytest.approx(bound, abs=0.5 * 10.0**-digits), r["instance"]
+    assert sum(r["proof"].endswith("to the printed precision") for r in rows) == 3  # the 2-decimal ones
 
 
 def _bounded_references() -> list[dict]:
