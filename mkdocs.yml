@@ -114,6 +114,7 @@ nav:
       - Citing: about/citing.md
       - Licence: about/license.md
       - Contributing: about/contributing.md
+      - Changelog: about/changelog.md
 
 extra:
   # the offline plugin's search runs from file:// through this shim; vendored, so that it is not fetched

@@ -4,6 +4,7 @@ A page asks for a generated block with an HTML comment on a line of its own:
 
     <!-- generated: cli -->            every `uavbench` command (benchmark.cli.build_parser)
     <!-- generated: include FILE -->   a file from the repository root, as it is (CONTRIBUTING.md, ...)
+    <!-- generated: include-shifted FILE -->   the same, its headings one level down
 
 and the other names in GENERATORS below. An unknown name, or a generator that fails, fails the build
 (mkdocs aborts on a PluginError, strict or not), so a page never ships a stale or empty table.
@@ -59,7 +60,8 @@ def _cell(text) -> str:
 
 
 def _code(text) -> str:
-    return f"`{_cell(text)}`"
+    """A code span for a table cell: Python-Markdown's tables do not split a row at a pipe inside one."""
+    return f"`{' '.join(str(text).split())}`"
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -503,8 +505,10 @@ def _options(cls) -> str:
     if cls.__init__ is object.__init__:
         return "none"
     params = [p for p in inspect.signature(cls.__init__).parameters.values() if p.name != "self"]
-    return ", ".join(f"`{p.name}`" + ("" if p.default is inspect.Parameter.empty else
-                                       f" = `{_json(p.default)}`") for p in params) or "none"  # fmt: skip
+    shown = [
+        p.name if p.default is inspect.Parameter.empty else f"{p.name}={_json(p.default)}" for p in params
+    ]
+    return ", ".join(f"`{text}`" for text in shown) or "none"
 
 
 def _json(value) -> str:
@@ -602,6 +606,15 @@ def include(path: str) -> str:
     return file.read_text(encoding="utf-8")
 
 
+def include_shifted(path: str) -> str:
+    """A Markdown file from the repository root with its headings one level down (under the page's)."""
+    out, fenced = [], False
+    for line in include(path).splitlines():
+        fenced ^= line.startswith("```")
+        out.append("#" + line if line.startswith("#") and not fenced else line)
+    return "\n".join(out) + "\n"
+
+
 GENERATORS = {
     "cli": cli,
     "schema": schema,
@@ -613,4 +626,5 @@ GENERATORS = {
     "certificate-fields": certificate_fields,
     "checker-limits": checker_limits,
     "include": include,
+    "include-shifted": include_shifted,
 }
