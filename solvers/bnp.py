@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from .aco import AcoLsSolver
+from .aco.solver import AcoLsSolver
 from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
 from .bounds.front import exact_front
 from .errors import InputError

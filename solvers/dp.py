@@ -44,7 +44,7 @@ import time
 import numpy as np
 from numba import njit
 
-from .costs import check_memory
+from .costs.memory import check_memory
 from .costs.sipp import known_leg, leg_time
 from .errors import InputError
 from .interface import Budget, Solver, SolveResult, check_param, idle_routes

@@ -22,8 +22,8 @@ from .errors import InputError
 from .interface import Solver
 
 SOLVERS = {
-    "aco": "solvers.aco:AcoSolver",
-    "aco-ls": "solvers.aco:AcoLsSolver",
+    "aco": "solvers.aco.solver:AcoSolver",
+    "aco-ls": "solvers.aco.solver:AcoLsSolver",
     "bnp": "solvers.bnp:BnpSolver",
     "dp": "solvers.dp:DpSolver",
     "greedy": "solvers.greedy:GreedySolver",

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .aco import AcoLsSolver
+from .aco.solver import AcoLsSolver
 from .greedy import greedy_routes
 from .interface import Budget
 from .problem import Problem, Route

@@ -47,13 +47,28 @@ def _compile(names: tuple[str, ...]) -> None:
 
 
 def pytest_sessionstart(session):
-    """Compile every numba kernel once, into numba's on-disk cache, before any test process starts (two
-    processes side by side): the xdist workers and the CLI children then load it instead of compiling the
-    same code at the same time."""
-    if hasattr(session.config, "workerinput"):  # an xdist worker: its controller has done this
+    """With xdist workers, compile every numba kernel once, into numba's on-disk cache, before they start
+    (two processes side by side): the workers and the CLI children then load it instead of compiling the
+    same code at the same time. A run in one process (one test, a file, --collect-only) compiles lazily,
+    only what its tests call."""
+    config = session.config
+    if hasattr(config, "workerinput") or config.option.collectonly or not config.getoption("numprocesses", 0):
         return
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid", "bounds", "dynamic")]))
+
+
+REQUIRED = set(filter(None, os.environ.get("UAVBENCH_REQUIRE", "").split(",")))  # what .ci/run provides
+
+
+def require(what: str, present: bool, reason: str) -> None:
+    """Skip a test whose `what` (chromium, lkh, bind-mount) is missing here, unless the run declares that
+    it provides it (UAVBENCH_REQUIRE, set by .ci/run): then its absence fails the test."""
+    if present:
+        return
+    if what in REQUIRED:
+        pytest.fail(f"{what} is required here (UAVBENCH_REQUIRE) but missing: {reason}", pytrace=False)
+    pytest.skip(reason)
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -6,7 +6,7 @@ from conftest import ROOT, SEED, run_cli
 from tiny import enumerated, tiny_problem
 
 from benchmark.library.readers import read_instance
-from solvers import aco
+from solvers.aco import colony, construction, kernels, local_search, solver
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -105,8 +105,8 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5, cand=None):
         np.empty(p.n, np.int64),
     )
     cand = np.zeros((p.n, 0), dtype=np.int64) if cand is None else cand
-    aco._construct.py_func(
-        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, cand, aco._seed_state(0), None, None, 1.0, 2.0
+    construction._construct.py_func(
+        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, cand, kernels._seed_state(0), None, None, 1.0, 2.0
     )
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 
@@ -134,13 +134,13 @@ def test_candidate_lists_hold_each_nodes_nearest_tasks():
     against sorting every row by hand."""
     p = Problem.from_instance(read_instance(SEED), "grid")
     for k in (1, 4, 40):
-        lists = aco.candidate_lists(p, k)
+        lists = solver.candidate_lists(p, k)
         assert lists.shape == (p.n, min(k, len(p.tasks) - 1))
         for i in range(p.n):
             others = sorted((p.matrix[i, j], j) for j in p.tasks if j != i)
             assert [p.matrix[i, j] for j in lists[i]] == [d for d, _ in others[: lists.shape[1]]]
             assert i not in lists[i] and p.start not in lists[i] and p.end not in lists[i]
-    assert aco.candidate_lists(p, 0).shape == (p.n, 0)
+    assert solver.candidate_lists(p, 0).shape == (p.n, 0)
 
 
 def test_eq12_with_candidate_lists_chooses_among_free_candidates_first():
@@ -190,7 +190,7 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
     arch_cnt = np.array([[2, 1]], dtype=np.int64)
     eta_b = np.ones((n, n))
     w = eta_b * tau1 * tau2
-    aco._global_update.py_func(
+    colony._global_update.py_func(
         (eta_b, w, tau1, tau2),
         1.0,
         1.0,
@@ -206,7 +206,7 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
         arch_rt,
         arch_cnt,
         1,
-        aco._seed_state(0),
+        kernels._seed_state(0),
     )
     assert np.allclose(w, eta_b * tau1 * tau2)  # the weights of eq. 12 follow the pheromones
     inner, depot = {(1, 3)}, {(0, 1), (3, 0), (0, 2), (2, 0)}
@@ -225,7 +225,7 @@ def test_archive_rejects_duplicates_and_drops_dominated():
     c1 = np.zeros(1, dtype=np.int64)
     size = 0
     for f1, f2 in [(10, 5), (8, 7), (10, 5), (12, 6), (9, 4)]:
-        size = aco._archive_insert.py_func(f1, f2, one, c1, f, rt, cnt, size)
+        size = local_search._archive_insert.py_func(f1, f2, one, c1, f, rt, cnt, size)
     assert sorted(map(tuple, f[:size].tolist())) == [(8.0, 7.0), (9.0, 4.0)]
 
 
@@ -262,7 +262,7 @@ def test_local_search_never_worsens_its_objective_and_keeps_its_epsilon(seed_pro
             before = p.objectives(_routes(p, rt, cnt))
             cap = np.inf if max_mode else before[1]  # f1 descent under the f2 it started with
             f1cap = before[0] * 1.05 if max_mode else np.inf  # f2 descent that may cost 5 % of f1
-            aco._local_search(
+            local_search._local_search(
                 p.matrix, p.start, p.end, 3, rt, cnt, length, max_mode, cap, f1cap, *_scratch(rt)
             )
             after = p.objectives(_routes(p, rt, cnt))
@@ -277,16 +277,16 @@ def test_emptying_a_route_idles_a_uav_when_that_is_cheaper():
     rt = np.array([[1, 0, 0], [2, 0, 0], [3, 0, 0]], dtype=np.int64)
     cnt = np.array([1, 1, 1], dtype=np.int64)
     length = np.array([2.0, 4.0, 6.0])
-    aco._local_search(p.matrix, 0, 0, 3, rt, cnt, length, False, np.inf, np.inf, *_scratch(rt))
+    local_search._local_search(p.matrix, 0, 0, 3, rt, cnt, length, False, np.inf, np.inf, *_scratch(rt))
     assert sorted(cnt.tolist()) == [0, 0, 3] and length.sum() == pytest.approx(6.0)
 
 
 def test_kick_keeps_every_task_once(seed_problem):
     rng = np.random.default_rng(1)
-    state = aco._seed_state(3)
+    state = kernels._seed_state(3)
     for _ in range(20):
         rt, cnt, _ = _split(seed_problem, rng, m=4)
-        aco._kick(4, rt, cnt, state)
+        local_search._kick(4, rt, cnt, state)
         assert validate(seed_problem, _routes(seed_problem, rt, cnt), 4).valid
 
 
@@ -306,10 +306,16 @@ def test_flight_time_limit_respected_by_construction(seed_problem):
 
 
 def test_time_budget_stops_the_loop(seed_problem):
+    """What stops the loop is the limit, on any load: the first iteration whose clock reaches it is the
+    last one (every earlier timestamp below it, the iteration cap of 10^9 far away), and the run lasted at
+    least that long. How soon after the limit it returns is load, left to `make perf`."""
     solver = get_solver("aco")
     solver.setup()  # this process's one-off compile or cache load, timed apart as the harness does
-    r = solver.solve(seed_problem, 4, "max", Budget(time_limit=0.2), seed=0)
-    assert 0.2 <= r.wall_time < 0.5 and r.info["iterations"] > 10
+    r = solver.solve(seed_problem, 4, "max", Budget(time_limit=0.05), seed=0)
+    t = [h[0] for h in r.history]
+    assert r.status == "feasible" and len(t) == r.info["iterations"] < 10**9
+    assert t == sorted(t) and all(x < 0.05 for x in t[:-1]) and t[-1] >= 0.05
+    assert r.wall_time >= t[-1]
 
 
 @pytest.mark.parametrize(
@@ -365,17 +371,18 @@ def test_a_stuck_construction_is_finished_then_repaired_never_worse(seed_problem
             rt[a, cnt[a]], length[a], pos[a] = j, length[a] + c[pos[a], j], j
             cnt[a] += 1
         free = np.r_[tasks[k:], np.zeros(k, dtype=np.int64)]
-        aco._finish(c, p.end, m, free, len(tasks) - k, rt, cnt, length, pos)
+        construction._finish(c, p.end, m, free, len(tasks) - k, rt, cnt, length, pos)
         routes = _routes(p, rt, cnt)
         assert validate(p, routes, m).valid and np.allclose(length, [p.route_length(r) for r in routes])
         worst = length.max()
-        aco._local_search(c, p.start, p.end, m, rt, cnt, length, True, np.inf, np.inf, *_scratch(rt))
+        local_search._local_search(c, p.start, p.end, m, rt, cnt, length, True, np.inf, np.inf, *_scratch(rt))
         assert validate(p, _routes(p, rt, cnt), m).valid and length.max() <= worst + 1e-9
 
 
 def test_the_colony_finds_solutions_at_a_limit_equal_to_the_min_max_optimum():
     """The class of the reported failure: a limit at the exact min-max optimum, where constructions get
-    stuck; measured before the repair: aco-ls feasible in 2 of 10 runs on this map, now 10 of 10."""
+    stuck; measured before the repair: aco-ls feasible in 2 of 10 runs on this map, now 10 of 10. An
+    iteration budget, the same on any load: every seed is feasible from 5 iterations on (measured)."""
     from dataclasses import replace
 
     from benchmark.library.generate import generated_problem
@@ -385,8 +392,6 @@ def test_the_colony_finds_solutions_at_a_limit_equal_to_the_min_max_optimum():
     fleet = replace(base.instance.fleet, max_flight_time=optimum * (1 + 1e-9) / base.speed)
     p = Problem(replace(base.instance, fleet=fleet), base.costs)
     for name in ("aco-ls", "aco"):
-        found = 0
-        for seed in range(5):
-            r = get_solver(name).solve(p, 3, "sum", Budget(time_limit=0.5), seed)
-            found += r.status == "feasible" and validate(p, r.routes, 3).valid
-        assert found >= 4, name
+        for seed in range(10):
+            r = get_solver(name).solve(p, 3, "sum", Budget(iterations=20), seed)
+            assert r.status == "feasible" and validate(p, r.routes, 3).valid, (name, seed)

@@ -143,7 +143,8 @@ def test_walls_joined_at_a_corner_do_not_let_paths_through(write_toml):
 
 
 def test_euclidean_metrics_match_tsplib95():
-    tsplib95 = pytest.importorskip("tsplib95")
+    import tsplib95  # a test dependency: TSPLIB's own reference implementation
+
     inst = read_instance(DATA / "att532_3.txt")
     xy = inst.xy[:40]
     att = distance_matrix(xy, "att")

@@ -147,7 +147,7 @@ def _big_toml(tmp_path, model: str, n: int) -> str:
 def test_a_mission_too_big_for_memory_is_refused_before_allocating(tmp_path, model):
     """More waypoints than an n x n matrix of float64 can hold in all of this machine's available memory:
     refused with the size needed and the memory available, whatever the machine."""
-    from solvers.costs import available_memory
+    from solvers.costs.memory import available_memory
 
     n = int(np.sqrt(available_memory() / 8)) + 1
     if model == "euclidean":
@@ -164,7 +164,7 @@ def test_a_mission_too_big_for_memory_is_refused_before_allocating(tmp_path, mod
 
 
 def test_memory_estimates_are_refused_only_above_half_the_available_memory():
-    from solvers.costs import available_memory, check_memory
+    from solvers.costs.memory import available_memory, check_memory
 
     avail = available_memory()
     check_memory(avail // 4, "x.toml", "waypoints", "a small matrix")  # passes

@@ -190,12 +190,15 @@ def _serve(planner):
     """A real uvicorn server for the app, in a thread: (server, thread, url)."""
     import uvicorn
 
-    port = _free_port()
-    config = uvicorn.Config(create_app(planner, port), host="127.0.0.1", port=port, log_level="warning")
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))  # bound here and handed over: no other process can take the port between
+    port = sock.getsockname()[1]
+    config = uvicorn.Config(create_app(planner, port), log_level="warning")
     srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, daemon=True)
+    thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not srv.started:
+        assert thread.is_alive(), "the planner's server stopped before it started"
         time.sleep(0.05)
     return srv, thread, f"http://127.0.0.1:{port}/"
 

@@ -32,7 +32,8 @@ from benchmark.library.readers import read_instance
 from benchmark.planner import app as planner_app
 from benchmark.planner.app import Planner
 from benchmark.planner.mission import from_instance
-from solvers import aco, registry
+from solvers import registry
+from solvers.aco import local_search
 from solvers.problem import Problem
 from solvers.validator import validate
 
@@ -175,12 +176,14 @@ def test_the_archive_keeps_no_point_dominated_within_its_tolerance():
     arch_f = np.empty((8, 2))
     arch_rt, arch_cnt = np.zeros((8, 2, 3), dtype=np.int64), np.zeros((8, 2), dtype=np.int64)
     rt, cnt = np.zeros((2, 3), dtype=np.int64), np.zeros(2, dtype=np.int64)
-    size = aco._archive_insert(70.28, 25.8995 + 3e-15, rt, cnt, arch_f, arch_rt, arch_cnt, 0)
-    size = aco._archive_insert(68.87, 25.8995, rt, cnt, arch_f, arch_rt, arch_cnt, size)
+    size = local_search._archive_insert(70.28, 25.8995 + 3e-15, rt, cnt, arch_f, arch_rt, arch_cnt, 0)
+    size = local_search._archive_insert(68.87, 25.8995, rt, cnt, arch_f, arch_rt, arch_cnt, size)
     assert size == 1 and tuple(arch_f[0]) == (68.87, 25.8995)
-    size = aco._archive_insert(68.87 + 1e-14, 25.8995 - 1e-14, rt, cnt, arch_f, arch_rt, arch_cnt, size)
+    size = local_search._archive_insert(
+        68.87 + 1e-14, 25.8995 - 1e-14, rt, cnt, arch_f, arch_rt, arch_cnt, size
+    )
     assert size == 1  # a duplicate within the tolerance
-    size = aco._archive_insert(60.0, 30.0, rt, cnt, arch_f, arch_rt, arch_cnt, size)
+    size = local_search._archive_insert(60.0, 30.0, rt, cnt, arch_f, arch_rt, arch_cnt, size)
     assert size == 2  # a real trade-off stays
     # and on real runs: the archives the solvers return, rescored by the validator, are mutually
     # non-dominated within the tolerance

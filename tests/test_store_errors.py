@@ -11,7 +11,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import SEED
+from conftest import SEED, require
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -164,8 +164,10 @@ def read_only(folder):
         yield
         folder.chmod(0o755)
         return
-    if subprocess.run(["mount", "--bind", folder, folder], capture_output=True).returncode:
-        pytest.skip("root here cannot bind-mount a folder read-only")
+    bound = subprocess.run(["mount", "--bind", folder, folder], capture_output=True, text=True)
+    require(
+        "bind-mount", bound.returncode == 0, f"root here cannot bind-mount a folder read-only: {bound.stderr}"
+    )
     try:
         subprocess.run(["mount", "-o", "remount,ro,bind", folder, folder], check=True)
         yield

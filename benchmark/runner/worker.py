@@ -22,7 +22,7 @@ import threading
 import time
 import traceback
 
-from solvers import aco
+from solvers.aco import hooks
 
 from .. import ROOT
 from .jobs import execute
@@ -130,7 +130,7 @@ def worker_main() -> int:
     out.flush()
     for line in sys.stdin:
         job = json.loads(line)
-        aco.progress = _progress_writer(out) if job.get("progress") else None
+        hooks.progress = _progress_writer(out) if job.get("progress") else None
         try:
             result = execute(job)
         except MemoryError:

@@ -12,14 +12,13 @@ import hashlib
 import importlib
 import json
 import os
-import resource
 from pathlib import Path
 
 import numpy as np
-import psutil
 
 from ..errors import InputError
 from ..instance import MODELS, Instance
+from .memory import check_memory
 
 # bump when a model's numbers change (2: no path runs along a wall; 3: visibility clearance grown to
 # circumscribe GEOS's widest chords, and by WALL_EPS; 4: touching obstacles are one barrier)
@@ -80,8 +79,13 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
     cls = model_class(model or instance.model)
     if instance.is_dynamic and cls.name != "grid":  # the reader's rule, whichever way the model is chosen
         raise InputError(instance.path, "map.model", f"dynamic obstacles need the grid model, not {cls.name}")
+    need = cls.memory(instance, **params)
+    if instance.is_dynamic:  # the legs in time: SIPP's states, checked before the grid is built
+        from .sipp import check_state_space
+
+        need += check_state_space(instance)
     check_memory(
-        cls.memory(instance, **params),
+        need,
         instance.path,
         "waypoints",
         f"the {cls.name} cost matrix of {instance.n:,} waypoints",
@@ -106,38 +110,6 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
     costs = cls(instance, state, params)
     check_reachable(instance, costs.matrix)
     return costs
-
-
-def available_memory() -> int:
-    """Bytes this process can still get: what the system can give without swapping, within the process's
-    own limits (`ulimit -v` / RLIMIT_AS and RLIMIT_DATA, over what it already holds) and its cgroup's
-    memory limit (containers, systemd slices)."""
-    room = [psutil.virtual_memory().available]
-    me = psutil.Process().memory_info()
-    for limit, used in ((resource.RLIMIT_AS, me.vms), (resource.RLIMIT_DATA, me.rss)):
-        soft = resource.getrlimit(limit)[0]
-        if soft != resource.RLIM_INFINITY:
-            room.append(max(0, soft - used))
-    try:
-        cap = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if cap != "max":
-            room.append(max(0, int(cap) - int(Path("/sys/fs/cgroup/memory.current").read_text())))
-    except (OSError, ValueError):
-        pass  # no cgroup v2 limit visible
-    return min(room)
-
-
-def check_memory(need: int, source: str, field: str, what: str, hint: str = "") -> None:
-    """Refuse (one line) work whose estimate `need` exceeds half the available memory: the other half is
-    left to the solvers and the rest of the machine."""
-    avail = available_memory()
-    if need > avail // 2:
-        raise InputError(
-            source,
-            field,
-            f"{what} needs ~{need / 2**30:.1f} GiB, more than half the {avail / 2**30:.1f} GiB available"
-            + (f"; {hint}" if hint else ""),
-        )
 
 
 def check_reachable(instance: Instance, matrix: np.ndarray) -> None:

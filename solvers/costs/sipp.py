@@ -25,8 +25,8 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
-from . import check_memory
-from .grid import DI, DJ, SQRT2, _pop, _push, astar_path, grid_shape
+from .lattice import DI, DJ, SQRT2, astar_path, grid_shape, heap_pop, heap_push
+from .memory import check_memory
 from .moving import Moving
 
 INF = np.inf
@@ -55,10 +55,10 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
     if start < 0:
         return INF, -1
     g[start], stamp[start], parent[start], pdep[start] = t0, gen, -1, t0
-    size = _push(hf, hg, hn, 0, t0 + _h(s, gi, gj, ny, r, speed), t0, start)
+    size = heap_push(hf, hg, hn, 0, t0 + _h(s, gi, gj, ny, r, speed), t0, start)
     while size > 0:
         gu, su = hg[0], hn[0]
-        size = _pop(hf, hg, hn, size)
+        size = heap_pop(hf, hg, hn, size)
         if shut[su] == gen:
             continue
         shut[su] = gen
@@ -95,7 +95,7 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
                     g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
                     if size == len(hf):  # the heap is full: twice as large (a copy for this search)
                         hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
-                    size = _push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
+                    size = heap_push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
     return INF, -1
 
 
