@@ -8,6 +8,7 @@ import time
 import numpy as np
 import shapely
 
+from solvers.aco.solver import CANDIDATES_FROM
 from solvers.costs.geometry import Obstacles
 from solvers.costs.grid import Grid, GridCosts, astar_matrix, dijkstra_matrix
 from solvers.instance import Fleet, Instance
@@ -261,7 +262,7 @@ def candidate_figures() -> None:
             gap = 100 * (r.f2 / refs[name] - 1)
             _row("candidates", instance=name, cities=problem.n, lists=k, seconds=t, f2=r.f2, gap=gap)
             print(f"  {name:<12} {problem.n:>6} {k:>5} {t:>7.2f} {r.f2:>10.1f} {gap:>6.1f}", flush=True)
-    print("  lists are on by default from solvers.aco.solver.CANDIDATES_FROM tasks; target: 1000 cities <= 10 s\n")
+    print(f"  lists are on by default from {CANDIDATES_FROM} tasks; target: 1000 cities <= 10 s\n")
 
 
 SECTIONS = ("aco", "dp", "dynamic", "colony", "candidates", "frontier", "grid")  # `--only` names these
