@@ -264,6 +264,20 @@ def test_a_valid_run_below_a_proven_value_refutes_it_and_is_flagged():
     assert gaps.loc[("eil76", "aco"), "gap_pct"] == 0 and gaps.certified_gap_pct.loc["eil76"].isna().all()
 
 
+def test_a_jobs_certified_bound_that_a_valid_run_lies_below_is_refuted_and_ignored():
+    import pandas as pd
+
+    from benchmark.report.analysis import below_proven, references, with_gaps
+
+    df = pd.DataFrame([max_run("mine", 2, 12.0), max_run("mine", 2, 10.0, solver="lkh")])
+    df["certified_bound"] = [11.0, 9.0]  # the aco job's bound lies above lkh's solution: a false bound
+    refs = references(df)
+    assert refs.refuted.tolist() == ["certified bound of aco's job (11)"]
+    assert below_proven(df, refs).solver.tolist() == ["lkh"]
+    gaps = with_gaps(df, refs).set_index("solver").certified_gap_pct
+    assert pd.isna(gaps["aco"]) and gaps["lkh"] == pytest.approx(100 / 9)
+
+
 def test_only_a_solver_that_proves_optimality_gives_an_exact_optimum():
     import pandas as pd
 

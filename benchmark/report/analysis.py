@@ -44,7 +44,8 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
     solver found here (not proven). A value taken as proven (an exact optimum, a shipped proven value or
     certified lower bound) that a valid run lies below, beyond rounding, is refuted: it is neither the
     reference nor a lower bound, and `refuted` names it; `refuted_below` is the value below which a run
-    refutes it (`below_proven` lists those runs).
+    refutes it (`below_proven` lists those runs). So is a job's own certified bound (`bound = SECONDS`),
+    which `with_gaps` then ignores; `best_found` is the least value of any valid run.
     """
     rows = []
     known = {"max": load_references("max"), "sum": load_references("sum")}
@@ -66,6 +67,14 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
                 claims.append((value, f"shipped {what} ({shown})", REF_TOLERANCE))
             refuted = [c for c in claims if found < c[0] * (1 - c[2])]
             standing = [c[0] for c in claims if c not in refuted]
+            jobs = g.get("certified_bound", pd.Series(np.nan, index=g.index))
+            if (
+                objective == "max" and jobs.notna().any()
+            ):  # a job's own bound: the lower bound of its run alone
+                job = g.loc[jobs.idxmax()]
+                if found < job.certified_bound * (1 - NOISE):
+                    what = f"certified bound of {job.solver}'s job ({number(job.certified_bound)})"
+                    refuted.append((job.certified_bound, what, NOISE))
             exact = exact[exact.isin(standing)]
             bound = max(standing, default=None)
             if len(exact):
@@ -77,9 +86,10 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
             else:
                 row = (found, False, "best found here" + (" (below a proven value)" if refuted else ""), None)
             below = max((v * (1 - t) for v, _, t in refuted), default=np.nan)
-            rows.append((name, model, m, objective, *row, bound, "; ".join(c[1] for c in refuted), below))
+            refuted_text = "; ".join(c[1] for c in refuted)
+            rows.append((name, model, m, objective, *row, bound, found, refuted_text, below))
     columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed"]
-    columns += ["lower_bound", "refuted", "refuted_below"]
+    columns += ["lower_bound", "best_found", "refuted", "refuted_below"]
     return pd.DataFrame(rows, columns=columns)
 
 
@@ -107,6 +117,7 @@ def references_shown(refs: pd.DataFrame) -> pd.DataFrame:
         reference=[p if isinstance(p, str) else number(v) for v, p in zip(refs.reference, refs.printed)],
         # a lower bound is rounded down, so the page never shows more than was proven
         lower_bound=[number(np.floor(v * 1e4) / 1e4) if pd.notna(v) else "" for v in refs.lower_bound],
+        best_found=refs.best_found.map(number),
     )
     return shown.drop(columns=["printed", "refuted_below"])
 
@@ -120,8 +131,9 @@ def with_gaps(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
     runs["gap_pct"] = np.where(np.abs(gap) < noise, 0.0, gap)
     # to a proven lower bound (an exact optimum, a shipped certified bound, or the one this run's job
     # certified itself, the larger): the run is at most this far from optimal
-    own = runs.get("certified_bound", pd.Series(np.nan, index=runs.index))
-    lower = np.fmax(runs.lower_bound.astype(float), pd.to_numeric(own, errors="coerce"))
+    own = pd.to_numeric(runs.get("certified_bound", pd.Series(np.nan, index=runs.index)), errors="coerce")
+    own = own.where(~(runs.best_found < own * (1 - NOISE)))  # a bound that a valid run lies below: refuted
+    lower = np.fmax(runs.lower_bound.astype(float), own)
     certified = (value - lower) / lower * 100
     runs["certified_gap_pct"] = np.where(np.abs(certified) < NOISE * 100, 0.0, certified)
     runs["success"] = runs.status.isin(OK) & (runs.valid == 1)
