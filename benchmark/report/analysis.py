@@ -57,24 +57,11 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
             found = g[col].min()
             exact = g[proven_runs(g) & (g.objective == objective)].groupby("solver")[col].min()
             ref = known[objective].get((name, m)) if model == "euclidean" else None
-            # what would be taken as proven, and how close a run may come below it (a shipped value carries
-            # 2 to 4 decimals: within REF_TOLERANCE it is equal; our own values: float noise)
-            claims = [(v, f"optimal from {s} ({number(v)})", NOISE) for s, v in exact.items()]
-            if ref is not None and (ref.proven or ref.lower_bound is not None):
-                what = "proven value" if ref.proven else "certified bound"
-                value = ref.value if ref.proven else ref.lower_bound
-                shown = ref.printed if ref.proven else number(value)
-                claims.append((value, f"shipped {what} ({shown})", REF_TOLERANCE))
+            claims = _claims(exact, ref)
             refuted = [c for c in claims if found < c[0] * (1 - c[2])]
             standing = [c[0] for c in claims if c not in refuted]
-            jobs = g.get("certified_bound", pd.Series(np.nan, index=g.index))
-            if (
-                objective == "max" and jobs.notna().any()
-            ):  # a job's own bound: the lower bound of its run alone
-                job = g.loc[jobs.idxmax()]
-                if found < job.certified_bound * (1 - NOISE):
-                    what = f"certified bound of {job.solver}'s job ({number(job.certified_bound)})"
-                    refuted.append((job.certified_bound, what, NOISE))
+            if objective == "max":
+                refuted += _refuted_job_bound(g, found)
             exact = exact[exact.isin(standing)]
             bound = max(standing, default=None)
             if len(exact):
@@ -91,6 +78,32 @@ def references(df: pd.DataFrame) -> pd.DataFrame:
     columns = [*CONFIG, "objective", "reference", "proven", "reference_source", "printed"]
     columns += ["lower_bound", "best_found", "refuted", "refuted_below"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _claims(exact: pd.Series, ref) -> list[tuple[float, str, float]]:
+    """What would be taken as proven for one configuration and objective, as (value, what, tolerance): the
+    exact optima (per solver) and a shipped proven value or certified bound. A run refutes a claim only below
+    value (1 - tolerance): a shipped value carries 2 to 4 decimals (REF_TOLERANCE), ours only float noise."""
+    claims = [(v, f"optimal from {s} ({number(v)})", NOISE) for s, v in exact.items()]
+    if ref is not None and ref.proven:
+        claims.append((ref.value, f"shipped proven value ({ref.printed})", REF_TOLERANCE))
+    elif ref is not None and ref.lower_bound is not None:
+        what = f"shipped certified bound ({number(ref.lower_bound)})"
+        claims.append((ref.lower_bound, what, REF_TOLERANCE))
+    return claims
+
+
+def _refuted_job_bound(g: pd.DataFrame, found: float) -> list[tuple[float, str, float]]:
+    """The largest certified bound a job of this configuration gave its own run (`bound = SECONDS`), as a
+    refuted claim if a valid run lies below it."""
+    jobs = g.get("certified_bound", pd.Series(np.nan, index=g.index))
+    if not jobs.notna().any():
+        return []
+    job = g.loc[jobs.idxmax()]
+    bound = job.certified_bound
+    if found >= bound * (1 - NOISE):
+        return []
+    return [(bound, f"certified bound of {job.solver}'s job ({number(bound)})", NOISE)]
 
 
 def below_proven(df: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
