@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import sqlite3
 import subprocess
 import sys
@@ -47,8 +48,28 @@ def environment() -> dict[str, str]:
     return env
 
 
+def experiments(page: Path) -> list[str]:
+    """The names of the experiments a page's written files define (their stores and reports)."""
+    return [m.group(1) for target, _, text in blocks(page) if target and target.endswith(".toml")
+            for m in [re.search(r'^name = "([^"]+)"', text, re.M)] if m and "[[group]]" in text]  # fmt: skip
+
+
 def run_page(page: Path, folder: Path) -> None:
-    """Run a page's marked blocks in `folder`, failing with the block and its output."""
+    """Run a page's marked blocks in `folder`, failing with the block and its output, and failing (after
+    removing it) on anything they wrote into the checkout's results/ or reports/."""
+    names = experiments(page)
+    outputs = [p for name in names for p in (ROOT / "reports" / name, ROOT / "results" / f"{name}.sqlite")]
+    before = {p for p in outputs if p.exists()}
+    try:
+        _run_blocks(page, folder)
+    finally:
+        stray = [p for p in outputs if p.exists() and p not in before]
+        for p in stray:
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+        assert not stray, f"{page.relative_to(ROOT)}: its examples wrote into the checkout: {stray}"
+
+
+def _run_blocks(page: Path, folder: Path) -> None:
     (folder / "instances").symlink_to(ROOT / "instances")
     for target, language, text in blocks(page):
         if target is not None:
@@ -71,7 +92,15 @@ RUNNABLE = [p for p in pages() if any(language in RUNNERS for target, language, 
 PLUGIN = DOCS / "tutorials" / "score-your-heuristic.md"
 
 
-@pytest.mark.parametrize("page", [p for p in RUNNABLE if p != PLUGIN], ids=lambda p: str(p.relative_to(ROOT)))
+def _page(page: Path):
+    """A page whose examples run an experiment (worker processes, 20-50 s) is left to `make test-slow`;
+    the plug-in tutorial's is in the default suite (test_plugin_tutorial_scores_the_plugin)."""
+    runs_bench = any("uavbench bench" in text for target, _, text in blocks(page) if not target)
+    marks = [pytest.mark.slow] if runs_bench else []
+    return pytest.param(page, marks=marks, id=str(page.relative_to(ROOT)))
+
+
+@pytest.mark.parametrize("page", [_page(p) for p in RUNNABLE if p != PLUGIN])
 def test_page_examples_run(page, tmp_path):
     run_page(page, tmp_path)
 
