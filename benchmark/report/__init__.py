@@ -86,7 +86,7 @@ def write_report(
     store.close()
     if df.empty:
         raise InputError(str(store.path), "", f"no results for experiment {experiment!r}")
-    out = Path(out or ROOT / "reports" / experiment)
+    out = Path(out or Path("reports") / experiment).resolve()  # default: reports/ in the current directory
     w = _Writer(out)
     env = Environment(loader=FileSystemLoader(TEMPLATES), autoescape=select_autoescape(["html"]))
     env.globals.update(experiment=experiment, sections=SECTIONS)
