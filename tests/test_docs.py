@@ -93,10 +93,11 @@ PLUGIN = DOCS / "tutorials" / "score-your-heuristic.md"
 
 
 def _page(page: Path):
-    """A page whose examples run an experiment (worker processes, 20-50 s) is left to `make test-slow`;
-    the plug-in tutorial's is in the default suite (test_plugin_tutorial_scores_the_plugin)."""
-    runs_bench = any("uavbench bench" in text for target, _, text in blocks(page) if not target)
-    marks = [pytest.mark.slow] if runs_bench else []
+    """A page whose examples run an experiment or a bound (worker processes, a bisection: 15-50 s) is
+    left to `make test-slow`; the plug-in tutorial's is in the default suite
+    (test_plugin_tutorial_scores_the_plugin)."""
+    slow = any(re.search(r"uavbench (bench|bound)\b", text) for target, _, text in blocks(page) if not target)
+    marks = [pytest.mark.slow] if slow else []
     return pytest.param(page, marks=marks, id=str(page.relative_to(ROOT)))
 
 
