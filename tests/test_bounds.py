@@ -37,7 +37,9 @@ def test_the_bound_never_exceeds_the_exact_optimum_and_its_certificate_checks(n_
     b = lower_bound(p, n_uavs, upper=opt, time_limit=30)
     assert p.round_trip <= b.value <= opt + 1e-9
     assert b.certificate is not None or p.round_trip >= opt * (1 - 1e-3)  # certified, or no room
-    assert b.value >= opt * (1 - 0.01)  # within 1 % on these small cases (0.01-0.13 % measured)
+    # strength, not only soundness: on these small cases the bound reaches T = opt (1 - 1e-9) and proves
+    # the optimum (measured on all five; a bound stuck at the round trip, 0.59-0.9999 x opt, fails here)
+    assert b.proves(opt) and b.value > p.round_trip
     if b.certificate is not None:
         assert check(p, b.certificate) and b.certificate.value == b.value
         # no certificate can claim the optimum itself: f2 > OPT is false
@@ -68,6 +70,10 @@ def test_obstacle_maps_within_dp_reach(n_waypoints, seed, closed):
         b = lower_bound(p, n_uavs, upper=opt, time_limit=30)
         assert b.value <= opt + 1e-9
         assert b.certificate is None or check(p, b.certificate)
+        # strength: it proves the optimum (measured on all six, gap 1e-9), so it is above the round trip
+        # wherever the round trip leaves room (0.80-0.96 x opt on three of them; equal to opt on three)
+        assert b.proves(opt), (n_waypoints, n_uavs, b.value, opt)
+        assert b.value > p.round_trip or p.round_trip >= opt * (1 - 1e-9)
 
 
 def test_a_flight_time_limit_caps_the_routes_and_the_bound_stays_below_the_constrained_optimum():
@@ -79,6 +85,7 @@ def test_a_flight_time_limit_caps_the_routes_and_the_bound_stays_below_the_const
     opt = optimum_f2(capped, 3)
     b = lower_bound(capped, 3, upper=opt, time_limit=30)
     assert b.value <= opt + 1e-9 and (b.certificate is None or check(capped, b.certificate))
+    assert b.proves(opt) and b.value > capped.round_trip  # round trip 0.85 x opt; proven (measured)
     if b.certificate:  # the same certificate on the free problem: its routes may be longer, so recheck
         assert check(capped, b.certificate)
 
@@ -407,8 +414,10 @@ def test_the_bisection_works_at_any_scale_of_the_map(scale):
     optimum = get_solver("dp").solve(p, 2, "max").f2
     r = lower_bound(p, 2, upper=optimum, time_limit=20, tolerance=1e-9)
     assert r.certificate is not None and r.value < optimum
-    assert len(r.steps) < 100 and r.seconds < 10, (len(r.steps), r.seconds)
-    assert (optimum - r.value) / optimum < 1e-3
+    # steps, not seconds (those are load): 30 at 1e-5, 9 at 1 and 1e4 (measured); the bug certified the
+    # same rounded T until the time limit, hundreds of steps
+    assert len(r.steps) <= 40, len(r.steps)
+    assert (optimum - r.value) / optimum < 1e-6  # 1.1e-7 at 1e-5, 1e-9 at 1 and 1e4 (measured)
 
 
 @pytest.mark.parametrize(
