@@ -621,21 +621,28 @@ speed = 10.0
 """
 
 
-def test_a_sipp_state_space_too_large_to_build_is_refused_before_any_work(write_toml):
+def test_a_sipp_state_space_too_large_to_build_is_refused_before_any_work(write_toml, monkeypatch):
     """Windows by the ten thousand over an obstacle: its passes over nearby nodes are counted from the
-    file (no grid built) and refused on one line naming what to change."""
-    import time
-
+    file (no grid built) and refused on one line naming what to change. "Before any work" is checked as
+    such, not by the clock: building the grid or SIPP's intervals fails the test."""
+    from solvers.costs import grid, sipp
     from solvers.costs.sipp import MAX_PASSES, state_estimate
 
     path = write_toml(_box_mission((100, 100), 0.5, 40_000))
     inst = read_instance(path)
     nodes, passes = state_estimate(inst)
     assert nodes == 201 * 201 and passes > MAX_PASSES
-    t0 = time.perf_counter()
-    with pytest.raises(InputError, match=r"obstacles: the time-dependent grid .* fewer windows") as err:
-        Problem.from_instance(inst, cache=False)
-    assert time.perf_counter() - t0 < 5 and "\n" not in str(err.value)
+
+    def built(*args, **kwargs):
+        raise AssertionError("the grid or its intervals were built before the refusal")
+
+    with monkeypatch.context() as m:
+        m.setattr(grid.Grid, "build", classmethod(built))
+        m.setattr(grid.Grid, "_free_moves", built)
+        m.setattr(sipp, "intervals", built)
+        with pytest.raises(InputError, match=r"obstacles: the time-dependent grid .* fewer windows") as err:
+            Problem.from_instance(inst, cache=False)
+    assert "\n" not in str(err.value)
     # the estimate bounds what `intervals` builds: states of a mission small enough to build
     small = read_instance(write_toml(_box_mission((60, 60), 1.0, 30)))
     problem = Problem.from_instance(small, cache=False)
