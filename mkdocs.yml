@@ -8,7 +8,7 @@ site_dir: site
 use_directory_urls: false
 strict: true
 exclude_docs: |
-  hooks.py
+  *.py
   __pycache__/
 
 theme:
