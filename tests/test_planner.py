@@ -37,6 +37,15 @@ def _wait(client, job, timeout=60.0):
     raise AssertionError("job did not end")
 
 
+def _until_in_worker(client, planner, job, timeout=60.0):
+    """Wait until `job` has reached the worker process: its step has begun and a child is running it."""
+    deadline = time.monotonic() + timeout
+    while not (client.get(f"/api/jobs/{job}").json()["progress"].get("step") and planner.worker.proc):
+        assert time.monotonic() < deadline, "the job never reached the worker"
+        time.sleep(0.01)
+    return planner.worker.proc
+
+
 def _put(client, mission: dict):
     """A write of the mission from the version the server holds now (as a page that is up to date)."""
     version = client.get("/api/state").json()["version"]
@@ -142,9 +151,10 @@ def test_cancel_and_a_crashing_solver(seed_client, monkeypatch):
     monkeypatch.setitem(registry.SOLVERS, "test-hang", "faulty_solvers:Hang")
     planner.worker.stop()  # the next job starts a worker that sees the test solvers
     job = client.post("/api/solve", json={"solver": "test-hang", "n_uavs": 2, "time_limit": 30}).json()["job"]
-    time.sleep(0.5)
+    child = _until_in_worker(client, planner, job)
     assert client.post(f"/api/jobs/{job}/cancel").json()["state"] == "cancelled"
     assert client.get(f"/api/jobs/{job}").json()["state"] == "cancelled"
+    assert child.poll() is not None and planner.worker.proc is not child  # the hanging child was killed
     job = client.post("/api/solve", json={"solver": "test-crash", "n_uavs": 2}).json()["job"]
     run = _wait(client, job)["result"]["runs"][0]
     assert run["status"] == "error" and "SIGABRT" in run["message"]
@@ -260,15 +270,16 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
             page.check(f"input[name=tool][value={name}]")
 
         tool("waypoint")
-        for x, y in seed.xy:
+        for k, (x, y) in enumerate(seed.xy):
             click(x, y)
-            page.wait_for_timeout(30)
+            page.wait_for_function(f"mission.waypoints.length === {k + 1}")  # this click handled
         tool("wall")
-        for g in seed.obstacles:
+        for k, g in enumerate(seed.obstacles):
             coords = list(g.coords)
-            for x, y in (coords[0], coords[-1]):
-                click(x, y)
-                page.wait_for_timeout(30)
+            click(*coords[0])
+            page.wait_for_function("layers.draft.getLayers().length === 1")  # the wall's first end
+            click(*coords[-1])
+            page.wait_for_function(f"mission.obstacles.length === {k + 1} && draft.length === 0")
         tool("end")
         click(*seed.xy[seed.end])
         page.wait_for_function(
