@@ -174,3 +174,52 @@ def test_no_development_history_in_words():
                 if word.search(PYTEST_API.sub("", line)):
                     found.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()[:100]}")
     assert not found, "\n".join(found[:20])
+
+
+def _hooks():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class _Page:
+    class file:
+        src_uri = "x.md"
+
+
+def test_hook_fails_the_build_on_an_unknown_or_failing_block():
+    from mkdocs.exceptions import PluginError
+
+    hooks = _hooks()
+    with pytest.raises(PluginError, match="unknown generated block"):
+        hooks.on_page_markdown("<!-- generated: nonsense -->\n", _Page, None, None)
+    with pytest.raises(PluginError, match="no such file"):
+        hooks.on_page_markdown("<!-- generated: include NOPE.md -->\n", _Page, None, None)
+    assert hooks.on_page_markdown("text <!-- generated: cli --> inline\n", _Page, None, None).startswith(
+        "text"
+    )
+
+
+def test_generated_reference_covers_the_code():
+    """Every status has its meaning in the glossary, every registered solver a row, every command a
+    section (but the hidden worker), every certificate field a row."""
+    from solvers.bounds import checker
+    from solvers.interface import STATUSES
+    from solvers.registry import SOLVERS
+
+    hooks = _hooks()
+    glossary, table, cli, fields = (
+        hooks.statuses(),
+        hooks.solver_table(),
+        hooks.cli(),
+        hooks.certificate_fields(),
+    )
+    assert all(f"`{s}`\n:   " in glossary for s in STATUSES)
+    assert all(f"| `{name}` |" in table for name in SOLVERS)
+    for command in ("check", "solve", "bench", "report", "bound", "front", "plan", "generate"):
+        assert f"## `uavbench {command}`" in cli
+    assert "uavbench worker" not in cli
+    assert all(f"`{k}`" in fields for k in checker.REQUIRED + checker.OPTIONAL)
