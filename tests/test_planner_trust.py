@@ -24,6 +24,7 @@ from test_planner import (
     _open,
     _put,
     _serve,
+    _until_in_worker,
     _wait,
     needs_chromium,
 )
@@ -164,10 +165,11 @@ def test_a_solve_killed_at_its_hard_limit_says_so_and_the_spare_takes_over(seed_
     print(f"planner: a solve after a killed one took {time.perf_counter() - t0:.2f} s (warm spare)")
     # a cancel from another solve says why
     job = client.post("/api/solve", json={"solver": "test-hang", "n_uavs": 2, "time_limit": 30}).json()["job"]
-    time.sleep(0.3)
+    child = _until_in_worker(client, planner, job)  # the hanging solve runs in the worker
     other = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).json()["job"]
     first = client.get(f"/api/jobs/{job}").json()
     assert first["state"] == "cancelled" and "replaced by a new solve" in first["reason"]
+    assert child.poll() is not None  # and its child was killed, not left hanging
     assert _wait(client, other)["state"] == "done"
 
 
@@ -290,11 +292,15 @@ def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page)
         x0, y0 = next(
             (x, y) for y in range(1, 10) for x in range(13) if not {(x, y), (x + 1, y), (x + 2, y)} & taken
         )  # a short wall on free grid nodes
-        for x, y in ((x0, y0), (x0 + 2, y0)):
+        done = (  # what each click has done once the page has handled it
+            "layers.draft.getLayers().length === 1",
+            f"mission.obstacles.length === {len(seed['obstacles']) + 1} && draft.length === 0",
+        )
+        for (x, y), handled in zip(((x0, y0), (x0 + 2, y0)), done):
             px, py = page.evaluate(f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); "
                                    "return [q.x, q.y] })()")  # fmt: skip
             page.mouse.click(box["x"] + px, box["y"] + py)
-            page.wait_for_timeout(50)
+            page.wait_for_function(handled)
         page.wait_for_function("document.getElementById('stale-note').textContent.startsWith('stale')")
         s = _shot(page, "stale")
         assert s["stale_routes"] == 4 and s["export_disabled"] and "solve again" in s["stale_note"]
@@ -373,10 +379,13 @@ def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
         assert s["points"] >= 2 and s["ticks"] >= 4 and s["titles"] == 2
         assert page.locator("#chart text.axis-title").first.text_content() == "f1 (m)"
         for k in range(s["points"]):
-            page.locator("circle.front-point").nth(k).dispatch_event("click")
-            page.wait_for_timeout(100)
+            point = page.locator("circle.front-point").nth(k)
+            page.evaluate("window.before = shown")
+            point.dispatch_event("click")
+            page.wait_for_function("shown !== window.before")  # the point drawn (result text with it)
             text = page.inner_text("#result")
             f2 = float(text.split("f2 = ")[1].split()[0])
+            assert f2 == pytest.approx(float(point.text_content().split()[-1]), abs=1e-3)  # the one clicked
             t_max = float(text.split("T_max = ")[1].split()[0])
             assert t_max == pytest.approx(f2 / speed, abs=0.01)  # this point's T_max, not the run's
         planner.worker.stop()  # the next worker sees the test solver
@@ -418,8 +427,8 @@ def test_a_dynamic_mission_plays_in_time(tmp_path):
             routes = problem.from_ids(run_routes)
             for frac in (0.0, 0.3, 0.6, 1.0):
                 t = frac * horizon
-                page.evaluate(f"document.getElementById('time').value = {t}; drawTime()")
-                page.wait_for_timeout(100)
+                # evaluate returns once drawTime's promise has resolved: the layers are drawn for t
+                page.evaluate(f"(async () => {{ $('time').value = {t}; await drawTime(); }})()")
                 s = _shot(page, f"dynamic-{int(100 * frac)}")
                 present = [d.present(t) for d in inst.dynamic]
                 assert s["dynamic"] == len(inst.dynamic) and s["inactive"] == present.count(False)
