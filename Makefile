@@ -27,7 +27,7 @@ format: setup
 
 # the suite runs on every core (pytest-xdist); `slow` tests (shipped-data checks, the largest cross-checks)
 # are left to `make test-slow`, which CI runs after `make test`
-PYTEST := $(PY) -m pytest -n auto --dist loadgroup
+PYTEST := $(PY) -m pytest -n auto --dist loadgroup --durations=10
 
 test: setup
 	$(PYTEST) -m "not slow"

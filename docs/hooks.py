@@ -361,24 +361,24 @@ def _with_metadata(annotation, info):
 
 
 def schema() -> str:
-    from benchmark.library import readers
+    from benchmark.library import schema
 
-    out = [_table(["field", "type", "default", "meaning"], _fields(readers._InstanceFile))]
-    for title, model in (("a wall (line segment)", readers._Segment), ("a polygon", readers._Polygon),
-                         ("a bar (the seed paper's horizontal bars)", readers._Bar)):  # fmt: skip
+    out = [_table(["field", "type", "default", "meaning"], _fields(schema._InstanceFile))]
+    for title, model in (("a wall (line segment)", schema._Segment), ("a polygon", schema._Polygon),
+                         ("a bar (the seed paper's horizontal bars)", schema._Bar)):  # fmt: skip
         out.append(f"**Obstacle: {title}**\n\n" + _table(["field", "type", "default", "meaning"],
                                                           _fields(model)))  # fmt: skip
     return "\n\n".join(out) + "\n"
 
 
 def ranges() -> str:
-    from benchmark.library import readers
+    from benchmark.library import schema
 
     rows = [[_code(field), _number(lo), _number(hi), _cell(unit.strip("()"))]
-            for field, (lo, hi, unit) in readers.RANGES.items()]  # fmt: skip
-    seconds = _constraints(typing.get_args(readers.Seconds)[1:])
-    rows.append(["coordinates, `map.bounds`, obstacle points", _number(-readers.MAX_COORDINATE),
-                 _number(readers.MAX_COORDINATE), "m"])  # fmt: skip
+            for field, (lo, hi, unit) in schema.RANGES.items()]  # fmt: skip
+    seconds = _constraints(typing.get_args(schema.Seconds)[1:])
+    rows.append(["coordinates, `map.bounds`, obstacle points", _number(-schema.MAX_COORDINATE),
+                 _number(schema.MAX_COORDINATE), "m"])  # fmt: skip
     rows.append(["`active` windows, track times", *_bounds(seconds), "s"])
     from solvers.instance import MAX_UAVS
 

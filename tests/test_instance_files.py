@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from conftest import DATA, SEED, SMALL
 
-from benchmark.library.readers import RANGES, read_instance
+from benchmark.library.readers import read_instance
+from benchmark.library.schema import RANGES
 from solvers.errors import InputError
 from solvers.problem import Problem
 

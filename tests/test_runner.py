@@ -129,9 +129,9 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
         SMALL_EXPERIMENT.format(name="faulty", grace=3.0, extra="", SEED=SEED)
         .replace('models = ["grid", "visibility"]', 'models = ["grid"]')
         .split("solvers = [")[0]
-        + 'solvers = [{ name = "greedy", repetitions = 2 }, { name = "test-crash" }, { name = "test-hang" }, '
-        '{ name = "aco", iterations = 50 }]\n'
-    )
+        + 'solvers = [{ name = "greedy", repetitions = 2, time_limit = 60.0 }, { name = "test-crash" }, '
+        '{ name = "test-hang" }, { name = "aco", iterations = 50, time_limit = 60.0 }]\n'
+    )  # the healthy jobs' hard limit is then 78 s, whatever the load; the hanging one's 3 s (the grace)
     r = run_cli("bench", exp, "--results", tmp_path, "--no-progress", isolated=True)  # solvers from the env
     assert r.returncode == 0, r.stderr
     df = _rows(tmp_path, "faulty")
@@ -144,7 +144,7 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     assert (
         len(hang) == 2 and set(hang.status) == {"timeout"} and hang.message.str.contains("hard limit").all()
     )
-    assert len(rest) == 6 and (rest.valid == 1).all()
+    assert len(rest) == 6 and (rest.valid == 1).all(), rest[["solver", "status", "message"]].to_string()
     log = [json.loads(line) for line in (tmp_path / "faulty.log").read_text().splitlines()]
     assert len(log) == 10
 

@@ -32,7 +32,7 @@ from pydantic import ValidationError
 from solvers.errors import InputError
 from solvers.instance import Instance
 
-from ..library.readers import _Strict, instance_from_dict, schema_error
+from ..library.schema import Strict, instance_from_dict, schema_error
 from .projection import Projection
 
 ROLES = ("start", "end", "depot")
@@ -49,13 +49,13 @@ MAX_REACH = 1000e3  # metres from home: farther points are a typo (and the local
 FLEET_DEFAULTS = {"sizes": [1, 2, 3], "speed": 10.0, "altitude": 30.0}
 
 
-class _GeoMap(_Strict):
+class _GeoMap(Strict):
     model: Literal["grid", "visibility", "euclidean"] = "visibility"
     resolution: float | None = None
     clearance: float = 0.0
 
 
-class _Mission(_Strict):
+class _Mission(Strict):
     name: str | None = None
     description: str = ""
     source: str = ""

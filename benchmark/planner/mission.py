@@ -17,7 +17,7 @@ from solvers.errors import InputError
 from solvers.instance import Instance
 from solvers.problem import Problem
 
-from ..library.readers import instance_from_dict
+from ..library.schema import instance_from_dict
 
 SOURCE = "mission"  # how errors name the edited mission
 

@@ -27,7 +27,8 @@ from solvers.interface import MAX_SECONDS
 from solvers.registry import exact_front, front_solvers, get_solver
 
 from .. import ROOT, __version__
-from ..library.readers import load_toml, read_instance
+from ..library.readers import read_instance
+from ..library.schema import load_toml
 
 EXPERIMENTS = ROOT / "benchmark" / "experiments"
 MAX_ITERATIONS = 10**9
