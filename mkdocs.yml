@@ -116,6 +116,9 @@ nav:
       - Contributing: about/contributing.md
       - Changelog: about/changelog.md
 
+extra_css:
+  - assets/stylesheets/extra.css
+
 extra:
   # the offline plugin's search runs from file:// through this shim; vendored, so that it is not fetched
   # from a CDN (the plugin adds the CDN copy only when no polyfill named iframe-worker is listed)
