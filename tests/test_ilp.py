@@ -2,7 +2,7 @@ from dataclasses import replace
 
 import pytest
 from conftest import SEED
-from tiny import enumerated, tiny_problem
+from tiny import all_solutions, enumerated, tiny_problem
 
 from benchmark.library.readers import read_instance
 from solvers.errors import InputError
@@ -36,6 +36,9 @@ def test_every_backend_and_model_gives_the_lexicographic_optimum(n_tasks, n_uavs
                 assert (rep.f1, rep.f2) == pytest.approx(want, abs=1e-6), (name, model, objective)
                 primary = want[0] if objective == "sum" else want[1]
                 assert r.bound is not None and r.bound <= primary + 1e-6, (name, r.bound)
+                # and the bound is the proof: within the 1e-6 relative MIP gap (on the solver's combined
+                # lexicographic objective: CBC's bound 1.02e-6 below the primary, HiGHS' 3e-12, measured)
+                assert r.bound >= primary * (1 - 2e-6), (name, model, objective, r.bound, primary)
 
 
 def test_seed_map_min_max_optimum_has_the_least_total_distance():
@@ -75,17 +78,23 @@ def test_eq9_balance_and_flight_time_limit():
     p = tiny_problem(6, False, 7)
     free = get_solver("ilp-highs").solve(p, 3, "sum")
     balanced = Problem(p.instance, p.costs, balance=True)
+    every = [p.objectives(routes) for routes in all_solutions(p, 3)]
+    # the optima under each constraint, by enumeration: eq. 9 (f1 >= lambda f2, lambda = 3 / 2), a limit
+    with_eq9 = min(f1 for f1, f2 in every if f1 >= 1.5 * f2 - 1e-9)
     for model in ("compact", "paper"):
         r = get_solver("ilp-highs", model=model).solve(balanced, 3, "sum")
         rep = validate(balanced, r.routes, 3)
         assert r.status == "optimal" and rep.valid and rep.f1 >= 1.5 * rep.f2 - 1e-6
         assert rep.f1 >= free.f1 - 1e-9
+        assert rep.f1 == pytest.approx(with_eq9, rel=1e-6)  # the 1e-6 MIP gap
     f2 = get_solver("ilp-highs").solve(p, 3, "max").f2
     inst = p.instance
     limited = Problem(replace(inst, fleet=replace(inst.fleet, speed=1.0, max_flight_time=f2 * 1.02)), p.costs)
+    within = min(f1 for f1, g in every if g <= f2 * 1.02 * (1 + 1e-9))
     for model in ("compact", "paper"):
         r = get_solver("ilp-highs", model=model).solve(limited, 3, "sum")
         assert r.status == "optimal" and validate(limited, r.routes, 3).valid
+        assert r.f1 == pytest.approx(within, rel=1e-6)
     impossible = Problem(
         replace(inst, fleet=replace(inst.fleet, speed=1.0, max_flight_time=f2 * 0.98)), p.costs
     )
