@@ -74,11 +74,11 @@ def source(data: Data, stems: list[str]) -> str:
     for stem in stems:
         d = data[stem]
         lines.append(f"`data/{stem}.json`: `{d['command']}`")
-    first = data[stems[0]]
-    where = {(data[s]["machine"], data[s]["commit"][:7]) for s in stems}
+    machines = sorted({data[s]["machine"] for s in stems})
+    commits = sorted({data[s]["commit"][:7] for s in stems})
+    machine = "; ".join(machines) + (", commit " if len(commits) == 1 else ", commits ") + ", ".join(commits)
     dates = sorted(data[s]["date"] for s in stems)
     when = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
-    machine = "; ".join(f"{m}, commit {c}" for m, c in sorted(where)) or first["machine"]
     loads = [data[s]["load"][0] for s in stems if "load" in data[s]]
     span = (
         f"{min(loads):.1f}"
@@ -140,7 +140,7 @@ def seed(data: Data, root: Path) -> str:
     return table(head, out) + source(data, ["quality-seed-aco"])
 
 
-def _exact_summary(data: Data, prefix: str, suite: str, unit: str) -> str:
+def _exact_summary(data: Data, prefix: str, suite: str) -> str:
     out, used = [], stems(data, prefix)
     for stem in used:
         d = data[stem]
@@ -152,13 +152,13 @@ def _exact_summary(data: Data, prefix: str, suite: str, unit: str) -> str:
             s = summ[objective]
             cells += [f"{s['hits']} / {s['cases']}", num(s["median"], 3), num(s["worst"], 3)]
         out.append(cells + [num(times[0], 2), num(times[1], 2)])
-    head = ["solver", "f1: at optimum", f"f1 median gap % ({unit})", "f1 worst %", "f2: at optimum",
+    head = ["solver", "f1: at optimum", "f1 median gap %", "f1 worst %", "f2: at optimum",
             "f2 median gap %", "f2 worst %", "median s (sum)", "median s (max)"]  # fmt: skip
     return table(head, out) + source(data, used)
 
 
 def exact(data: Data, root: Path) -> str:
-    return _exact_summary(data, "quality-exact", "exact", "distance")
+    return _exact_summary(data, "quality-exact", "exact")
 
 
 def exact_cases(data: Data, root: Path) -> str:
@@ -177,7 +177,7 @@ def exact_cases(data: Data, root: Path) -> str:
 
 
 def dynamic(data: Data, root: Path) -> str:
-    return _exact_summary(data, "quality-dynamic", "dynamic", "seconds")
+    return _exact_summary(data, "quality-dynamic", "dynamic")
 
 
 def mtsplib(data: Data, root: Path) -> str:
@@ -235,22 +235,32 @@ def bounds_shipped(data: Data, root: Path) -> str:
 
 
 def fronts(data: Data, root: Path) -> str:
-    d = data["quality-fronts-aco-ls"]
-    out = [[r["map"], str(r["n_uavs"]), str(r["points"]), num(r["median"], 3), num(r["worst"], 3),
-            num(r["ms"], 1)] for r in rows(d, "fronts")]  # fmt: skip
-    head = ["map", "N_v", "exact front points", "median HV ratio", "worst HV ratio", "ms a run"]
+    used = stems(data, "quality-fronts")
+    keyed = {stem: {(r["map"], r["n_uavs"]): r for r in rows(data[stem], "fronts")} for stem in used}
+    out = []
+    for r0 in rows(data[used[0]], "fronts"):
+        cells = [r0["map"], str(r0["n_uavs"]), str(r0["points"])]
+        for stem in used:
+            r = keyed[stem].get((r0["map"], r0["n_uavs"]))
+            cells += ["—", "—"] if r is None else [num(r["median"], 3), num(r["worst"], 3)]
+        out.append(cells)
+    head = ["map", "N_v", "exact front points"]
+    for stem in used:
+        head += [f"`{data[stem]['solver']}` median HV ratio", f"`{data[stem]['solver']}` worst"]
     text = table(head, out)
-    summ = rows(d, "fronts", summary=True)
-    if summ:
-        text += f"\nMedian hypervolume ratio {num(summ[0]['median'], 3)} over {summ[0]['runs']} runs.\n"
-    large = rows(d, "fronts-large")
+    for stem in used:
+        summ = rows(data[stem], "fronts", summary=True)
+        if summ:
+            text += (f"\n`{data[stem]['solver']}`: median hypervolume ratio {num(summ[0]['median'], 3)} over "
+                     f"{summ[0]['runs']} runs.\n")  # fmt: skip
+    large = [(stem, r) for stem in used for r in rows(data[stem], "fronts-large")]
     if large:
         text += "\nPast `dp` (generated open maps, N_v = 3):\n\n"
         measure = {True: "HV ratio to the exact front", False: "certified HV gap"}
-        big = [[r["map"], r["reference"], num(r["median"], 4), num(r["worst"], 4), measure[bool(r["exact"])]]
-               for r in large]  # fmt: skip
-        text += table(["map", "reference", "median", "worst", "measure"], big, "llrrl")
-    return text + source(data, ["quality-fronts-aco-ls"])
+        big = [[f"`{data[stem]['solver']}`", r["map"], r["reference"], num(r["median"], 4),
+                num(r["worst"], 4), measure[bool(r["exact"])]] for stem, r in large]  # fmt: skip
+        text += table(["solver", "map", "reference", "median", "worst", "measure"], big, "lllrrl")
+    return text + source(data, used)
 
 
 def limits(data: Data, root: Path) -> str:
@@ -354,12 +364,20 @@ def glance(data: Data, root: Path) -> str:
                     f"f2 {summ['max']['hits']} / {summ['max']['cases']} at the optimum",
                     "[quality](quality.md#exact-optima-on-small-maps)"])  # fmt: skip
     for stem in stems(data, "quality-mtsplib"):
-        summ = rows(data[stem], "gaps", summary=True)
+        summ, cases = rows(data[stem], "gaps", summary=True), rows(data[stem], "gaps")
+        invalid = sum(not r["valid"] for r in cases)
         if summ:
             solver, budget = data[stem]["solver"], data[stem]["time_limit"]
             out.append([f"MTSPLib min-max, 16 cases, `{solver}` at {budget:g} s",
-                        f"median gap {num(summ[0]['median'])} %, worst {num(summ[0]['worst'])} %",
+                        f"median gap {num(summ[0]['median'])} %, worst {num(summ[0]['worst'])} %"
+                        + (f"; {invalid} of {len(cases)} runs without a valid solution" if invalid else ""),
                         "[quality](quality.md#mtsplib-min-max-gaps)"])  # fmt: skip
+    for stem in stems(data, "quality-fronts"):
+        summ = rows(data[stem], "fronts", summary=True)
+        if summ:
+            out.append([f"Pareto fronts on small maps, `{data[stem]['solver']}`'s archive (1000 iterations)",
+                        f"median hypervolume ratio {num(summ[0]['median'], 3)} to the exact front "
+                        f"over {summ[0]['runs']} runs", "[quality](quality.md#pareto-fronts)"])  # fmt: skip
     refs = references(root)
     ours = sum(r["proof"].startswith("uavbench proof") for r in refs)
     proven = sum(r["proven_optimal"] == "true" for r in refs)
@@ -368,6 +386,18 @@ def glance(data: Data, root: Path) -> str:
     return table(["what", "result", "details"], out, "lll") + (
         "\n*Generated from `docs/results/data/*.json` and `instances/references.csv`; each linked table "
         "names its command, machine, commit and date.*\n"
+    )
+
+
+def data_files(data: Data, root: Path) -> str:
+    out = []
+    for stem, d in sorted(data.items()):
+        load = "—" if "load" not in d else f"{d['load'][0]:.1f}"
+        out.append([f"`{stem}.json`", f"`{d['command']}`", d["date"], d["commit"][:7], load])
+    head = ["file", "command", "date", "commit", "load (1 min)"]
+    return (
+        table(head, out, "lllll")
+        + f"\nMachine: {'; '.join(sorted({d['machine'] for d in data.values()}))}.\n"
     )
 
 
@@ -388,6 +418,7 @@ GENERATORS: dict[str, Callable[[Data, Path], str]] = {
     "perf-candidates": perf_candidates,
     "perf-grid": perf_grid,
     "glance": glance,
+    "data-files": data_files,
 }
 
 
