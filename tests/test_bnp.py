@@ -28,6 +28,8 @@ def check_proven(problem, n_uavs, result, optimum):
     assert validate(problem, result.routes, n_uavs).valid
     assert result.f2 == pytest.approx(optimum, rel=1e-6)  # the gap: no solution below f2 (1 - 1e-6)
     assert result.bound <= optimum + 1e-9
+    # and it is the proof: f2 (1 - 1e-6) exactly, or the optimum where the round trip meets it (measured)
+    assert result.bound >= optimum * (1 - 1.01e-6)
 
 
 @pytest.mark.parametrize("n_tasks, closed, seed, n_uavs", CASES)
