@@ -101,12 +101,13 @@ def rows(d: dict, suite: str, summary: bool = False) -> list[dict]:
 
 
 def perf_rows(data: Data, section: str) -> tuple[list[dict], list[str]]:
-    """The rows of one `uavbench perf` table, from whichever perf file holds it."""
-    for stem in sorted(s for s in data if s.startswith("perf")):
-        found = [r for r in data[stem]["rows"] if r.get("section") == section]
-        if found:
-            return found, [stem]
-    raise KeyError(f"no docs/results/data/perf*.json holds the {section!r} table")
+    """The rows of one `uavbench perf` table, from the most recent perf*.json that holds it."""
+    holding = [s for s in data if s.startswith("perf") and any(r.get("section") == section
+                                                                for r in data[s]["rows"])]  # fmt: skip
+    if not holding:
+        raise KeyError(f"no docs/results/data/perf*.json holds the {section!r} table")
+    stem = max(holding, key=lambda s: (data[s]["date"], s))
+    return [r for r in data[stem]["rows"] if r.get("section") == section], [stem]
 
 
 def references(root: Path = ROOT) -> list[dict]:
