@@ -336,6 +336,9 @@ def test_bound_cli_writes_and_checks_a_certificate(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["certified"] and out["bound"] <= 26.4853 + 1e-6 and out["certified_gap_pct"] >= 0
+    # strength: within 0.02 % of the optimum 26.4853 whatever upper the 0.5 s solver gives (26.48528, the
+    # optimum proven, from aco-ls's optimum; 26.4840 from greedy's 32.14, measured), far above the round trip
+    assert out["bound"] >= 26.48 and out["round_trip"] == pytest.approx(20.2426, abs=5e-5)
     r = run_cli("bound", SEED, "--uavs", "2", "--check", cert)
     assert r.returncode == 0 and "valid" in r.stdout
     raw = json.loads(cert.read_text())
@@ -357,6 +360,7 @@ def test_solve_with_bound_reports_the_certified_interval():
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["certified_bound"] <= 26.4853 + 1e-6 <= out["f2"] + 1e-6  # bound <= optimum <= found
+    assert out["certified_bound"] >= 26.48  # 26.4840 from greedy's 32.14 (measured); round trip 20.24
     assert out["certified_gap"] == pytest.approx(
         (out["f2"] - out["certified_bound"]) / out["certified_bound"]
     )
@@ -389,7 +393,8 @@ def test_an_experiment_job_certifies_its_own_bound_and_the_report_uses_it(tmp_pa
     with sqlite3.connect(tmp_path / "results" / "boundcheck.sqlite") as db:
         rows = pd.read_sql_query("SELECT objective, f2, certified_bound FROM results", db)
     mx, sm = rows[rows.objective == "max"], rows[rows.objective == "sum"]
-    assert len(mx) == 2 and (mx.certified_bound <= 26.4853 + 1e-6).all() and (mx.certified_bound > 26.0).all()
+    assert len(mx) == 2 and (mx.certified_bound <= 26.4853 + 1e-6).all()
+    assert (mx.certified_bound >= 26.48).all()  # within 0.02 % of the optimum (26.4840 from greedy's 32.14)
     assert (
         mx.certified_bound <= mx.f2 + 1e-9
     ).all() and sm.certified_bound.isna().all()  # f2 bounds, max only
