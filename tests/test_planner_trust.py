@@ -281,7 +281,8 @@ def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page)
         lengths = page.eval_on_selector_all(
             "#legend tr.legend-row", "rs => rs.map(r => +r.cells[1].textContent)"
         )
-        assert sum(lengths) == pytest.approx(f1, abs=0.1 * len(lengths))  # the legend adds up to f1
+        # the legend adds up to f1: each length printed to 0.1 (off by <= 0.05), f1 to 4 decimals
+        assert sum(lengths) == pytest.approx(f1, abs=0.05 * len(lengths) + 1e-4)
         colours = page.eval_on_selector_all("path.route", "ps => ps.map(p => p.getAttribute('stroke'))")
         swatches = page.eval_on_selector_all("#legend .swatch", "ss => ss.map(s => s.style.background)")
         assert len(set(colours)) == 4 and len(swatches) == 4
@@ -387,7 +388,8 @@ def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
             f2 = float(text.split("f2 = ")[1].split()[0])
             assert f2 == pytest.approx(float(point.text_content().split()[-1]), abs=1e-3)  # the one clicked
             t_max = float(text.split("T_max = ")[1].split()[0])
-            assert t_max == pytest.approx(f2 / speed, abs=0.01)  # this point's T_max, not the run's
+            # this point's T_max, not the run's: printed to 2 decimals (off by <= 0.005), f2 to 4
+            assert t_max == pytest.approx(f2 / speed, abs=0.005 + 1e-4 / speed)
         planner.worker.stop()  # the next worker sees the test solver
         planner.spare = None
         page.fill("#time-limit", "0.5")
@@ -550,8 +552,11 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     first.locator("input.item-a").fill(f"{lon + 0.001:.7f}")
                     first.locator("input.item-a").dispatch_event("change")
                     _server_until(lambda p=planner, x=x0: p.mission["waypoints"][0]["x"] != x)
-                    assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(
-                        0.001 * 111320 * np.cos(np.radians(inst.origin[0])), rel=0.02)  # fmt: skip
+                    # 0.001 degree of longitude on the WGS84 ellipsoid at the origin's latitude (the input's
+                    # 7 decimals move it by < 6 mm of these ~76 m: rel < 1e-4)
+                    a, e2, phi = 6378137.0, 0.00669437999014, np.radians(inst.origin[0])
+                    east = 0.001 * np.pi / 180 * a * np.cos(phi) / np.sqrt(1 - e2 * np.sin(phi) ** 2)
+                    assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(east, rel=1e-3)
                     browser.close()
                     assert errors == []
                 finally:
