@@ -111,6 +111,9 @@ def test_experiment_paths_resolve_against_the_experiment_folder(tmp_path):
     r = run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "r" / "study.sqlite").is_file()
+    r = run_cli("report", exp, "--results", tmp_path / "r", "--out", tmp_path / "site")  # the file names it
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "site" / "index.html").is_file()
 
 
 @pytest.mark.parametrize(

@@ -44,9 +44,10 @@ def cmd_report(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from ..runner.run import experiment_store
+    from ..runner.run import experiment_name, experiment_store
     from ..runner.store import JSON_COLUMNS
 
+    args.experiment = experiment_name(args.experiment)
     df = experiment_store(args.experiment, args.results).frame(args.experiment)
     for col in JSON_COLUMNS:  # nested fields as JSON text: every reader can load them
         df[col] = df[col].map(json.dumps)

@@ -124,8 +124,9 @@ def _export(problem: Problem, routes, args, quiet: bool) -> None:
 
 def cmd_export_plan(args) -> int:
     """The flight plans of one stored result: by --key, else the best valid one matching the filters."""
-    from ..runner.run import experiment_store
+    from ..runner.run import experiment_name, experiment_store
 
+    args.experiment = experiment_name(args.experiment)
     df = experiment_store(args.experiment, args.results).frame(args.experiment)
     df = df[df["valid"].astype(bool) & df["routes"].map(bool)]
     for column, value in (("key", args.key), ("instance_name", args.instance), ("solver", args.solver),

@@ -20,7 +20,7 @@ from solvers.problem import Problem
 from .. import ROOT
 from ..library.readers import read_instance
 from ..library.references import seed_map_hash
-from ..runner.run import experiment_store
+from ..runner.run import experiment_name, experiment_store
 from . import analysis, figures, timeline
 from .digest import digest
 from .numbers import formatters, number
@@ -81,6 +81,7 @@ SECTIONS = [  # (page, link, heading, what it holds): a page each, linked from t
 def write_report(
     experiment: str = "default", results: str | Path | None = None, out: str | Path | None = None
 ) -> Path:
+    experiment = experiment_name(experiment)  # a name, or an experiment file
     store = experiment_store(experiment, results)
     df, meta = store.frame(experiment), store.runs()
     store.close()

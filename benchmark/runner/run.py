@@ -17,7 +17,8 @@ from tqdm import tqdm
 
 from solvers.errors import InputError
 
-from .experiment import load_experiment
+from ..library.schema import load_toml
+from .experiment import _Experiment, load_experiment, resolve_path
 from .metadata import metadata
 from .store import Store
 from .worker import WorkerProcess
@@ -26,6 +27,13 @@ from .worker import WorkerProcess
 def results_dir(path: str | Path | None = None) -> Path:
     """--results, else $UAVBENCH_RESULTS, else results/ in the current directory."""
     return Path(path or os.environ.get("UAVBENCH_RESULTS") or "results").resolve()
+
+
+def experiment_name(text: str) -> str:
+    """The experiment `text` names: the `name` of the experiment file it is (a path, or a name in
+    benchmark/experiments/), else `text` itself (the name of a store)."""
+    path = resolve_path(text)
+    return load_toml(path, _Experiment).name if path.suffix == ".toml" and path.is_file() else text
 
 
 def experiment_store(experiment: str, results: str | Path | None = None) -> Store:
