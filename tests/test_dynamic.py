@@ -319,11 +319,15 @@ def test_generated_dynamic_missions_are_fifo_and_every_solver_flies_them(seed):
         assert all(x >= t + p.matrix[a, b] / p.speed - 1e-9 for x, t in zip(arrivals, times))
     exact = get_solver("dp").solve(p, 2, "sum")
     assert exact.status == "optimal"
+    # f1 gaps to dp's optimum in time, at most (measured over the four seeds, with margin): the static
+    # solvers fly their static plans in time (ortools 0, ilp-highs up to 1.7 %), aco-ls 3.7 %, aco 35 %,
+    # greedy (a baseline) 51 %
+    worst = {"aco": 0.5, "aco-ls": 0.1, "greedy": 0.75, "ortools": 0.05, "ilp-highs": 0.05}
     for name in ("aco", "aco-ls", "greedy", "ortools", "ilp-highs"):
         r = get_solver(name).solve(p, 2, "sum", Budget(time_limit=0.5, iterations=30), seed=seed)
         rep = validate(p, r.routes, 2, r.f1, r.f2)
         assert r.status == "feasible" and rep.valid, (name, rep.violations)
-        assert rep.f1 >= exact.f1 - 1e-9
+        assert exact.f1 - 1e-9 <= rep.f1 <= exact.f1 * (1 + worst[name]), (name, rep.f1, exact.f1)
         if name in ("ortools", "ilp-highs"):
             assert set(r.info["static_variants"]) <= {"absent", "present"} and r.info["static_variant"]
 
@@ -502,7 +506,9 @@ def test_cli_solves_a_dynamic_mission_and_names_bad_input(tmp_path):
             and o["f2"] == pytest.approx(max(o["arrivals"]))
         )
         assert all(e > 0 for e in o["energies_wh"]) and all(h >= 0 for h in o["hovers"])
-    assert out["lkh"]["f2"] >= out["dp"]["f2"] - 1e-9 and out["aco-ls"]["f2"] >= out["dp"]["f2"] - 1e-9
+    # both reach dp's optimum in time (23.0368 s; aco-ls at its first iteration, lkh in 0.2 s, measured)
+    assert out["lkh"]["f2"] == pytest.approx(out["dp"]["f2"], rel=1e-9)
+    assert out["aco-ls"]["f2"] == pytest.approx(out["dp"]["f2"], rel=1e-9)
     bad = tmp_path / "bad.toml"
     bad.write_text(Path(mission).read_text().replace("active = [[", "active = [[99, 1], [", 1))
     r = run_cli("check", bad)
