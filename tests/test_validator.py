@@ -136,7 +136,8 @@ def test_greedy_keeps_to_the_flight_time_limit_when_it_can(problem, n_uavs):
 def test_no_solver_calls_routes_feasible_that_break_the_limit(problem, name):
     exact = get_solver("ilp-highs").solve(problem, 2, "max", Budget(time_limit=60))
     limited = _limited(problem, exact.f2 * 0.99 / problem.speed)  # below the min-max optimum: infeasible
-    r = get_solver(name).solve(limited, 2, "max", Budget(time_limit=1, iterations=20), seed=1)
+    # nothing meets the limit, so no budget finds anything: a short one (ortools spends all of it)
+    r = get_solver(name).solve(limited, 2, "max", Budget(time_limit=0.3, iterations=20), seed=1)
     assert r.status == "no_solution"  # a heuristic proves nothing: not "infeasible"
     if r.routes:
         assert not validate(limited, r.routes, 2).valid
@@ -148,13 +149,16 @@ def test_statuses_under_a_limit_no_solver_can_meet(problem, name):
     waypoint's own round trip every solver says `infeasible` (checkable directly), with the reason."""
     exact = get_solver("dp").solve(problem, 2, "max")
     below = _limited(problem, exact.f2 * 0.99 / problem.speed)
-    r = get_solver(name).solve(below, 2, "max", Budget(time_limit=2, iterations=20), seed=1)
     exact_solver = get_solver(name).proves_infeasibility
+    # heuristics find nothing in any budget (a short one: ortools spends all of it); an exact solver gets
+    # a generous cap and stops at its proof (ilp-highs: 0.7 s)
+    budget = Budget(time_limit=30 if exact_solver else 0.3, iterations=20)
+    r = get_solver(name).solve(below, 2, "max", budget, seed=1)
     assert r.status == ("infeasible" if exact_solver else "no_solution"), (r.status, r.info)
     c = problem.matrix
     trip = max(c[problem.start, k] + c[k, problem.end] for k in problem.tasks)
     unreachable = _limited(problem, 0.9 * trip / problem.speed)
-    r = get_solver(name).solve(unreachable, 2, "max", Budget(time_limit=2, iterations=20), seed=1)
+    r = get_solver(name).solve(unreachable, 2, "max", budget, seed=1)
     assert r.status == "infeasible" and "round trip alone" in r.info["reason"] and not r.routes
 
 
