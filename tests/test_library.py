@@ -54,8 +54,11 @@ def test_certificates_recompute_to_their_reference_values():
         assert rep.valid, (cert.name, rep.violations[:2])
         ref = refs[(inst.name, m)]
         certified.add((inst.name, m))
-        assert rep.f2 >= ref.value - 1e-3, cert.name  # no certificate beats its reference
-        if abs(rep.f2 - ref.value) <= 1e-3:
+        # to the reference's printed digits (4, or 10 for values recomputed here): half a unit of the last
+        # (fl1400 m = 10 comes closest, 4.95e-5 below 5763.2578; 1e-3 would pass a value 20 units off)
+        half = 0.5 * 10.0 ** -len(ref.printed.partition(".")[2])
+        assert rep.f2 >= ref.value - half, cert.name  # no certificate beats its reference
+        if abs(rep.f2 - ref.value) <= half:
             matched.add((inst.name, m))
         checked += 1
     assert checked == 20 + 10 + 3 + 72 - 1  # MTSPLib CPLEX tours, LKH-3 tours, tours found here, MILS
