@@ -54,3 +54,4 @@ def test_fronts_past_dp_score_against_bnp_s_exact_front(monkeypatch, capsys):
     assert row, out
     median, worst = float(row.group(2)), float(row.group(3))
     assert 0 < worst <= median <= 1 + 1e-9  # a ratio to the exact front's hypervolume
+    assert worst >= 1 - 5e-5  # 200 iterations reach the exact front's hypervolume: 1.0000 printed (measured)
