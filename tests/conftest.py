@@ -2,8 +2,10 @@ import contextlib
 import io
 import multiprocessing
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -13,6 +15,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
 SEED = ROOT / "instances" / "seed" / "aguiar16.toml"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARTIFACTS = Path(tempfile.gettempdir()) / "uavbench-test-artifacts"  # screenshots, outside the checkout
 
 
 def _compile(names: tuple[str, ...]) -> None:
@@ -69,6 +73,13 @@ def require(what: str, present: bool, reason: str) -> None:
     if what in REQUIRED:
         pytest.fail(f"{what} is required here (UAVBENCH_REQUIRE) but missing: {reason}", pytrace=False)
     pytest.skip(reason)
+
+
+@pytest.fixture
+def chromium() -> str:
+    """Headless Chromium's path for the browser tests (Debian's package, which .ci/run installs)."""
+    require("chromium", Path(CHROMIUM).exists(), f"headless Chromium not installed at {CHROMIUM}")
+    return CHROMIUM
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -2,8 +2,6 @@
 process), and the page in real headless Chromium (Playwright) against a real uvicorn server."""
 
 import json
-import os
-import shutil
 import socket
 import threading
 import time
@@ -11,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, SEED, run_cli
+from conftest import ARTIFACTS, CHROMIUM, ROOT, SEED, run_cli
 from fastapi.testclient import TestClient
 
 from benchmark.library.readers import read_instance
@@ -23,8 +21,6 @@ from solvers.problem import Problem
 from solvers.registry import get_solver
 
 pytestmark = pytest.mark.xdist_group("planner")  # one worker process per app; keep them on one runner
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARTIFACTS = ROOT / "reports" / "test-artifacts"
 
 
 def _wait(client, job, timeout=60.0):
@@ -223,10 +219,7 @@ def server(tmp_path):
     thread.join(10)
 
 
-needs_chromium = pytest.mark.skipif(
-    not Path(CHROMIUM).exists() and not os.environ.get("CI"),
-    reason="headless Chromium not installed (.ci/run installs it)",
-)
+needs_chromium = pytest.mark.usefixtures("chromium")  # a skip without it, a failure in CI
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
 

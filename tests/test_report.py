@@ -1,13 +1,10 @@
 import os
-import shutil
-from pathlib import Path
 
 import pytest
-from conftest import ROOT, SEED, run_cli
+from conftest import CHROMIUM, ROOT, SEED, run_cli
 
 pytestmark = pytest.mark.xdist_group("report")  # one worker builds the module's fixture
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 SECTIONS = (
     "summary",
     "table4",
@@ -134,10 +131,7 @@ def test_report_needs_results(tmp_path):
     assert r.returncode == 2 and "no results for experiment 'nothing-here'" in r.stderr
 
 
-@pytest.mark.skipif(
-    not Path(CHROMIUM).exists() and not os.environ.get("CI"),
-    reason="headless Chromium not installed (.ci/run installs it)",
-)
+@pytest.mark.usefixtures("chromium")  # a skip without it, a failure where the run provides it (CI)
 def test_report_in_a_real_headless_browser(report):
     from playwright.sync_api import sync_playwright
 
