@@ -157,6 +157,7 @@ class OrToolsSolver(Solver):
                 routing.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(span)
 
         best_key = [(math.inf,) if best is None else key(problem.objectives(best))]
+        improved = []  # the best solution of this start by the harness's numbers, if it beat `best`
 
         def record():  # anytime trace: every improving solution, in the harness's own numbers
             routes = _routes(routing, manager, n_uavs)
@@ -164,6 +165,7 @@ class OrToolsSolver(Solver):
             if key(f) < best_key[0]:
                 best_key[0] = key(f)
                 history.append((time.perf_counter() - t0, f[0], f[1]))
+                improved[:] = [routes]
 
         routing.AddAtSolutionCallback(record)
         params = pywrapcp.DefaultRoutingSearchParameters()
@@ -182,9 +184,10 @@ class OrToolsSolver(Solver):
         else:
             solution = routing.SolveWithParameters(params)  # None when nothing was found
         status = _STATUS.Value.Name(routing.status())
-        if solution is None:
+        if solution is None and not improved:
             return None, status
-        return _routes(routing, manager, n_uavs, solution), status
+        # OR-Tools' final assignment is its best in its integer costs, not always in the real ones
+        return (improved[0] if improved else _routes(routing, manager, n_uavs, solution)), status
 
 
 def _routes(routing, manager, n_uavs, solution=None) -> list[list[int]]:

@@ -32,6 +32,14 @@ def test_min_sum_and_min_max_reach_the_exact_optimum(n_tasks, n_uavs, closed, se
     assert m.f2 == pytest.approx(exact.solve(p, n_uavs, "max").f2, rel=1e-9)
 
 
+def test_the_result_is_the_best_of_its_own_trace():
+    """OR-Tools' final assignment is its best in integer costs; the harness returns the best in real ones
+    (returning the final one, this map gave 116.6041 where the trace had reached the optimum 116.5831)."""
+    p = tiny_problem(6, True, 4)
+    r = get_solver("ortools").solve(p, 3, "max", Budget(time_limit=0.6))
+    assert r.f2 == min(h[2] for h in r.history)
+
+
 def test_seed_map_min_max_with_obstacles_and_anytime_trace():
     p = Problem.from_instance(read_instance(SEED), "grid")
     r = get_solver("ortools").solve(p, 4, "max", Budget(time_limit=1.0))
