@@ -51,6 +51,7 @@ report: setup
 # the documentation site into site/ (open site/index.html); --strict: a broken link or a failed generated page
 # (docs/hooks.py) fails the build
 docs: setup
+	$(PY) docs/results/render.py --check
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
 clean:
