@@ -309,8 +309,10 @@ def _limited_memory_cuts(rng, m: int, most: int, pay: int) -> list:
 
 
 @pytest.mark.parametrize("exact", [False, True])
-@pytest.mark.parametrize("seed", range(30))
-def test_ng_pricing_with_limited_memory_cuts_equals_brute_force(seed, exact):
+@pytest.mark.parametrize(
+    "seed", [*range(8), *(pytest.param(k, marks=pytest.mark.slow) for k in range(8, 30))]
+)
+def test_ng_pricing_with_limited_memory_cuts_equals_brute_force(seed, exact):  # 8 maps here, 30 in test-slow
     """With cuts, a label dominates another only by what the cuts at 1 in it and 0 in the other may still
     charge; the labelling's minimum must be brute force's over every ng-route with its penalties. Long
     routes, heavy cut duals: dominance that ignores the cuts' charge misses the minimum on 5 of these 60."""

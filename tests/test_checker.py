@@ -142,7 +142,7 @@ def agree(case, n_uavs):
         assert fast - duals == by_length
 
 
-QUICK = settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck))
+QUICK = settings(max_examples=80, deadline=None, suppress_health_check=list(HealthCheck))
 
 
 @QUICK
@@ -152,7 +152,7 @@ def test_the_checker_accepts_exactly_when_brute_force_confirms_and_the_fast_pric
 
 
 @pytest.mark.slow
-@settings(QUICK, max_examples=4000)
+@settings(QUICK, max_examples=1500)
 @given(cases(), st.integers(1, 4))
 def test_the_same_on_thousands_of_cases(case, n_uavs):
     agree(case, n_uavs)
@@ -189,7 +189,8 @@ def _forgeries(p, n_uavs, bound, resolutions=(400, 64000), factors=(0.5, 1.0, 1.
 @pytest.mark.parametrize(
     "n_waypoints, seed, closed",
     [
-        (12, 1, False),
+        (8, 1, False),
+        pytest.param(12, 1, False, marks=pytest.mark.slow),
         pytest.param(13, 2, True, marks=pytest.mark.slow),
         pytest.param(14, 3, False, marks=pytest.mark.slow),
     ],

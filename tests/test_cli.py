@@ -106,7 +106,12 @@ def test_console_script_is_installed():
     assert r.returncode == 0 and r.stdout.startswith("uavbench ")
 
 
-@pytest.mark.parametrize("solver", sorted(SOLVERS))
+QUIET = ("aco", "aco-ls", "dp", "greedy")  # print nothing of their own on fd 1: checked in test-slow
+
+
+@pytest.mark.parametrize(
+    "solver", [pytest.param(s, marks=pytest.mark.slow) if s in QUIET else s for s in sorted(SOLVERS)]
+)
 def test_solve_json_stdout_is_exactly_one_json_document(solver, tmp_path):
     mission = tmp_path / "mission.toml"
     assert (

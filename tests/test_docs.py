@@ -106,6 +106,7 @@ def test_page_examples_run(page, tmp_path):
     run_page(page, tmp_path)
 
 
+@pytest.mark.slow  # a bench of 40 jobs; the plug-in path itself is covered by tests/test_plugins.py
 def test_plugin_tutorial_scores_the_plugin(tmp_path):
     """The tutorial's own blocks write the plug-in and the experiment; its bench stores the plug-in's
     runs, validated, beside the others, and its report is written."""

@@ -74,10 +74,10 @@ def test_refusals_are_one_line_errors():
 # (waypoints, seed, closed): 6 to 14 tasks on generated obstacle maps (grid model), open and closed
 MAPS = [
     (8, 1, False),
-    (9, 2, True),
+    pytest.param(9, 2, True, marks=pytest.mark.slow),
     (11, 3, False),
     pytest.param(13, 4, True, marks=pytest.mark.slow),
-    (16, 5, False),
+    pytest.param(16, 5, False, marks=pytest.mark.slow),
 ]
 
 

@@ -44,8 +44,11 @@ def same_front(a, b) -> bool:
     )
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_the_exact_front_equals_dp_s(case):
+@pytest.mark.parametrize(
+    "case",
+    [c if c in ("obstacles-12", "limit-11") else pytest.param(c, marks=pytest.mark.slow) for c in CASES],
+)
+def test_the_exact_front_equals_dp_s(case):  # an obstacle map and a flight-time limit here; all in test-slow
     problem = CASES[case]()
     exact, complete = DP.pareto(problem, 3)
     assert complete and len(exact) >= 2, "a front of one point tests little"
@@ -76,7 +79,9 @@ def least_f1(front, t: float) -> float:
     return min(f1 for f1, f2, _ in front if f2 <= t * (1 + 1e-12))
 
 
-@pytest.mark.parametrize("case", ["open-12", pytest.param("closed-12", marks=pytest.mark.slow), "limit-11"])
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, marks=pytest.mark.slow) for c in ("open-12", "closed-12")] + ["limit-11"]
+)
 def test_bound_sets_lie_below_the_exact_front_and_are_checked(case):
     problem = CASES[case]()
     exact, _ = DP.pareto(problem, 3)

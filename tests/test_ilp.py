@@ -15,7 +15,7 @@ BACKENDS = ["ilp-highs", "ilp-cbc", "ilp-cvxpy"]
 CASES = [
     (5, 2, False, 1),
     (6, 3, True, 2),
-    (6, 2, True, 3),
+    pytest.param(6, 2, True, 3, marks=pytest.mark.slow),
     (5, 4, False, 4),
     pytest.param(7, 3, False, 6, marks=pytest.mark.slow),
 ]

@@ -44,8 +44,8 @@ objectives = ["max"]
 solvers = [
   {{ name = "aco", repetitions = 3, iterations = 150 }},
   {{ name = "aco-ls", repetitions = 2, iterations = 100 }},
-  {{ name = "ilp-highs", time_limit = 60.0, objectives = ["max", "sum", "pareto"] }},
-  {{ name = "ortools", time_limit = 0.5, objectives = ["max", "sum"] }},
+  {{ name = "dp", time_limit = 60.0, objectives = ["max", "sum", "pareto"] }},
+  {{ name = "ortools", time_limit = 0.2, objectives = ["max", "sum"] }},
 ]
 [[group]]  # a plug-in that lies `optimal` is the only one to claim a proof here
 instances = ["{instance}"]
@@ -102,16 +102,16 @@ def test_summary_carries_certified_gaps_to_the_proven_optima(report):
 
     summary = pd.read_csv(report / "tables" / "summary.csv")
     assert {"median certified gap %", "worst certified gap %"} <= set(summary.columns)
-    # every configuration of ilp-highs and ortools has an exact optimum: the certified gap is the gap to it
-    exact = summary[summary.solver.isin(["ilp-highs", "ortools"])]
+    # every configuration of dp and ortools has an exact optimum: the certified gap is the gap to it
+    exact = summary[summary.solver.isin(["dp", "ortools"])]
     assert (exact["median certified gap %"] - exact["median gap %"]).abs().max() < 1e-9
-    assert (summary[summary.solver == "ilp-highs"]["worst certified gap %"] == 0).all()
+    assert (summary[summary.solver == "dp"]["worst certified gap %"] == 0).all()
 
 
 def test_pareto_captions_name_every_solver_drawn(report):
     page = next(report.glob("instance-*.html")).read_text()
     assert "OR-Tools points" not in page
-    drawn = "drawn: exact front, aco (pooled), aco-ls (pooled), ilp-highs, ortools."
+    drawn = "drawn: exact front, aco (pooled), aco-ls (pooled), dp, ortools."
     assert page.count(drawn) == 2 * 4  # alt text and caption of 2 models x 2 fleet sizes
 
 
@@ -311,8 +311,8 @@ def test_the_digest_names_the_best_solver_its_lead_and_the_proven_optima(report)
     assert set(digest.family) == {"user"}  # the seed map under another name, outside the project
     top = digest.loc["max (f2)"]
     assert top["configurations"] == 5 and top["proven optima"] == 4  # the liar's N_v = 4 is refuted
-    # coverage first: only aco-ls ran all five configurations; then ilp-highs (no gap, faster than ortools)
-    assert (top["best"], top["next"], top["lead"]) == ("aco-ls", "ilp-highs", "ran 4 of 5 configurations")
+    # coverage first: only aco-ls ran all five configurations; then dp (no gap, faster than ortools)
+    assert (top["best"], top["next"], top["lead"]) == ("aco-ls", "dp", "ran 4 of 5 configurations")
     summary = pd.read_csv(report / "tables" / "summary.csv").set_index(["solver", "objective"])
     assert top["mean gap %"] == pytest.approx(summary.loc[(top["best"], "max"), "mean gap %"])
     assert digest.loc["sum (f1)", "configurations"] == 4

@@ -498,6 +498,19 @@ class _Floored:
         self.idle = floors(c[s][e], (START, END))[0]
 
 
+class _Layers:
+    """A table's layers as Python lists, each converted when first read: the labels read few of them."""
+
+    def __init__(self, table):
+        self.table, self.rows = table, {}
+
+    def __getitem__(self, layer: int) -> list:
+        row = self.rows.get(layer)
+        if row is None:
+            row = self.rows[layer] = self.table[layer].tolist()
+        return row
+
+
 def _completion_bounds(d: _Floored, pi):
     """(b1, s1, b2): for every number of grains rho <= R // grain and task j, the least reduced cost b1
     of a walk j -> ... -> end without 2-cycles within rho grains (pi_j not counted), its first step s1
@@ -595,7 +608,7 @@ def least_reduced_cost(
     # rule 2's bound on every completion from task j after `pred` within the units left: b1 if s1 != pred
     # else b2 at the layer (units - u) // grain; Python lists, cheaper to index one entry of than numpy
     none = [[-math.inf] * m]  # no table (values too large for it): one layer of -inf, rule 2 is off
-    b1, s1, b2 = (none, [[-1] * m], none) if tables is None else (t.tolist() for t in tables)
+    b1, s1, b2 = (none, [[-1] * m], none) if tables is None else (_Layers(t) for t in tables)
     grain = d.grain if tables is not None else units + 1
 
     # from task j: (resource, k, c(j, k) - pi_k) for every step, least resource first
