@@ -59,7 +59,9 @@ class EuclideanCosts(CostModel):
 
     @property
     def lengths(self) -> bool:
-        return self.params.get("metric", "exact") == "exact"
+        """Only real Euclidean costs are the legs' lengths; TSPLIB's rounded (nint, att) and spherical (geo)
+        metrics define a leg's cost by their own formula. The metric is the option's, else the file's."""
+        return (self.params.get("metric") or self.instance.metric) == "exact"
 
     @classmethod
     def compute(cls, instance, metric: str | None = None) -> dict:
