@@ -5,10 +5,14 @@ Runnable examples are fenced blocks with an HTML comment on the line before them
 
     <!-- test -->               a ```sh block (run by bash -euo pipefail) or a ```python block
     <!-- test: write NAME -->   any fenced block: its text is written to the file NAME first
+    <!-- not run: REASON -->    a ```sh or ```python block no test can or should run, and why (it clones
+                                the project, builds its environment, starts a server, takes minutes)
 
-The blocks of one page run in order, in one temporary folder of their own (never in the checkout), with
-`instances/` there a link to the checkout's and `.venv/bin` first on PATH, so a page reads as a user
-types it: relative paths, `uavbench ...`.
+Every ```sh, ```bash or ```python block of README.md and docs/ carries one of the three
+(test_every_example_is_run_or_says_why_not). The blocks of one page run in order, in one temporary
+folder of their own (never in the checkout), with `instances/` and `tests/data/` there links to the
+checkout's and `.venv/bin` first on PATH, so a page reads as a user types it: relative paths,
+`uavbench ...`.
 """
 
 from __future__ import annotations
@@ -27,6 +31,10 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 BIN = Path(sys.executable).parent
 MARKED = re.compile(r"^<!-- test(?:: write (\S+))? -->\n```(\w*)[^\n]*\n(.*?)^```$", re.M | re.S)
+NOT_RUN = re.compile(r"^[ \t]*<!-- not run: (.*?) -->\n[ \t]*```(\w*)", re.M)
+# every fenced block (at any indentation) with the line before it: what needs a marker
+FENCED = re.compile(r"^([^\n]*)\n[ \t]*```(\w*)[^\n]*\n(?s:.*?)^[ \t]*```[ \t]*$", re.M)
+EXAMPLE_LANGUAGES = {"sh", "bash", "shell", "zsh", "python", "py"}
 RUNNERS = {"sh": ["bash", "-euo", "pipefail", "-c"], "bash": ["bash", "-euo", "pipefail", "-c"],
            "python": [sys.executable, "-c"]}  # fmt: skip
 
@@ -71,6 +79,8 @@ def run_page(page: Path, folder: Path) -> None:
 
 def _run_blocks(page: Path, folder: Path) -> None:
     (folder / "instances").symlink_to(ROOT / "instances")
+    (folder / "tests").mkdir()
+    (folder / "tests" / "data").symlink_to(ROOT / "tests" / "data")
     for target, language, text in blocks(page):
         if target is not None:
             path = folder / target
@@ -127,6 +137,29 @@ def test_every_marked_block_is_found():
     for page in pages():
         text = page.read_text(encoding="utf-8")
         assert text.count("<!-- test") == len(blocks(page)), page.relative_to(ROOT)
+
+
+def test_every_example_is_run_or_says_why_not():
+    """Every runnable-looking block (```sh, ```bash, ```python) of README.md and docs/ is either run by
+    test_page_examples_run (`<!-- test -->`, or written by `<!-- test: write NAME -->` for a later block)
+    or says why it is not (`<!-- not run: REASON -->`), so a new example cannot silently go untested."""
+    unmarked = []
+    for page in pages():
+        text = page.read_text(encoding="utf-8")
+        for m in FENCED.finditer(text):
+            before, language = m.group(1).strip(), m.group(2)
+            if language not in EXAMPLE_LANGUAGES or before.startswith("<!-- test"):
+                continue
+            if not re.fullmatch(r"<!-- not run: .*\S.* -->", before):
+                line = text.count("\n", 0, m.start()) + 2
+                unmarked.append(f"{page.relative_to(ROOT)}:{line}: {text[m.end(1) :].splitlines()[2][:80]}")
+        owned = len(NOT_RUN.findall(text))
+        assert text.count("<!-- not run") == owned, (
+            f"{page.relative_to(ROOT)}: a not-run marker owns no block"
+        )
+    assert not unmarked, "blocks with neither <!-- test --> nor <!-- not run: REASON -->:\n" + "\n".join(
+        unmarked
+    )
 
 
 def test_site_builds_strictly_and_offline(tmp_path):
