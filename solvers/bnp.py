@@ -22,7 +22,7 @@ from .bounds.branch import GAP, NG_SIZE, RESOLUTION, prove
 from .bounds.front import exact_front
 from .errors import InputError
 from .greedy import greedy_routes
-from .interface import Budget, Solver, SolveResult, check_param, idle_routes
+from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
 from .starts import ACO_ITERATIONS, start_routes
 
@@ -74,9 +74,8 @@ class BnpSolver(Solver):
             )
         if problem.balance:
             raise InputError(self.name, "balance", "bnp does not take eq. 9 (--balance): use ilp-highs")
-        if not problem.tasks:
-            routes = idle_routes(problem, n_uavs)
-            return [(*problem.objectives(routes), routes)], True
+        if (front := free_front(problem, n_uavs)) is not None:
+            return front, True
         limit = time_limit if time_limit is not None else DEFAULT_LIMIT
         t0 = time.perf_counter()
         if self.warm == "aco-ls":  # its archive: an incumbent for each T

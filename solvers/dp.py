@@ -47,7 +47,7 @@ from numba import njit
 from .costs.memory import check_memory
 from .costs.sipp import known_leg, leg_time
 from .errors import InputError
-from .interface import Budget, Solver, SolveResult, check_param, idle_routes
+from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
 
 MAX_TASKS = 20
@@ -341,9 +341,8 @@ class DpSolver(Solver):
     ) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
         """The exact front by epsilon-constraint over the DP, sorted by f1. Returns (points, complete)."""
         deadline = None if time_limit is None else time.perf_counter() + time_limit
-        if not problem.tasks:
-            routes = idle_routes(problem, n_uavs)
-            return [(*problem.objectives(routes), routes)], True
+        if (front := free_front(problem, n_uavs)) is not None:
+            return front, True
         tables = self._tables(problem, n_uavs)
         points, cap = [], self._cap(problem)
         while True:

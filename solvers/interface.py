@@ -81,19 +81,18 @@ class Solver(ABC):
         rng = np.random.default_rng(seed)
         t0 = time.perf_counter()
         unreachable = _beyond_the_limit(problem)
+        free = not problem.tasks or (not problem.dynamic and _all_at_one_point(problem))
         if unreachable is not None:  # checkable directly: no solver needs to search
             result = SolveResult([], "infeasible", info={"reason": unreachable})
-        elif problem.tasks and problem.dynamic and not self.time_dependent:
+        elif free:  # nothing to visit, or nothing costs: the harness answers (its own proof)
+            result = _free_solution(problem, n_uavs, objective)
+        elif problem.dynamic and not self.time_dependent:
             result = self._solve_static(problem, n_uavs, objective, budget, rng)
-        elif problem.tasks:
+        else:
             result = self._solve(problem, n_uavs, objective, budget, rng)
-        else:  # nothing to visit: every UAV flies start -> end, the only solution there is
-            routes = idle_routes(problem, n_uavs)
-            f1, f2 = problem.objectives(routes)
-            result = SolveResult(routes, "optimal", f1, f2, bound=f1 if objective == "sum" else f2)
         result.wall_time = time.perf_counter() - t0
         result.setup_time = setup_time
-        if problem.tasks and unreachable is None:
+        if unreachable is None and not free:
             _earned_status(self, result)
         _honest_status(problem, n_uavs, result)
         return result
@@ -167,6 +166,33 @@ def static_variants(problem: Problem) -> dict[str, Problem]:
     except InputError:
         pass
     return out
+
+
+def _all_at_one_point(problem: Problem) -> bool:
+    """Every leg between the depots and the tasks costs 0 (all waypoints at one point): then every
+    solution has f1 = f2 = 0."""
+    nodes = [problem.start, *problem.tasks, problem.end]
+    return not problem.matrix[np.ix_(nodes, nodes)].any()
+
+
+def free_front(problem: Problem, n_uavs: int) -> list[tuple[float, float, list[Route]]] | None:
+    """The exact front where no search is needed (nothing to visit, or every leg costs 0 on a static
+    mission): its one point (f1, f2, routes); None otherwise."""
+    if problem.tasks and (problem.dynamic or not _all_at_one_point(problem)):
+        return None
+    r = _free_solution(problem, n_uavs, "sum")
+    return [(r.f1, r.f2, r.routes)]
+
+
+def _free_solution(problem: Problem, n_uavs: int, objective: str) -> SolveResult:
+    """The optimum where no solver needs to search: with nothing to visit every UAV flies start -> end (the
+    only solution there is); where every leg costs 0, UAV 1 takes every task and the others stay idle
+    (f1 = f2 = 0, as no cost is negative)."""
+    routes = idle_routes(problem, n_uavs)
+    if problem.tasks:
+        routes[0] = [problem.start, *problem.tasks, problem.end]
+    f1, f2 = problem.objectives(routes)
+    return SolveResult(routes, "optimal", f1, f2, bound=f1 if objective == "sum" else f2, archive=[routes])
 
 
 def _beyond_the_limit(problem: Problem) -> str | None:

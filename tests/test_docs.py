@@ -102,11 +102,19 @@ RUNNABLE = [p for p in pages() if any(language in RUNNERS for target, language, 
 PLUGIN = DOCS / "tutorials" / "score-your-heuristic.md"
 
 
+SLOW_PAGES = {
+    "how-to/dynamic-missions.md",
+    "how-to/geographic-missions.md",
+    "how-to/pareto-fronts.md",
+}  # 8-30 s
+
+
 def _page(page: Path):
-    """A page whose examples run an experiment or a bound (worker processes, a bisection: 15-50 s) is
-    left to `make test-slow`; the plug-in tutorial's is in the default suite
-    (test_plugin_tutorial_scores_the_plugin)."""
-    slow = any(re.search(r"uavbench (bench|bound)\b", text) for target, _, text in blocks(page) if not target)
+    """A page whose examples run an experiment or a bound (worker processes, a bisection: 15-50 s), or take
+    more than a few seconds (SLOW_PAGES), is left to `make test-slow`, as is the plug-in tutorial's."""
+    slow = str(page.relative_to(ROOT)) in SLOW_PAGES or any(
+        re.search(r"uavbench (bench|bound)\b", text) for target, _, text in blocks(page) if not target
+    )
     marks = [pytest.mark.slow] if slow else []
     return pytest.param(page, marks=marks, id=str(page.relative_to(ROOT)))
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
-from solvers.interface import Budget
+from solvers.interface import Budget, free_front
 from solvers.problem import Problem
 from solvers.registry import exact_front, get_solver
 from solvers.validator import validate
@@ -77,7 +77,10 @@ def cmd_bound(args) -> int:
     if args.certificate and result.certificate:
         provenance = {"instance": str(args.file), "model": problem.costs.name}
         dataclasses.replace(result.certificate, **provenance).save(args.certificate)
-    gap = None if upper is None else (upper - result.value) / result.value * 100
+    if upper is None or (upper > result.value and result.value <= 0):
+        gap = None  # no upper value, or nothing to measure it against
+    else:
+        gap = 0.0 if upper <= result.value else (upper - result.value) / result.value * 100
     out = {
         "instance": inst.name,
         "model": problem.costs.name,
@@ -172,7 +175,9 @@ def cmd_front(args) -> int:
         problem = Problem.from_instance(inst, args.model)
         solver = get_solver(args.solver)
         t0 = time.perf_counter()
-        if exact_front(args.solver):
+        if (free := free_front(problem, args.uavs)) is not None:  # nothing to search: exact, any solver
+            solutions, exact = [routes for _, _, routes in free], True
+        elif exact_front(args.solver):
             points, exact = solver.pareto(problem, args.uavs, args.time_limit)
             solutions = [routes for _, _, routes in points]
         else:

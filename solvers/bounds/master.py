@@ -69,7 +69,10 @@ class BoundResult:
     unchecked: int = 0  # certificates too large for the checker (its label limit), so not used
 
     def proves(self, f2: float) -> bool:
-        """Is a solution of longest route `f2` optimal to PROOF_GAP by this bound's certificate?"""
+        """Is a solution of longest route `f2` optimal (to PROOF_GAP by this bound's certificate, or exactly
+        where it reaches the round-trip bound)?"""
+        if f2 <= self.round_trip:  # no solution is shorter than the round trip: a proof anyone can check
+            return True
         return self.certificate is not None and f2 - self.value <= PROOF_GAP * f2 * (1 + 1e-3)
 
     @property
@@ -541,7 +544,7 @@ def lower_bound(
     deadline = t0 + time_limit
     rt = problem.round_trip
     result = BoundResult(rt, None, rt, upper)
-    if not problem.tasks:
+    if not problem.tasks or (upper is not None and upper <= rt):  # the round trip reaches `upper` already
         return result
     cap = problem.max_route_length
     top = upper if upper is not None else (cap if cap is not None else _one_route(problem))

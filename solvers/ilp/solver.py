@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ..errors import InputError
-from ..interface import Budget, Solver, SolveResult, check_param, idle_routes
+from ..interface import Budget, Solver, SolveResult, check_param, free_front
 from ..problem import Problem
 from ..starts import start_routes
 from . import backends
@@ -165,9 +165,8 @@ class IlpSolver(Solver):
     ) -> tuple[list[tuple[float, float, list[list[int]]]], bool]:
         """The exact front by epsilon-constraint: min f1 s.t. f2 <= eps, with eps just below the last point's
         f2, each point made lexicographic (then min f2 s.t. f1 <= f1*). Returns (points, complete)."""
-        if not problem.tasks:
-            routes = idle_routes(problem, n_uavs)
-            return [(*problem.objectives(routes), routes)], True
+        if (front := free_front(problem, n_uavs)) is not None:
+            return front, True
         deadline = None if time_limit is None else time.perf_counter() + time_limit
         form = build(problem, n_uavs, self.kind, None, problem.balance)
         points, eps = [], np.inf
