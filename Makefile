@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup lint format test test-slow test-all perf bench report docs clean
+.PHONY: setup lint format test test-slow test-proofs test-all perf bench report docs clean
 
 EXPERIMENT ?= default
 
@@ -33,7 +33,11 @@ test: setup
 	$(PYTEST) -m "not slow"
 
 test-slow: setup
-	$(PYTEST) -m slow
+	$(PYTEST) -m "slow and not proofs"
+
+# the re-checks of shipped proofs that take over ten minutes each (not in CI; run it when a certificate changes)
+test-proofs: setup
+	$(PYTEST) -m proofs
 
 test-all: setup
 	$(PYTEST)

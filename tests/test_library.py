@@ -153,8 +153,17 @@ def test_every_case_beyond_the_round_trip_bound_ships_a_lower_bound():
     assert len(_bounded_references()) >= 11  # the 16 MTSPLib cases but the 5 with the round-trip bound alone
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("r", _bounded_references(), ids=lambda r: r["lower_bound_certificate"])
+LONG_CHECKS = {"bounds/mtsplib/eil76-m3.json"}  # over 10 minutes and 1.5 GB each: `make test-proofs`
+
+
+def _certificate_case(r: dict):
+    marks = (
+        [pytest.mark.proofs, pytest.mark.timeout(3600)] if r["lower_bound_certificate"] in LONG_CHECKS else []
+    )
+    return pytest.param(r, marks=[pytest.mark.slow, *marks], id=r["lower_bound_certificate"])
+
+
+@pytest.mark.parametrize("r", [_certificate_case(r) for r in _bounded_references()])
 def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic(r):
     """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
     file (recomputed here from the matrix in integer and rational arithmetic), below the best known (one
