@@ -308,11 +308,14 @@ def _limited_memory_cuts(rng, m: int, most: int, pay: int) -> list:
     return cuts
 
 
+SLOW_CUT_MAPS = (4, *range(8, 30))  # 30 maps in test-slow, 7 here; map 4 and map 24 take ~10 s each
+
+
 @pytest.mark.parametrize("exact", [False, True])
 @pytest.mark.parametrize(
-    "seed", [*range(8), *(pytest.param(k, marks=pytest.mark.slow) for k in range(8, 30))]
+    "seed", [pytest.param(k, marks=pytest.mark.slow) if k in SLOW_CUT_MAPS else k for k in range(30)]
 )
-def test_ng_pricing_with_limited_memory_cuts_equals_brute_force(seed, exact):  # 8 maps here, 30 in test-slow
+def test_ng_pricing_with_limited_memory_cuts_equals_brute_force(seed, exact):
     """With cuts, a label dominates another only by what the cuts at 1 in it and 0 in the other may still
     charge; the labelling's minimum must be brute force's over every ng-route with its penalties. Long
     routes, heavy cut duals: dominance that ignores the cuts' charge misses the minimum on 5 of these 60."""

@@ -178,7 +178,7 @@ def test_unreachable_waypoint_is_named(write_toml):
 
 BAD_FILES = [
     ("missing.toml", None, "no such file"),
-    ("dir.toml", "DIR", "no such file"),
+    ("dir.toml", "DIR", "not a regular file \\(a folder\\)"),
     ("bin.toml", b"\xff\xfe\x00", "not UTF-8"),
     ("x.csv", b"", "unsupported file type"),
     ("bad.txt", b"foo EUC_2D 3\n1 0 0\n2 x 1\n", "not a number"),

@@ -89,12 +89,15 @@ def scheduler(text: str) -> str:
 
 
 def output_file(*suffixes: str):
-    """A file to write: its folder must exist (checked before any work), its suffix one of `suffixes`."""
+    """A file to write: its folder must exist (checked before any work), its suffix one of `suffixes`, and
+    it is no symbolic link (a write would land on whatever file the link names, an input file too)."""
 
     def parse(text: str) -> str:
         path = Path(text)
         if suffixes and path.suffix.lower() not in suffixes:
             raise argparse.ArgumentTypeError(f"{text}: the file name must end in {' or '.join(suffixes)}")
+        if path.is_symlink():
+            raise argparse.ArgumentTypeError(f"{text}: is a symbolic link; name the file itself")
         if path.is_dir():
             raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
         if not path.resolve().parent.is_dir():
@@ -104,14 +107,17 @@ def output_file(*suffixes: str):
     return parse
 
 
+MAX_MAP_SIDE = 1e5  # m: a generated map is at most 100 km a side (its 1-m grid is then refused by memory)
+
+
 def map_size(text: str) -> tuple[float, float]:
     parts = text.lower().replace("×", "x").split("x")
     try:
         w, h = (float(p) for p in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WxH in metres, e.g. 100x80, got {text!r}") from None
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"map sides must be positive, got {text!r}")
+    if not (1 <= w <= MAX_MAP_SIDE and 1 <= h <= MAX_MAP_SIDE):  # NaN fails too
+        raise argparse.ArgumentTypeError(f"map sides must lie in [1, {MAX_MAP_SIDE:g}] m, got {text!r}")
     return w, h
 
 

@@ -114,8 +114,8 @@ def read_kml(path: Path) -> Instance:
     for k, placemark in enumerate(_placemarks(doc)):
         label = placemark.name or str(k)
         props = _extended(placemark.extended_data)
-        if "id" not in props and placemark.name and placemark.name.strip().lstrip("-").isdigit():
-            props["id"] = int(placemark.name)
+        if "id" not in props and placemark.name and re.fullmatch(r"-?[0-9]+", placemark.name.strip()):
+            props["id"] = int(placemark.name)  # ASCII digits: what int() reads (not "²", not "--3")
         if placemark.geometry is None:
             raise InputError(src, f"Placemark {label!r}", "has no geometry")
         geometry = placemark.geometry.__geo_interface__

@@ -125,7 +125,7 @@ def generate(
         raise InputError("--obstacles", "obstacles", f"must not be negative, got {n_obstacles}")
     if dynamic < 0:
         raise InputError("--dynamic", "dynamic", f"must not be negative, got {dynamic}")
-    most = int((width - 2) // 4)  # walls at least 4 m apart
+    most = max(0, int((width - 2) // 4))  # walls at least 4 m apart
     if not 0 <= gates <= most:
         why = f"must lie in [0, {most}] on a {width:g} m wide map, got {gates}"
         raise InputError("--gates", "gates", why)
@@ -137,8 +137,12 @@ def generate(
     walls, doors = _gates(rng, gates, width, height, speed) if gates else ([], [])
     obstacles += walls
     geoms = [shapely.LineString(p) if kind == "wall" else shapely.Polygon(p) for kind, p in obstacles]
-    obs = Obstacles(geoms)
-    grid = Grid.build((0, 0, width, height), 1.0, obs)
+    try:
+        obs = Obstacles(geoms)
+        grid = Grid.build((0, 0, width, height), 1.0, obs)
+    except shapely.errors.GEOSException as e:  # obstacles of centimetres, crowded on a tiny map
+        why = f"{n_obstacles} obstacles on a {width:g} x {height:g} m map break the geometry ({e})"
+        raise InputError("--obstacles", "obstacles", f"{why}: fewer obstacles or a larger map") from None
     labels = grid.components()
     nodes = np.arange(grid.n_nodes)
     xy = grid.node_xy(nodes)
@@ -156,9 +160,11 @@ def generate(
     else:  # clusters around a few centres, drawn among free nodes by distance
         centres = xy[rng.choice(candidates, max(2, n_waypoints // 10), replace=False)]
         pts = xy[candidates]
-        d = np.min(
-            np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]), axis=1
-        )
+        step = max(1, 2**22 // len(centres))  # rows of the distance table at a time: ~32 MB, whatever n
+        d = np.concatenate([
+            np.min(np.hypot(p[:, None, 0] - centres[None, :, 0], p[:, None, 1] - centres[None, :, 1]), axis=1)
+            for p in (pts[a : a + step] for a in range(0, len(pts), step))
+        ])  # fmt: skip
         weight = np.exp(-((d / (0.06 * min(width, height))) ** 2)) + 1e-12
         chosen = rng.choice(candidates, n_waypoints, replace=False, p=weight / weight.sum())
     wp = xy[chosen]

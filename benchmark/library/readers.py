@@ -14,7 +14,7 @@ from vrplib.parse import parse_vrplib
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, Fleet, Instance
 
-from .schema import _fail, read_toml
+from .schema import _fail, check_file, read_toml
 
 TSPLIB_METRICS = {"EUC_2D": "exact", "ATT": "att", "GEO": "geo"}
 
@@ -37,12 +37,7 @@ def read_instance(path: str | Path) -> Instance:
     if path.suffix not in readers:
         known = ", ".join(readers)
         raise InputError(path, "", f"unsupported file type {path.suffix!r} (known: {known})")
-    if not path.is_file():
-        raise InputError(path, "", "no such file")
-    try:
-        path.open("rb").close()
-    except OSError as e:
-        raise InputError(path, "", f"cannot read: {e.strerror}") from None
+    check_file(path)
     return readers[path.suffix](path)
 
 

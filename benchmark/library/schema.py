@@ -164,9 +164,40 @@ def schema_error(src: str, e: ValidationError) -> InputError:
     return InputError(src, field_path(err["loc"]), reason[0].lower() + reason[1:])
 
 
+MAX_FILE_BYTES = 256 * 2**20  # far above any mission (10^5 waypoints in TSPLIB take ~3 MB); read whole
+
+
+def check_file(path: Path) -> None:
+    """A file to read: present, a regular file (not a folder, a FIFO or a device), readable, and of a
+    size worth reading whole; else one line saying which."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except OSError as e:
+        raise InputError(path, "", f"cannot read: {e.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = (
+            "a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device"
+        )
+        raise InputError(path, "", f"not a regular file ({kind})")
+    if st.st_size > MAX_FILE_BYTES:
+        raise InputError(
+            path, "", f"{st.st_size:,} bytes, more than the {MAX_FILE_BYTES:,} a file of this tool may have"
+        )
+    try:
+        path.open("rb").close()
+    except OSError as e:
+        raise InputError(path, "", f"cannot read: {e.strerror}") from None
+
+
 def load_toml(path: Path, schema: type[BaseModel]) -> BaseModel:
     """A TOML file validated against a schema (instance or experiment files), or a one-line error."""
     src = str(path)
+    check_file(Path(path))
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import json
+import re
 import secrets
 import tempfile
 import threading
@@ -92,7 +93,7 @@ class Guard:
             if kind != "application/json" and (headers.get("content-length", "0") != "0" or kind):
                 return 415, "request bodies are application/json"
             length = headers.get("content-length")
-            if length is None or not length.isdigit():
+            if length is None or not re.fullmatch(r"[0-9]{1,12}", length):  # what int() reads, bounded
                 return 411, "a Content-Length is needed"
             if int(length) > MAX_BODY:
                 return 413, f"bodies of at most {MAX_BODY} bytes"

@@ -164,7 +164,7 @@ def _grid(params: dict) -> list[dict]:
 def resolve_path(text: str | Path) -> Path:
     """An experiment name (`quick`), a path, or a file in benchmark/experiments/."""
     p = Path(text)
-    if p.is_file():
+    if p.exists():
         return p
     named = EXPERIMENTS / f"{text}.toml"
     return named if named.is_file() else p
@@ -173,7 +173,7 @@ def resolve_path(text: str | Path) -> Path:
 def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
     path = resolve_path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(src, "", "no such experiment file")
     spec = load_toml(path, _Experiment)
     jobs: list[Job] = []
