@@ -24,7 +24,7 @@ from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
-from .starts import ACO_ITERATIONS, start_routes
+from .starts import ACO_ITERATIONS, check_warm, start_routes
 
 STARTS = ("aco-ls", "greedy")
 DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
@@ -37,10 +37,7 @@ class BnpSolver(Solver):
     def __init__(
         self, warm_start="aco-ls", gap: float = GAP, resolution: int = RESOLUTION, ng_size: int = NG_SIZE
     ):
-        if isinstance(warm_start, str) and warm_start not in STARTS:
-            raise InputError(
-                self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
-            )
+        check_warm(self.name, warm_start, STARTS)
         check_param(self.name, "gap", gap, 1e-12, 0.5)
         check_param(self.name, "resolution", resolution, 10, 100_000, integer=True)
         check_param(self.name, "ng_size", ng_size, 1, 16, integer=True)

@@ -138,7 +138,12 @@ class Solver(ABC):
         for kind in kinds:
             cls._set_up = (*cls.__dict__.get("_set_up", ()), kind)
             problem = _tiny_dynamic() if kind == "dynamic" else _tiny()
-            self._solve(problem, 2, "max", Budget(time_limit=0.01, iterations=2), np.random.default_rng(0))
+            try:
+                self._solve(
+                    problem, 2, "max", Budget(time_limit=0.01, iterations=2), np.random.default_rng(0)
+                )
+            except InputError:  # a parameter made for the user's mission (warm_start routes): compiled anyway
+                pass
         return time.perf_counter() - t0 if kinds else 0.0
 
     @abstractmethod

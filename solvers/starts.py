@@ -6,11 +6,30 @@ from __future__ import annotations
 import numpy as np
 
 from .aco.solver import AcoLsSolver
+from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget
 from .problem import Problem, Route
 
 ACO_ITERATIONS = 300  # the aco-ls start: this many iterations or 10 % of the time limit
+
+
+def check_warm(solver: str, warm, names: tuple[str, ...]) -> None:
+    """A `warm_start` parameter: one of `names`, or routes: a non-empty list of non-empty lists of waypoint
+    indices (each UAV's route, depots included); whether they solve the mission is checked at the solve."""
+    if isinstance(warm, str):
+        if warm not in names:
+            raise InputError(solver, "warm_start", f"routes or one of {', '.join(names)}, got {warm!r}")
+        return
+    index = lambda x: isinstance(x, int | np.integer) and not isinstance(x, bool) and x >= 0  # noqa: E731
+    if not (
+        isinstance(warm, list)
+        and warm
+        and all(isinstance(r, list) and r and all(map(index, r)) for r in warm)
+    ):
+        raise InputError(
+            solver, "warm_start", f"routes are lists of waypoint indices, one per UAV, got {warm!r}"
+        )
 
 
 def start_routes(
@@ -26,6 +45,18 @@ def start_routes(
         budget = Budget(share, ACO_ITERATIONS)
         routes = AcoLsSolver().solve(problem, n_uavs, objective, budget, int(rng.integers(2**31))).routes
     else:
+        from .validator import validate
+
+        report = (
+            validate(problem, warm, n_uavs, check_paths=False) if max(map(max, warm)) < problem.n else None
+        )
+        if report is None or not report.valid:
+            why = (
+                report.violations[0]
+                if report
+                else f"an index beyond the {problem.n} waypoints (0 to {problem.n - 1})"
+            )
+            raise InputError("warm_start", "routes", f"not a solution of this mission: {why}")
         routes = warm
     if not routes:
         return None

@@ -101,3 +101,30 @@ def test_a_large_clustered_mission_stays_within_a_memory_limit(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.count("{ id = ") == 20000
+
+
+@pytest.mark.parametrize(
+    "warm, where",
+    [
+        ("[[99], [2, 3]]", "not a solution of this mission: an index beyond the 16 waypoints"),
+        ("[[0, 1, 15], [0, 2, 15]]", "not a solution of this mission:"),
+        ("[[1], []]", "routes are lists of waypoint indices, one per UAV"),
+        ("[[1.5]]", "routes are lists of waypoint indices, one per UAV"),
+    ],
+)
+@pytest.mark.parametrize("solver", ["bnp", "ilp-highs"])
+def test_warm_start_routes_are_data_and_are_checked(warm, where, solver):
+    r = run_cli("solve", SEED, "--solver", solver, "--uavs", "2", "--objective", "max",
+                "--model", "visibility", "--time-limit", "5", "--param", f"warm_start={warm}")  # fmt: skip
+    _one_line(r, where)
+
+
+def test_warm_start_routes_of_the_wrong_shape_are_refused_when_the_experiment_loads(tmp_path):
+    exp = tmp_path / "warm.toml"
+    exp.write_text(
+        f'name = "warm"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
+        'solvers = [{ name = "bnp", params = { warm_start = [[[1], []]] } }]\n'
+    )
+    _one_line(
+        run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress"), "group[0].solvers[0]: warm_start"
+    )

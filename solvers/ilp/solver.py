@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import InputError
 from ..interface import Budget, Solver, SolveResult, check_param, free_front
 from ..problem import Problem
-from ..starts import start_routes
+from ..starts import check_warm, start_routes
 from . import backends
 from .formulations import build, decode, encode
 
@@ -46,10 +46,7 @@ class IlpSolver(Solver):
             raise InputError(self.name, "model", f"unknown ILP model {model!r} (known: {', '.join(MODELS)})")
         check_param(self.name, "gap", gap, 0.0, 0.5)
         check_param(self.name, "threads", threads, 1, 1024, integer=True)
-        if isinstance(warm_start, str) and warm_start not in STARTS:
-            raise InputError(
-                self.name, "warm_start", f"routes or one of {', '.join(STARTS)}, got {warm_start!r}"
-            )
+        check_warm(self.name, warm_start, STARTS)
         self.kind, self.gap, self.threads, self.warm, self.lexicographic = (
             model,
             gap,
