@@ -128,3 +128,38 @@ def test_warm_start_routes_of_the_wrong_shape_are_refused_when_the_experiment_lo
     _one_line(
         run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress"), "group[0].solvers[0]: warm_start"
     )
+
+
+def test_pareto_on_a_solver_spec_is_blamed_on_that_spec(tmp_path):
+    exp = tmp_path / "p.toml"
+    exp.write_text(
+        f'name = "p"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
+        'solvers = [{ name = "dp" }, { name = "greedy", objectives = ["pareto"] }]\n'
+    )
+    _one_line(
+        run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress"), "group[0].solvers[1].objectives:"
+    )
+
+
+def test_the_same_solver_spec_twice_is_one_job_and_one_row(tmp_path):
+    from benchmark.runner.experiment import load_experiment
+
+    exp = tmp_path / "twice.toml"
+    exp.write_text(
+        f'name = "twice"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
+        'solvers = [{ name = "greedy" }, { name = "greedy" }]\n'
+    )
+    _, jobs = load_experiment(exp)
+    assert len(jobs) == 1 and len({j.key for j in jobs}) == 1
+
+
+def test_a_planner_port_in_use_is_one_line_before_anything_is_printed(tmp_path):
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = run_cli("plan", SEED, "--port", str(port), "--no-browser", "--workdir", tmp_path)
+    _one_line(r, f"--port: port: 127.0.0.1:{port} cannot be used")
+    assert r.stdout == ""  # no URL printed, no page opened on whoever holds the port

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from solvers.errors import InputError
 from solvers.problem import Problem
 
 from ..library.readers import read_instance
@@ -16,6 +17,7 @@ from .args import (
 
 
 def cmd_plan(args) -> int:
+    import socket
     import threading
     import webbrowser
 
@@ -32,13 +34,21 @@ def cmd_plan(args) -> int:
     folder = Path(args.workdir or (Path(args.file).resolve().parent if args.file else Path.cwd()))
     folder.mkdir(exist_ok=True)
     tiles = OSM_TILES if args.tiles is None else None if args.tiles == "none" else args.tiles
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn does: a listener still refuses it
+    try:  # bound before anything is said or opened: a port in use is one line, not a squatter's page
+        sock.bind(("127.0.0.1", args.port))
+    except OSError as e:
+        sock.close()
+        raise InputError("--port", "port", f"127.0.0.1:{args.port} cannot be used ({e.strerror})") from None
     planner = Planner(mission, origin, folder, tiles)
     planner.warm()
     url = f"http://127.0.0.1:{args.port}/"
     print(f"uavbench planner on {url} (writes only inside {folder}; Ctrl-C stops it)", flush=True)
     if not args.no_browser:
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
-    uvicorn.run(create_app(planner, args.port), host="127.0.0.1", port=args.port, log_level="warning")
+    config = uvicorn.Config(create_app(planner, args.port), log_level="warning")
+    uvicorn.Server(config).run(sockets=[sock])
     return 0
 
 

@@ -197,7 +197,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
             if "pareto" in (sol.objectives or group.objectives) and not exact_front(sol.name):
                 raise InputError(
                     src,
-                    f"group[{g}].objectives",
+                    f"group[{g}].solvers[{s}].objectives" if sol.objectives else f"group[{g}].objectives",
                     f"pareto needs a solver with an exact front ({', '.join(front_solvers())}), "
                     f"not {sol.name}",
                 )
@@ -252,4 +252,5 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                                     sol.bound_set if objective == "max" else None,
                                 )
                             )
-    return spec, jobs
+    unique = list({job.key: job for job in jobs}.values())  # the same job named twice is one job, one row
+    return spec, unique
