@@ -18,7 +18,7 @@ from solvers.registry import get_solver
 
 from .library.readers import read_instance
 from .library.references import INSTANCES, SEED_MAP
-from .runner.metadata import machine
+from .runner.metadata import machine, provenance
 
 GATES = INSTANCES / "dynamic" / "gates-n10-s1.toml"
 ROWS: list[dict] = []  # what `--json-out` writes: one dict per printed row, in print order
@@ -289,29 +289,15 @@ def main(args) -> int:
 
 def write_json(path: str, args, sections: list[str]) -> None:
     """The rows of this invocation with the command, machine, commit and date (`--json-out FILE`)."""
-    import datetime
     import json
-    import os
-    import subprocess
     from pathlib import Path
-
-    from . import ROOT
 
     command = ["uavbench", "perf", "--repeats", str(args.repeats)]
     command += ["--exact-limit", f"{args.exact_limit:g}", "--exact-instances", str(args.exact_instances)]
     if sections != list(SECTIONS):
         command += [x for name in sections for x in ("--only", name)]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
-                                timeout=10).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        commit = ""
     out = {
-        "command": " ".join(command),
-        "machine": machine(),
-        "commit": commit,
-        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "load": [round(x, 2) for x in os.getloadavg()],  # 1, 5, 15 min at the end: others sharing the cores
+        **provenance(command),
         "repeats": args.repeats,
         "sections": sections,
         "rows": ROWS,

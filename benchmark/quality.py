@@ -15,12 +15,9 @@ of the best known value above it.
 
 from __future__ import annotations
 
-import datetime
 import itertools
 import json
-import os
 import statistics
-import subprocess
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -35,7 +32,7 @@ from .library.generate import generated_problem
 from .library.readers import read_instance
 from .library.references import INSTANCES, SEED_MAP, load_references
 from .report.analysis import hv_ratio
-from .runner.metadata import machine
+from .runner.metadata import machine, provenance
 
 ROWS: list[dict] = []  # what `--json-out` writes: one dict per printed row, in print order
 
@@ -53,23 +50,12 @@ def _row(suite: str, **fields) -> None:
 
 def write_json(path: str, args) -> None:
     """The rows of this invocation with the command, machine, commit and date (`--json-out FILE`)."""
-    from . import ROOT
-
     command = ["uavbench", "quality", "--solver", args.solver]
     command += [x for suite in args.suite for x in ("--suite", suite)]
     command += ["--time-limit", f"{args.time_limit:g}", "-j", str(args.jobs)]
     command += [x for k, v in (args.param or []) for x in ("--param", f"{k}={json.dumps(v)}")]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT,
-                                timeout=10).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        commit = ""
     out = {
-        "command": " ".join(command),
-        "machine": machine(),
-        "commit": commit,
-        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "load": [round(x, 2) for x in os.getloadavg()],  # 1, 5, 15 min at the end: others sharing the cores
+        **provenance(command),
         "solver": args.solver,
         "params": dict(args.param or []),
         "time_limit": args.time_limit,

@@ -35,13 +35,31 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
-def metadata(experiment_file: Path) -> dict:
+def commit() -> str:
+    """The checkout's git commit ("" outside a git checkout)."""
     try:
-        commit = subprocess.run(
+        return subprocess.run(
             ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT, timeout=10
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        commit = ""
+        return ""
+
+
+def provenance(command: list[str]) -> dict:
+    """Where and when a benchmark's figures were measured (`perf` and `quality --json-out`): the command,
+    the machine, the commit, the date, and the load average at the end (others sharing the cores)."""
+    import datetime
+
+    return {
+        "command": " ".join(command),
+        "machine": machine(),
+        "commit": commit(),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "load": [round(x, 2) for x in os.getloadavg()],  # 1, 5, 15 min
+    }
+
+
+def metadata(experiment_file: Path) -> dict:
     versions = {}
     for pkg in PACKAGES:
         try:
@@ -51,7 +69,7 @@ def metadata(experiment_file: Path) -> dict:
     return {
         "machine": machine(),
         "cores": os.cpu_count(),
-        "commit": commit,
+        "commit": commit(),
         "versions": versions,
         "experiment_file": str(experiment_file),
         "experiment_text": experiment_file.read_text(),
