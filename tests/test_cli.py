@@ -215,7 +215,7 @@ def _numeric_options():
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     for command, parser in sub.choices.items():
         for action in parser._actions:
-            if action.type is not None and getattr(action.type, "__qualname__", "").startswith("_number"):
+            if action.type is not None and getattr(action.type, "__qualname__", "").startswith("number."):
                 yield command, action.option_strings[0] if action.option_strings else action.dest, action.type
             else:  # no bare int/float option: each is bounded on both sides
                 assert action.type not in (int, float), (command, action.dest)
