@@ -10,10 +10,12 @@ naming it (`InputError`).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import os
 import re
+import sys
 import types
 import typing
 from importlib.metadata import entry_points
@@ -42,10 +44,19 @@ _TARGET = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*")
 
 def registered() -> dict[str, tuple[str, str]]:
     """Every solver name -> (target "module:Class", where it was registered): the built-ins, the
-    installed entry points, then the environment's entries."""
+    installed entry points, then the environment's entries. Read anew only when the environment's entry
+    or the import path changes (scanning the installed packages takes milliseconds, and every
+    `get_solver` asks); the dict is shared: read it, do not change it."""
+    return _registered(os.environ.get(ENVIRONMENT, ""), tuple(sys.path))
+
+
+@functools.lru_cache(maxsize=8)
+def _registered(environment: str, path: tuple[str, ...]) -> dict[str, tuple[str, str]]:
+    """`registered` for one environment entry; `path` (sys.path) is only part of the cache's key, as a new
+    folder on it may hold new entry points."""
     out = {name: (target, "built-in") for name, target in SOLVERS.items()}
     plugins = [(ep.name, ep.value, f"entry point {GROUP}:{ep.name}") for ep in entry_points(group=GROUP)]
-    for item in os.environ.get(ENVIRONMENT, "").split(","):
+    for item in environment.split(","):
         if item.strip():
             name, eq, target = (part.strip() for part in item.partition("="))
             if not eq:
