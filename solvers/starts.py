@@ -10,6 +10,7 @@ from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget
 from .problem import Problem, Route
+from .validator import validate
 
 ACO_ITERATIONS = 300  # the aco-ls start: this many iterations or 10 % of the time limit
 
@@ -21,15 +22,18 @@ def check_warm(solver: str, warm, names: tuple[str, ...]) -> None:
         if warm not in names:
             raise InputError(solver, "warm_start", f"routes or one of {', '.join(names)}, got {warm!r}")
         return
-    index = lambda x: isinstance(x, int | np.integer) and not isinstance(x, bool) and x >= 0  # noqa: E731
-    if not (
-        isinstance(warm, list)
-        and warm
-        and all(isinstance(r, list) and r and all(map(index, r)) for r in warm)
-    ):
-        raise InputError(
-            solver, "warm_start", f"routes are lists of waypoint indices, one per UAV, got {warm!r}"
-        )
+    if not (isinstance(warm, list) and warm and all(map(_route, warm))):
+        why = f"routes are lists of waypoint indices, one per UAV, got {warm!r}"
+        raise InputError(solver, "warm_start", why)
+
+
+def _route(r) -> bool:
+    """A route as given: a non-empty list of waypoint indices (ints >= 0, not bools)."""
+    return (
+        isinstance(r, list)
+        and bool(r)
+        and all(isinstance(x, int | np.integer) and not isinstance(x, bool) and x >= 0 for x in r)
+    )
 
 
 def start_routes(
@@ -44,18 +48,13 @@ def start_routes(
         share = None if time_limit is None else 0.1 * time_limit
         budget = Budget(share, ACO_ITERATIONS)
         routes = AcoLsSolver().solve(problem, n_uavs, objective, budget, int(rng.integers(2**31))).routes
-    else:
-        from .validator import validate
-
-        report = (
-            validate(problem, warm, n_uavs, check_paths=False) if max(map(max, warm)) < problem.n else None
-        )
-        if report is None or not report.valid:
-            why = (
-                report.violations[0]
-                if report
-                else f"an index beyond the {problem.n} waypoints (0 to {problem.n - 1})"
-            )
+    else:  # routes given: a solution of this mission, or one line saying why not
+        if max(map(max, warm)) >= problem.n:
+            why = f"an index beyond the {problem.n} waypoints (0 to {problem.n - 1})"
+        else:
+            report = validate(problem, warm, n_uavs, check_paths=False)
+            why = None if report.valid else report.violations[0]
+        if why is not None:
             raise InputError("warm_start", "routes", f"not a solution of this mission: {why}")
         routes = warm
     if not routes:

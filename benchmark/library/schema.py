@@ -4,6 +4,8 @@ the geographic readers (GeoJSON, KML) and the planner all build through it."""
 
 from __future__ import annotations
 
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
@@ -170,9 +172,6 @@ MAX_FILE_BYTES = 256 * 2**20  # far above any mission (10^5 waypoints in TSPLIB 
 def check_file(path: Path) -> None:
     """A file to read: present, a regular file (not a folder, a FIFO or a device), readable, and of a
     size worth reading whole; else one line saying which."""
-    import os
-    import stat
-
     try:
         st = os.stat(path)
     except FileNotFoundError:
