@@ -8,6 +8,19 @@ import pytest
 from conftest import SEED, run_cli
 
 
+def _experiment(tmp_path, name: str, solvers: str):
+    """An experiment file `name` on the seed map for N_v = 2 with the given solvers line."""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(
+        f'name = "{name}"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\nsolvers = [{solvers}]\n'
+    )
+    return path
+
+
+def _bench(exp, tmp_path):
+    return run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress")
+
+
 def _one_line(r, *expected):
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
@@ -26,7 +39,7 @@ def test_a_path_that_is_no_regular_file_is_named_as_such(kind, tmp_path):
         path.symlink_to("/dev/zero")
     expected = {"folder": "a folder", "fifo": "a FIFO", "device": "a device"}[kind]
     _one_line(run_cli("check", path), f"{path}: not a regular file ({expected})")
-    _one_line(run_cli("bench", path, "--results", tmp_path / "r", "--no-progress"), "not a regular file")
+    _one_line(_bench(path, tmp_path), "not a regular file")
 
 
 @pytest.mark.parametrize("suffix", [".toml", ".tsp"])
@@ -120,36 +133,19 @@ def test_warm_start_routes_are_data_and_are_checked(warm, where, solver):
 
 
 def test_warm_start_routes_of_the_wrong_shape_are_refused_when_the_experiment_loads(tmp_path):
-    exp = tmp_path / "warm.toml"
-    exp.write_text(
-        f'name = "warm"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
-        'solvers = [{ name = "bnp", params = { warm_start = [[[1], []]] } }]\n'
-    )
-    _one_line(
-        run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress"), "group[0].solvers[0]: warm_start"
-    )
+    exp = _experiment(tmp_path, "warm", '{ name = "bnp", params = { warm_start = [[[1], []]] } }')
+    _one_line(_bench(exp, tmp_path), "group[0].solvers[0]: warm_start")
 
 
 def test_pareto_on_a_solver_spec_is_blamed_on_that_spec(tmp_path):
-    exp = tmp_path / "p.toml"
-    exp.write_text(
-        f'name = "p"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
-        'solvers = [{ name = "dp" }, { name = "greedy", objectives = ["pareto"] }]\n'
-    )
-    _one_line(
-        run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress"), "group[0].solvers[1].objectives:"
-    )
+    exp = _experiment(tmp_path, "p", '{ name = "dp" }, { name = "greedy", objectives = ["pareto"] }')
+    _one_line(_bench(exp, tmp_path), "group[0].solvers[1].objectives:")
 
 
 def test_the_same_solver_spec_twice_is_one_job_and_one_row(tmp_path):
     from benchmark.runner.experiment import load_experiment
 
-    exp = tmp_path / "twice.toml"
-    exp.write_text(
-        f'name = "twice"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
-        'solvers = [{ name = "greedy" }, { name = "greedy" }]\n'
-    )
-    _, jobs = load_experiment(exp)
+    _, jobs = load_experiment(_experiment(tmp_path, "twice", '{ name = "greedy" }, { name = "greedy" }'))
     assert len(jobs) == 1 and len({j.key for j in jobs}) == 1
 
 
