@@ -107,6 +107,7 @@ def output_file(*suffixes: str):
     return parse
 
 
+RESULTS = dict(metavar="DIR", help="results folder (default: ./results, or $UAVBENCH_RESULTS)")  # --results
 MAX_MAP_SIDE = 1e5  # m: a generated map is at most 100 km a side (its 1-m grid is then refused by memory)
 
 

@@ -8,6 +8,7 @@ import json
 from solvers.errors import InputError
 
 from .args import (
+    RESULTS,
     output_file,
     positive,
     scheduler,
@@ -78,21 +79,17 @@ def add(sub) -> None:
         help="an existing Dask scheduler (with --executor dask)",
     )
     c.add_argument("--force", action="store_true", help="rerun jobs already stored")
-    c.add_argument(
-        "--results", metavar="DIR", help="results folder (default: ./results, or $UAVBENCH_RESULTS)"
-    )
+    c.add_argument("--results", **RESULTS)
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(run=cmd_bench)
     c = sub.add_parser("report", help="write the HTML report of an experiment from the results store")
     c.add_argument("experiment", nargs="?", default="default")
-    c.add_argument(
-        "--results", metavar="DIR", help="results folder (default: ./results, or $UAVBENCH_RESULTS)"
-    )
+    c.add_argument("--results", **RESULTS)
     c.add_argument("--out", metavar="DIR", help="output folder (default: ./reports/EXPERIMENT)")
     c.set_defaults(run=cmd_report)
     c = sub.add_parser("export", help="write an experiment's results as CSV or Parquet")
     c.add_argument("--experiment", default="default")
     c.add_argument("--format", choices=("csv", "parquet"), default="csv")
     c.add_argument("--out", type=output_file(".csv", ".parquet"), metavar="FILE")
-    c.add_argument("--results", metavar="DIR")
+    c.add_argument("--results", **RESULTS)
     c.set_defaults(run=cmd_export)

@@ -16,6 +16,7 @@ from solvers.validator import validate
 from ..library.readers import read_instance
 from ..runner.experiment import MAX_ITERATIONS, MAX_SECONDS
 from .args import (
+    RESULTS,
     folder,
     library_output_to_stderr,
     nonnegative,
@@ -210,7 +211,7 @@ def add(sub) -> None:
     c = sub.add_parser("export-plan", help="write the flight plans of a stored result (see solve --export)")
     c.add_argument("export", metavar="DIR", type=folder, help="folder for the plans (made if missing)")
     c.add_argument("--experiment", default="default")
-    c.add_argument("--results", metavar="DIR")
+    c.add_argument("--results", **RESULTS)
     c.add_argument("--key", help="the result's key (uavbench export lists them)")
     c.add_argument("--instance", help="instance name")
     c.add_argument("--solver")
