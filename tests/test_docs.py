@@ -197,7 +197,7 @@ def test_readme_is_a_short_front_door():
     assert any("make test" in line for line in lines)
 
 
-# pytest's own API, which names its run a "session": not the project's history
+# pytest's own hook and fixture-scope names (its API): not the project's history
 PYTEST_API = re.compile(r"pytest_session\w*|scope=[\"']session[\"']|\bsession\.config|\(session\)")
 SEARCHED = ("*.md", "docs/**/*.md", "docs/**/*.py", "mkdocs.yml", "Makefile", "pyproject.toml",
             "solvers/**/*.py", "benchmark/**/*.py", "benchmark/**/*.html", "benchmark/**/*.toml",
