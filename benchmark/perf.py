@@ -116,6 +116,38 @@ def aco_figures(repeats: int) -> None:
                 + ("   (1 run)" if runs == 1 else "")
             )
     print("  targets: seed map <= 15 ms a run (paper: ~100 s in MATLAB); 200 waypoints, 10 UAVs <= 2 s\n")
+    kernel_ratio(seed_map)
+
+
+def kernel_ratio(problem: Problem, seeds: int = 7) -> None:
+    """`aco` against the plain MOACS kernel (`benchmark.plain_moacs`) on the same matrix from the same
+    P(0), the paper's parameters, 1000 iterations, N_v = 2, 4, 8, `seeds` seeds each, the two runs of a
+    seed side by side: the medians and their ratio."""
+    from solvers.aco.solver import PAPER
+    from solvers.greedy import greedy_routes
+
+    from .plain_moacs import plain_moacs
+
+    aco, p, budget = get_solver("aco"), PAPER, Budget(iterations=1000)
+    c, tasks = np.ascontiguousarray(problem.matrix, dtype=float), np.asarray(problem.tasks, dtype=np.int64)
+
+    def plain(m: int, seed: int):
+        f1, f2 = problem.objectives(greedy_routes(problem, m, np.random.default_rng(seed)))  # P(0), as aco
+        args = (p["n_groups"], 1000, p["q0"], p["q1"], p["alpha1"], p["alpha2"], p["beta"], p["p0"], p["rho"])
+        return plain_moacs(c, problem.start, problem.end, tasks, m, *args, f1, f2, seed)
+
+    plain(2, 0)  # compile / load the cache
+    aco.solve(problem, 2, "max", Budget(iterations=2))
+    ours, theirs = [], []
+    for m in (2, 4, 8):
+        for seed in range(seeds):
+            ours.append(_median_time(lambda m=m, s=seed: aco.solve(problem, m, "max", budget, s), 1)[0])
+            theirs.append(_median_time(lambda m=m, s=seed: plain(m, s), 1)[0])
+    t_aco, t_plain = statistics.median(ours), statistics.median(theirs)
+    _row("kernel", aco_ms=t_aco * 1e3, plain_ms=t_plain * 1e3, ratio=t_aco / t_plain, runs=len(ours))
+    print(f"aco against a plain MOACS kernel: seed map, 1000 iterations, N_v = 2, 4, 8, {seeds} seeds each")
+    print(f"  aco {t_aco * 1e3:6.1f} ms   plain kernel {t_plain * 1e3:6.1f} ms   ratio {t_aco / t_plain:.2f}")
+    print("  target: ratio <= 0.75\n")
 
 
 FRONTIERS = (  # (solver, its parameters, objective, sizes tried in order)

@@ -7,6 +7,7 @@ from tiny import enumerated, tiny_problem
 
 from benchmark.library.readers import read_instance
 from solvers.aco import colony, construction, kernels, local_search, solver
+from solvers.aco import hooks as solver_hooks
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -90,24 +91,23 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5, cand=None):
         tau1[bias] = 100.0
     eta_b = (1.0 / np.maximum(c, 1e-9)) ** 2
     tasks = np.array(p.tasks, dtype=np.int64)
-    rt = np.zeros((m, len(tasks)), dtype=np.int64)
-    cnt = np.zeros(m, dtype=np.int64)
-    length = np.zeros(m)
-    ph = (eta_b, eta_b * tau1 * tau2, tau1, tau2)
+    rt = np.zeros((1, m, len(tasks)), dtype=np.int64)  # one group
+    cnt = np.zeros((1, m), dtype=np.int64)
+    length = np.zeros((1, m))
     prm = (q0, q1, 1.0, 1.0, p0, rho, 1.0, 1.0, np.inf)
-    work = (
-        np.empty(len(tasks), np.int64),
-        np.empty(len(tasks)),
+    free, values, arr = np.empty(len(tasks), np.int64), np.empty(len(tasks)), np.empty(len(tasks))
+    pos, can, near, where = (
         np.empty(m, np.int64),
         np.empty(m, np.bool_),
-        np.empty(len(tasks)),
         np.empty(1, np.int64),
         np.empty(p.n, np.int64),
     )
     cand = np.zeros((p.n, 0), dtype=np.int64) if cand is None else cand
     construction._construct.py_func(
-        c, tasks, 0, 0, m, ph, prm, rt, cnt, length, work, cand, kernels._seed_state(0), None, None, 1.0, 2.0
-    )
+        c, tasks, 0, 0, m, eta_b, eta_b * tau1 * tau2, tau1, tau2, prm, rt, cnt, length, np.ones(1, np.bool_),
+        free, values, pos, can, arr, near, where, cand, kernels._seed_state(0), None, None, 1.0, 2.0
+    )  # fmt: skip
+    rt, cnt, length = rt[0], cnt[0], length[0]
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1
 
 
@@ -191,7 +191,10 @@ def test_eq14_15_global_update_deposits_on_archive_links(depot_links):
     eta_b = np.ones((n, n))
     w = eta_b * tau1 * tau2
     colony._global_update.py_func(
-        (eta_b, w, tau1, tau2),
+        eta_b,
+        w,
+        tau1,
+        tau2,
         1.0,
         1.0,
         np.zeros((n, n)),
@@ -395,3 +398,42 @@ def test_the_colony_finds_solutions_at_a_limit_equal_to_the_min_max_optimum():
         for seed in range(10):
             r = get_solver(name).solve(p, 3, "sum", Budget(iterations=20), seed)
             assert r.status == "feasible" and validate(p, r.routes, 3).valid, (name, seed)
+
+
+@pytest.mark.parametrize("name", ["aco", "aco-ls"])
+def test_the_clock_and_a_listener_decide_nothing_but_when_the_loop_stops(seed_problem, name):
+    """The clock is read in compiled code every iteration, progress reported at its period: with a time
+    limit far away and a listener attached, the archive and every value of the history but its times
+    equal those of the iteration budget alone; the times are per iteration, rising, within the run."""
+    solver = get_solver(name)
+    a = solver.solve(seed_problem, 4, "max", Budget(iterations=300), seed=5)
+    heard = []
+    solver_hooks.progress = lambda *sample: heard.append(sample)
+    try:
+        b = solver.solve(seed_problem, 4, "max", Budget(iterations=300, time_limit=3600.0), seed=5)
+    finally:
+        solver_hooks.progress = None
+    assert a.archive == b.archive and [h[1:] for h in a.history] == [h[1:] for h in b.history]
+    assert len(b.history) == b.info["iterations"] == 300
+    t = [h[0] for h in b.history]
+    assert 0 < t[0] and t == sorted(t) and t[-1] <= b.wall_time
+    assert all(1 <= it <= 300 and (f1, f2) == b.history[it - 1][1:] for it, f1, f2 in heard)
+
+
+def test_the_plain_kernel_of_make_perf_returns_valid_nondominated_routes(seed_problem):
+    """`make perf`'s yardstick (benchmark.plain_moacs) solves the problem it is timed on: every archived
+    solution is valid, visits every task once, its (f1, f2) are the validator's, none dominates another."""
+    from benchmark.plain_moacs import plain_moacs
+    from solvers.greedy import greedy_routes
+
+    p, m, prm = seed_problem, 4, solver.PAPER
+    f1_0, f2_0 = p.objectives(greedy_routes(p, m, np.random.default_rng(0)))
+    args = [prm[k] for k in ("n_groups", "q0", "q1", "alpha1", "alpha2", "beta", "p0", "rho")]
+    tasks = np.asarray(p.tasks, dtype=np.int64)
+    f, rt = plain_moacs(p.matrix, p.start, p.end, tasks, m, args[0], 200, *args[1:], f1_0, f2_0, 3)
+    assert len(f) >= 1 and _nondominated(f.tolist())
+    for k in range(len(f)):
+        routes = [[p.start, *[int(x) for x in rt[k, a] if x >= 0], p.end] for a in range(m)]
+        rep = validate(p, routes, m)
+        assert rep.valid and sorted(x for r in routes for x in r[1:-1]) == sorted(p.tasks)
+        assert (rep.f1, rep.f2) == pytest.approx(tuple(f[k]), rel=1e-12)

@@ -1,5 +1,9 @@
 """The iteration loop of the colony, all in compiled code (Steps 1-3): constructions, the local search of
-`aco-ls`, the archive, and the global update (eqs. 14-15)."""
+`aco-ls`, the archive, and the global update (eqs. 14-15).
+
+Arrays go to the kernels one by one and are indexed in place: a tuple of arrays unpacked, a slice, or an
+array variable reassigned in a loop costs two atomic reference-count operations each time, and in the
+construction loop those took more than half of the colony's time."""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from numba import njit
 from .construction import _construct
 from .hooks import _clock, _descend, _report
 from .kernels import _fly, _fly_one, _random, _seed_state, _weight
-from .local_search import _archive_insert, _kick, _local_search, _node, _route_len
+from .local_search import _archive_insert, _dominated, _kick, _local_search, _route_len
 
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
 PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
@@ -17,17 +21,18 @@ PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (
 
 @njit(cache=True)
 def _global_update(
-    ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
-):
+    eta_b, w, tau1, tau2, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt,
+    size, rs
+):  # fmt: skip
     """Eqs. 14-15 on the links of the archive's solutions (the largest deposit of a link, once)."""
-    eta_b, w, tau1, tau2 = ph
     for phase in range(3):  # 0: collect deposits, 1: apply, 2: reset
         for k in range(size):
             g1, g2 = 1.0 / arch_f[k, 0], 1.0 / (m * arch_f[k, 1])
             for a in range(m):
                 n = arch_cnt[k, a]
                 for p in range(-1, n):
-                    i, j = _node(arch_rt[k], a, n, p, s, t), _node(arch_rt[k], a, n, p + 1, s, t)
+                    i = s if p < 0 else arch_rt[k, a, p]
+                    j = t if p + 1 >= n else arch_rt[k, a, p + 1]
                     if not depot_links and (p == -1 or p == n - 1):
                         continue
                     if phase == 0:
@@ -96,17 +101,10 @@ def _colony(
     for i in range(n):
         for j in range(n):
             w[i, j] = _weight(eta_b, tau1, tau2, i, j, a1, a2)
-    ph = (eta_b, w, tau1, tau2)
     prm = (q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit)
-    work = (
-        np.empty(max(nt, 1), dtype=np.int64),
-        np.empty(max(nt, 1)),
-        np.empty(m, dtype=np.int64),
-        np.empty(m, dtype=np.bool_),
-        np.empty(max(nt, 1)),
-        np.empty(max(cand.shape[1], 1), dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-    )
+    free, values, arr = np.empty(max(nt, 1), dtype=np.int64), np.empty(max(nt, 1)), np.empty(max(nt, 1))
+    pos, can = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.bool_)
+    near, where = np.empty(max(cand.shape[1], 1), dtype=np.int64), np.empty(n, dtype=np.int64)
     d1, d2 = np.zeros((n, n)), np.zeros((n, n))
     arch_f = np.empty((archive_size, 2))
     arch_rt = np.zeros((archive_size, m, max(nt, 1)), dtype=np.int64)
@@ -127,26 +125,9 @@ def _colony(
     t0 = _clock()
     done, reported, descended = 0, 0.0, np.inf
     for it in range(iterations):
+        _construct(c, tasks, s, t, m, eta_b, w, tau1, tau2, prm, g_rt, g_cnt, g_len, ok, free, values, pos,
+                   can, arr, near, where, cand, rs, legs, scratch, speed, beta)  # fmt: skip
         for g in range(n_groups):
-            ok[g] = _construct(
-                c,
-                tasks,
-                s,
-                t,
-                m,
-                ph,
-                prm,
-                g_rt[g],
-                g_cnt[g],
-                g_len[g],
-                work,
-                cand,
-                rs,
-                legs,
-                scratch,
-                speed,
-                beta,
-            )
             if not ok[g]:  # repair: min-max descent (moves out of the longest route) on the completed one
                 if timed:  # the descent works on free-world lengths
                     for a in range(m):
@@ -179,9 +160,11 @@ def _colony(
             if ok[g] and timed:
                 ok[g] = g_len[g].max() <= keep
             if ok[g]:
-                size = _archive_insert(
-                    g_len[g].sum(), g_len[g].max(), g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size
-                )
+                f1, f2 = 0.0, 0.0
+                for a in range(m):
+                    f1, f2 = f1 + g_len[g, a], max(f2, g_len[g, a])
+                if not _dominated(f1, f2, arch_f, size):  # mostly: slices of g's arrays only for a newcomer
+                    size = _archive_insert(f1, f2, g_rt[g], g_cnt[g], arch_f, arch_rt, arch_cnt, size)
         # archive members, in turn, every `period` iterations (a descent costs ~ n^2: rarer on large maps)
         for r in range(min(size, ARCHIVE_LS) if ls_mode > 0 and it % period == 0 else 0):
             k = (it // period * ARCHIVE_LS + r) % size
@@ -235,7 +218,25 @@ def _colony(
                         x_len.sum(), x_len.max(), x_rt, x_cnt, arch_f, arch_rt, arch_cnt, size
                     )
         _global_update(
-            ph, a1, a2, d1, d2, s, t, m, rho, deposit_p, depot_links, arch_f, arch_rt, arch_cnt, size, rs
+            eta_b,
+            w,
+            tau1,
+            tau2,
+            a1,
+            a2,
+            d1,
+            d2,
+            s,
+            t,
+            m,
+            rho,
+            deposit_p,
+            depot_links,
+            arch_f,
+            arch_rt,
+            arch_cnt,
+            size,
+            rs,
         )
         elapsed = _clock() - t0
         if it == len(hist):

@@ -180,15 +180,23 @@ def _local_search(c, s, t, m, rt, cnt, length, max_mode, cap, f1cap, tmp_rt, tmp
         length[a] = _route_len(c, s, t, rt, a, cnt[a])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
+def _dominated(f1, f2, arch_f, size):
+    """(f1, f2) is weakly dominated by a member of the archive, within ARCHIVE_TOL."""
+    g1, g2 = f1 * (1 + ARCHIVE_TOL), f2 * (1 + ARCHIVE_TOL)
+    for k in range(size):
+        if arch_f[k, 0] <= g1 and arch_f[k, 1] <= g2:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _archive_insert(f1, f2, rt, cnt, arch_f, arch_rt, arch_cnt, size):
     """Add (f1, f2) to the non-dominated archive, comparing within the relative ARCHIVE_TOL (two sums of
     the same legs in another order differ by ~1e-15: equal there); equal vectors are duplicates. Returns
     the new size."""
-    g1, g2 = f1 * (1 + ARCHIVE_TOL), f2 * (1 + ARCHIVE_TOL)
-    for k in range(size):
-        if arch_f[k, 0] <= g1 and arch_f[k, 1] <= g2:
-            return size
+    if _dominated(f1, f2, arch_f, size):
+        return size
     keep = 0
     for k in range(size):
         if not (f1 <= arch_f[k, 0] * (1 + ARCHIVE_TOL) and f2 <= arch_f[k, 1] * (1 + ARCHIVE_TOL)):
