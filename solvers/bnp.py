@@ -80,7 +80,7 @@ class BnpSolver(Solver):
             seeds = found.archive
         else:
             seeds = [start_routes(problem, n_uavs, "max", self.warm, limit, np.random.default_rng(seed))]
-        cap = problem.max_route_length
+        cap = problem.route_cap
         seeds = [r for r in seeds if r and (cap is None or problem.objectives(r)[1] <= cap)]
         if not seeds and cap is None:
             seeds = [greedy_routes(problem, n_uavs, np.random.default_rng(seed))]

@@ -187,7 +187,7 @@ def _timed_tables(problem: Problem, tasks: np.ndarray):
     the battery) and a function giving that route (module docstring)."""
     legs, fleet, v = problem.timed, problem.instance.fleet, problem.speed
     power_v, power_0 = fleet.airframe.power(v), fleet.airframe.power(0.0)
-    battery = np.inf if fleet.battery is None else fleet.battery * 3600 * (1 + 1e-9)
+    battery = np.inf if fleet.battery is None else problem.energy_cap  # the limit rule of `solvers.problem`
     keep_all = fleet.battery is not None
     n, start, end = len(tasks), problem.start, problem.end
     size = 1 << n
@@ -299,11 +299,10 @@ class DpSolver(Solver):
         return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s, legs, scratch).tolist()
 
     def _cap(self, problem: Problem) -> float:
-        if problem.dynamic:  # parts are arrival times; the battery is kept inside the tables
-            limit = problem.instance.fleet.max_flight_time
-        else:
-            limit = problem.max_route_length
-        return np.inf if limit is None else limit * (1 + 1e-9)
+        """The longest part that keeps the limits (`solvers.problem`'s rule, the validator's reading)."""
+        # dynamic: parts are arrival times; the battery is kept inside the tables
+        limit = problem.time_cap if problem.dynamic else problem.route_cap
+        return np.inf if limit is None else limit
 
     def _routes(self, route_of, n_tasks, choice, n_uavs) -> list[list[int]]:
         routes, s = [], (1 << n_tasks) - 1

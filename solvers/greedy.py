@@ -18,7 +18,7 @@ def _nearest_task_routes(problem: Problem, n_uavs: int, pick_uav) -> list[list[i
     reach the end depot within the flight-time limit; when none is, the limit is given up for the rest
     (the routes then break it and the solver says infeasible)."""
     c, end = problem.matrix, problem.end
-    limit = problem.max_route_length if problem.max_route_length is not None else np.inf
+    limit = problem.route_cap if problem.route_cap is not None else np.inf
     routes = [[problem.start] for _ in range(n_uavs)]
     length = np.zeros(n_uavs)  # free-world distance flown so far
     clock = np.zeros(n_uavs)  # dynamic mission: the time at the last waypoint

@@ -202,13 +202,13 @@ def _free_solution(problem: Problem, n_uavs: int, objective: str) -> SolveResult
 
 def _beyond_the_limit(problem: Problem) -> str | None:
     """Why no solution can exist, when one waypoint's round trip start -> k -> end alone breaks the
-    flight-time limit; None otherwise."""
+    flight-time limit (`Problem.route_cap`); None otherwise."""
     limit, c = problem.max_route_length, problem.matrix
     if limit is None:
         return None
     for k in problem.tasks:
         trip = c[problem.start, k] + c[k, problem.end]
-        if trip > limit * (1 + 1e-6):
+        if trip > problem.route_cap:
             return (f"waypoint {problem.ids[k]}: its round trip alone ({trip:.6g} m) exceeds the flight-time "
                     f"limit ({limit:.6g} m)")  # fmt: skip
     return None

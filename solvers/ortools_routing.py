@@ -149,7 +149,7 @@ class OrToolsSolver(Solver):
             routing.SetArcCostEvaluatorOfAllVehicles(weighted)
         for v in range(n_uavs):  # an idle UAV still flies start -> end (OR-Tools counts empty routes as free)
             routing.SetVehicleUsedWhenEmpty(True, v)
-        limit = problem.max_route_length
+        limit = problem.route_cap
         if span or limit is not None:
             capacity = int(limit * scale) if limit is not None else int(arc.sum()) + 1
             routing.AddDimension(transit, 0, capacity, True, "distance")

@@ -2,11 +2,24 @@
 
 Routes are lists of waypoint *indices* (0-based, file order); every route runs from the start depot to
 the end depot, and an idle UAV's route is [start, end]. `Problem.ids` maps indices back to file ids.
+
+Flight limits, one reading for every solver, the validator and the bound's producer: a route keeps a
+limit L (max_flight_time x speed as a distance, the battery's range, or on a dynamic mission the flight
+time and the energy themselves) iff its value is <= L (1 + LIMIT_TOL), LIMIT_TOL = 1e-6 relative
+(`route_cap`, `time_cap`, `energy_cap`; `within`). Why a tolerance and not the exact limit: distances are
+floats computed by different means (A* paths, sums in different orders, a MIP's feasibility tolerance,
+OR-Tools' and PyVRP's integer scalings), so an exact limit would make a route's validity depend on
+rounding; 1e-6 (1 mm per km) is far above that rounding and far below any physical meaning. Every solver
+searches, and every exact one proves its optimum or infeasibility over, the same set the validator
+accepts, and the certificate checker (`solvers.bounds.checker`) prices every route within the same cap,
+which it re-states in exact rationals. The cap is computed once, exactly (`LIMIT_TOL_EXACT`), and
+rounded to the nearest float.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
@@ -15,6 +28,24 @@ from .costs import CostModel, load_costs
 from .instance import Instance
 
 Route = list[int]
+
+LIMIT_TOL_EXACT = Fraction(1, 10**6)  # a route keeps a limit L iff its value <= L (1 + LIMIT_TOL)
+LIMIT_TOL = float(LIMIT_TOL_EXACT)
+
+
+def exact_cap(limit: float) -> Fraction:
+    """L (1 + LIMIT_TOL) exactly: the largest value that keeps the limit `limit`."""
+    return Fraction(limit) * (1 + LIMIT_TOL_EXACT)
+
+
+def cap(limit: float | None) -> float | None:
+    """L (1 + LIMIT_TOL) as the nearest float (None: no limit); a value keeps the limit iff <= it."""
+    return None if limit is None else float(exact_cap(limit))
+
+
+def within(value: float, limit: float | None) -> bool:
+    """Does `value` keep the limit `limit` (None: no limit)? The module docstring's rule."""
+    return limit is None or value <= cap(limit)
 
 
 @dataclass
@@ -95,6 +126,37 @@ class Problem:
             limits.append(f.airframe.range(f.battery, self.speed))
         return min(limits) if limits else None
 
+    @property
+    def limit_names(self) -> str:
+        """The limits that make `max_route_length`, for messages: "max_flight_time 5 s or the battery
+        (20 Wh)"."""
+        f = self.instance.fleet
+        names = [f"max_flight_time {f.max_flight_time:g} s"] if f.max_flight_time is not None else []
+        return " or ".join(names + ([f"the battery ({f.battery:g} Wh)"] if f.battery is not None else []))
+
+    @property
+    def route_cap(self) -> float | None:
+        """The longest route (m) that keeps the flight-time and battery limits: max_route_length (1 +
+        LIMIT_TOL), the module docstring's rule; None without a limit."""
+        return cap(self.max_route_length)
+
+    @property
+    def route_cap_exact(self) -> Fraction | None:
+        """`route_cap` as an exact fraction (the bound's producer prices every route within it)."""
+        limit = self.max_route_length
+        return None if limit is None else exact_cap(limit)
+
+    @property
+    def time_cap(self) -> float | None:
+        """The latest arrival (s) that keeps max_flight_time: max_flight_time (1 + LIMIT_TOL), or None."""
+        return cap(self.instance.fleet.max_flight_time)
+
+    @property
+    def energy_cap(self) -> float | None:
+        """The most energy (J) that keeps the battery: battery 3600 (1 + LIMIT_TOL), or None."""
+        battery = self.instance.fleet.battery
+        return None if battery is None else cap(battery * 3600)
+
     def fly(self, route: Route) -> Flight:
         """The route flown from t = 0, leaving each waypoint on arrival (optimal under FIFO legs)."""
         v, power = self.speed, self.instance.fleet.airframe.power
@@ -127,12 +189,20 @@ class Problem:
         return self.fly(route).arrival if self.dynamic else self.route_length(route)
 
     def violation(self, route: Route, flight: Flight | None = None) -> str | None:
-        """Why the route breaks the flight-time limit or the battery, or None (relative tolerance 1e-6)."""
+        """Why the route breaks the flight-time limit or the battery, or None (the module docstring's rule:
+        on a static mission its length against `route_cap`, on a dynamic one its flight time and energy
+        against `time_cap` and `energy_cap`)."""
         f = self.instance.fleet
+        if not self.dynamic:
+            length, limit = self.route_length(route), self.route_cap
+            if limit is not None and length > limit:
+                return (f"flight time {length / self.speed:.6g} s ({length:.6g} m) exceeds "
+                        f"{self.limit_names}: at most {self.max_route_length:.6g} m")  # fmt: skip
+            return None
         flight = flight or self.fly(route)
-        if f.max_flight_time is not None and flight.arrival > f.max_flight_time * (1 + 1e-6):
+        if self.time_cap is not None and flight.arrival > self.time_cap:
             return f"flight time {flight.arrival:.6g} s exceeds max_flight_time {f.max_flight_time:g} s"
-        if f.battery is not None and flight.energy > f.battery * 3600 * (1 + 1e-6):
+        if self.energy_cap is not None and flight.energy > self.energy_cap:
             return f"energy {flight.energy / 3600:.6g} Wh exceeds the battery ({f.battery:g} Wh)"
         return None
 

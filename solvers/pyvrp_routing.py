@@ -96,7 +96,7 @@ class PyVrpSolver(Solver):
     ) -> SolveResult:
         t0 = time.perf_counter()
         seconds = budget.time_limit or self.default_time_limit
-        limit = problem.max_route_length if problem.max_route_length is not None else np.inf
+        limit = problem.route_cap if problem.route_cap is not None else np.inf
         seed = int(rng.integers(2**31 - 1))
         share = seconds if objective == "sum" else seconds / (self.probes + 1)
         best = self._run(problem, n_uavs, limit, share, seed)

@@ -60,7 +60,7 @@ def start_routes(
     if not routes:
         return None
     lengths = [problem.route_length(r) for r in routes]
-    limit = problem.max_route_length
+    limit = problem.route_cap
     if limit is not None and max(lengths) > limit:
         return None
     if problem.balance and sum(lengths) < n_uavs / 2 * max(lengths):

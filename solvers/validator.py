@@ -4,7 +4,9 @@ Trusts nothing a solver says. Checks: N_v routes; each from the start to the end
 every other waypoint visited exactly once (eqs. 4, 5, 8); every leg finite and its path clear of the
 obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost; f1 (eq. 2),
 f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the flight-time limit; and the
-solver's claimed f1, f2 against the recomputed ones.
+solver's claimed f1, f2 against the recomputed ones. A route keeps a flight limit iff its length (its
+flight time, its energy) is <= limit (1 + LIMIT_TOL): the one reading of `solvers.problem`, which every
+solver and the certificate checker share.
 
 On a dynamic mission it flies every UAV instead: each leg's timed path (`Problem.timed.path`, leaving on
 arrival) must join its waypoints, take distance / speed on every move (a hover: no distance), keep clear
@@ -100,17 +102,13 @@ def validate(
         _check_paths(problem, sorted(legs), rep)
     if problem.balance and rep.f1 < n_uavs / 2 * rep.f2 * (1 - REL_TOL):  # eq. 9
         rep.violations.append(f"eq. 9: f1 = {rep.f1:.6g} < lambda f2 = {n_uavs / 2 * rep.f2:.6g}")
-    limit = problem.max_route_length
-    if limit is not None:
-        fleet = problem.instance.fleet
-        limits = (
-            [f"max_flight_time {fleet.max_flight_time:g} s"] if fleet.max_flight_time is not None else []
-        ) + ([f"the battery ({fleet.battery:g} Wh)"] if fleet.battery is not None else [])
+    cap = problem.route_cap  # the limit rule of `solvers.problem`: length <= limit (1 + LIMIT_TOL)
+    if cap is not None:
         for u, length in enumerate(rep.route_lengths, 1):
-            if length > limit * (1 + REL_TOL):
+            if length > cap:
                 rep.violations.append(
                     f"UAV {u}: flight time {length / problem.speed:.6g} s ({length:.6g} m) exceeds "
-                    f"{' or '.join(limits)}: at most {limit:.6g} m"
+                    f"{problem.limit_names}: at most {problem.max_route_length:.6g} m"
                 )
     _claims(rep, claimed_f1, claimed_f2)
     return rep
@@ -160,11 +158,11 @@ def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> Non
         rep.route_lengths.append(dist)
         rep.hovers.append(hover)
         rep.energies.append(fleet.airframe.energy(dist, hover, v))
-        if fleet.max_flight_time is not None and t > fleet.max_flight_time * (1 + REL_TOL):
+        if problem.time_cap is not None and t > problem.time_cap:
             rep.violations.append(
                 f"UAV {u}: flight time {t:.6g} s exceeds max_flight_time {fleet.max_flight_time:g} s"
             )
-        if fleet.battery is not None and rep.energies[-1] > fleet.battery * 3600 * (1 + REL_TOL):
+        if problem.energy_cap is not None and rep.energies[-1] > problem.energy_cap:
             rep.violations.append(f"UAV {u}: energy {rep.energies[-1] / 3600:.6g} Wh exceeds the battery "
                                   f"({fleet.battery:g} Wh)")  # fmt: skip
     rep.f1, rep.f2 = float(sum(rep.arrivals)), float(max(rep.arrivals))

@@ -15,8 +15,8 @@ class TooMany(Exception):
 
 def floored(problem, unit: int, delta: Fraction, bound: Fraction):
     """(cost, res) as functions of waypoint indices, and the resource limit R."""
-    cap = problem.max_route_length
-    limit = bound if cap is None else min(bound, Fraction(cap))
+    cap = problem.route_cap_exact  # the validator's longest route: limit (1 + LIMIT_TOL)
+    limit = bound if cap is None else min(bound, cap)
     c = problem.matrix.tolist()
 
     @cache
@@ -54,8 +54,8 @@ def least_reduced_cost(
     route is left). Raises TooMany past `max_routes` walks."""
     cost, res, R = floored(problem, unit, Fraction(delta), Fraction(bound))
     if by_length:
-        cap = problem.max_route_length
-        limit = Fraction(bound) if cap is None else min(Fraction(bound), Fraction(cap))
+        cap = problem.route_cap_exact
+        limit = Fraction(bound) if cap is None else min(Fraction(bound), cap)
         res, R = cost, math.floor(limit * unit)
     tasks, s, e = problem.tasks, problem.start, problem.end
     m = len(tasks)

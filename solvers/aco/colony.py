@@ -152,7 +152,7 @@ def _colony(
                     for a in range(m):
                         g_len[g, a] = _route_len(c, s, t, g_rt[g], a, g_cnt[g, a])
                 _local_search(c, s, t, m, g_rt[g], g_cnt[g], g_len[g], True, np.inf, np.inf, *tmp)
-                ok[g] = g_len[g].max() <= limit + 1e-9
+                ok[g] = g_len[g].max() <= limit
         if ls_mode > 0:  # the iteration's best construction, towards the active objective
             best, best_v = -1, np.inf
             for g in range(n_groups):
@@ -211,7 +211,7 @@ def _colony(
                 _local_search(
                     c, s, t, m, x_rt, x_cnt, x_len, max_mode, limit if max_mode else cap, f1cap, *tmp
                 )
-                fits = x_len.max() <= limit + 1e-9
+                fits = x_len.max() <= limit
                 if fits and timed:
                     _fly_one(s, t, x_rt, x_cnt, x_len, legs, scratch, t_cap, speed, energy)
                     fits = x_len.max() <= keep

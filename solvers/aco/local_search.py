@@ -59,7 +59,7 @@ def _better(old_a, old_b, new_a, new_b, max_mode, cap, room):
     exceeds `cap` (the flight-time limit, or an f2 bound: f1 descent under an epsilon on f2).
     Max mode: the longer of the two routes shortens (or stays, with a lower sum), and f1 grows by at
     most `room` (f2 descent under an epsilon on f1)."""
-    if new_a > cap + 1e-9 or new_b > cap + 1e-9:
+    if new_a > cap or new_b > cap:
         return False
     if max_mode:
         if new_a + new_b - old_a - old_b > room:
@@ -86,7 +86,7 @@ def _empty_route(c, s, t, m, rt, cnt, length, cap, a, tmp_rt, tmp_cnt, tmp_len):
                 continue
             for j in range(tmp_cnt[b] + 1):
                 add = _insert_cost(c, tmp_rt, b, tmp_cnt[b], j, x, s, t)
-                if add < best and tmp_len[b] + add <= cap + 1e-9:
+                if add < best and tmp_len[b] + add <= cap:
                     best, bb, bj = add, b, j
         if bb < 0:
             return False

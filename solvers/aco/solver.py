@@ -198,11 +198,11 @@ class AcoSolver(Solver):
         init_cnt = np.array([len(r) - 2 for r in init], dtype=np.int64)
         for a, r in enumerate(init):
             init_rt[a, : len(r) - 2] = r[1:-1]
-        limit = problem.max_route_length
-        t_max = fleet.max_flight_time
+        limit = problem.route_cap  # the limit rule of `solvers.problem`, the validator's reading
+        t_max = problem.time_cap
         if dynamic:  # an ant's clock x speed bounds its flight time, not its energy (the scorer's)
             limit = None if t_max is None else t_max * problem.speed
-        t_cap = np.inf if t_max is None else t_max * (1 + 1e-6)  # `Problem.violation`'s tolerance
+        t_cap = np.inf if t_max is None else t_max
         deadline = None
         time_limit = float(budget.time_limit or 0.0)
         if problem.dynamic and self.local_search and time_limit:  # a tenth for the descent in time

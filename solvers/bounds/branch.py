@@ -30,7 +30,7 @@ import numpy as np
 
 from ..highs import new_highs
 from ..problem import Problem, Route
-from .certificate import TreeCertificate, matrix_hash
+from .certificate import TreeCertificate, matrix_hash, route_limit
 from .master import NG_SIZE, _Master, _Pool, _unit, certificate_of, column_generation, integer_data
 from .pricing import hood_array, ng_neighbourhoods
 
@@ -76,7 +76,7 @@ def prove(
     flight-time limit, which then must exist)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
-    pool, unit, cap = _Pool(problem), _unit(problem), problem.max_route_length
+    pool, unit, cap = _Pool(problem), _unit(problem), problem.route_cap_exact
     f2 = None if routes is None else problem.objectives(routes)[1]
     if f2 is None and cap is None:
         raise ValueError("prove needs a starting solution when routes have no length limit")
@@ -85,7 +85,7 @@ def prove(
         if f2 is not None and lower >= f2 * (1 - gap):
             return Proof("optimal", routes, f2, lower, nodes, time.perf_counter() - t0)
         if f2 is None:
-            bound = Fraction(cap)
+            bound = cap  # every route within the limit's cap
         elif near:  # the incumbent looks optimal (the start often is): test just below it
             bound = Fraction(f2 * (1 - gap))
         else:  # bisect between the proven `lower` and the incumbent
@@ -236,7 +236,8 @@ def _search(
         solution = [[problem.start, *(tasks[k] for k in r), problem.end] for r in chosen]
         solution += [[problem.start, problem.end]] * (n_uavs - len(solution))
         lengths = [problem.route_length(r) for r in solution]
-        too_long = [r for r, length in zip(chosen, lengths) if length > float(bound)]
+        longest = float(route_limit(problem, bound))  # T': a route longer is in no solution with f2 <= T
+        too_long = [r for r, length in zip(chosen, lengths) if length > longest]
         if not too_long and not minimise_f1:
             return _Search(solution, True, nodes)
         if not too_long:  # the node's optimum (its LP is integer), unless pricing stalled before the LP's
@@ -321,7 +322,7 @@ def _pool_mip(problem: Problem, n_uavs: int, pool, deadline: float, cap: float |
     N_v elementary pooled routes (HiGHS MIP, a share of the time left): a primal heuristic, so its routes
     are re-measured and nothing is trusted. None if it finds none."""
     tasks = problem.tasks
-    limits = [x for x in (problem.max_route_length, cap) if x is not None]
+    limits = [x for x in (problem.route_cap, cap) if x is not None]
     limit = min(limits) if limits else None
     routes, full, lengths = [], [], []
     for r in pool.routes:

@@ -4,12 +4,13 @@ Claim: every solution of the mission with N_v UAVs has a longest route f2 > T. W
 point of a bound set on the Pareto front): every solution with f2 <= T has a total length f1 > F.
 
 Argument. A solution with f2 <= T flies N_v routes (an idle UAV flies start -> end) of length <= T' =
-min(T, flight-time limit) that cover every task once, with total length f1 <= N_v T. Take any duals pi, one
-per task. For those N_v routes, f1 = sum_r (c_r - pi a_r) + sum_i pi_i >= N_v min_r (c_r - pi a_r) +
-sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i pi_i + N_v min_r
-(c_r - pi a_r) > N_v T is a contradiction: no such solution exists. Subset-row cuts add their duals
-sigma <= 0: L = sum pi + sum sigma + N_v min_r (c_r - pi a_r - sigma alpha_r) (`solvers.bounds.cuts`).
-The same L(pi) > F shows f1 > F for every solution with f2 <= T.
+min(T, L (1 + LIMIT_TOL)), L the flight limit and L (1 + LIMIT_TOL) the longest route the validator
+accepts (`solvers.problem`), that cover every task once, with total length f1 <= N_v T. Take any
+duals pi, one per task. For those N_v routes, f1 = sum_r (c_r - pi a_r) + sum_i pi_i >= N_v min_r
+(c_r - pi a_r) + sum_i pi_i, the minimum over any set of routes that contains them. So L(pi) = sum_i
+pi_i + N_v min_r (c_r - pi a_r) > N_v T is a contradiction: no such solution exists. Subset-row cuts add
+their duals sigma <= 0: L = sum pi + sum sigma + N_v min_r (c_r - pi a_r - sigma alpha_r)
+(`solvers.bounds.cuts`). The same L(pi) > F shows f1 > F for every solution with f2 <= T.
 
 Exactness. Costs are floored to integers of 1/`unit` m (never above the true cost), and lengths to
 integers of `delta` m (a route of length <= T' then has at most floor(T' / delta) units), so every true
@@ -124,9 +125,10 @@ def matrix_hash(problem: Problem) -> str:
 
 
 def route_limit(problem: Problem, bound: Fraction) -> Fraction:
-    """T' = min(T, the flight-time limit as a distance)."""
-    cap = problem.max_route_length
-    return bound if cap is None else min(bound, Fraction(cap))
+    """T' = min(T, the flight limit's cap): the longest route of a solution with f2 <= T, under the limit
+    rule of `solvers.problem` (a route keeps the limit L iff its length is <= L (1 + LIMIT_TOL)), exactly."""
+    cap = problem.route_cap_exact
+    return bound if cap is None else min(bound, cap)
 
 
 @dataclass

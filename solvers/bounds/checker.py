@@ -7,7 +7,13 @@ plain Python integers and fractions, no numba, numpy only for one table of integ
 checks first (rule 2). Slow on purpose where it buys clarity.
 
 The claim. Take any solution with f2 <= T. Its N_v routes (an idle UAV flies start -> end) visit every task
-exactly once (eqs. 4, 5, 8), each no longer than T' = min(T, the flight-limit distance), so f1 <= N_v T.
+exactly once (eqs. 4, 5, 8), each no longer than T' = min(T, L (1 + 10^-6)), so f1 <= N_v T. L is the
+flight limit as a distance (max_flight_time x speed, or the battery's range: `Problem.max_route_length`,
+read from the instance), and the rule is the validator's: a route keeps the limit iff its length is at
+most L (1 + 10^-6) (`solvers.problem`, re-stated here as TOLERANCE, in exact rationals). The validator
+compares a float sum of the route's entries with that cap rounded to a float; the exact sum of the
+entries is within a relative (legs + 2) 2^-53 of what it accepts, far inside the 10^-12 by which the
+entries are shrunk below (MAX_TASKS legs), so every route the validator accepts is in the route set.
 For any integer duals pi (one per task, of any sign): f1 = sum_r (c_r - pi a_r) + sum_i pi_i, as every task
 is covered exactly once; so f1 >= sum_i pi_i + N_v min_r (c_r - pi a_r), the minimum over any route set that
 holds the solution's routes. If that value L(pi) is > N_v T, no solution has f2 <= T. If it is > F, every
@@ -63,8 +69,18 @@ once. Two rules drop labels; each drops one that cannot hold a cheaper route tha
 The minimum also covers the idle route (start -> end), priced c(s, e).
 
 Judged: the claim holds iff L(pi, sigma) > N_v T unit (with `f1`: > F unit), that is N_v (min reduced
-cost) > N_v T unit - sum(pi) - sum(sigma). It refuses, with one line, a certificate beyond MAX_LABELS
-labels, MAX_UNITS grains, MAX_TASKS tasks, MAX_CUTS cuts.
+cost) > N_v T unit - sum(pi) - sum(sigma).
+
+Refusals (one line naming the file, the field and the reason; the CLI exits 2), all decided from the
+certificate's fields before anything is allocated or labelled: numbers are read as digit strings (a JSON
+integer of more than MAX_DIGITS + 1 digits is refused unconverted, so neither Python's int-string limit
+nor a float conversion is ever reached) and ranges are checked on integers; MAX_TASKS tasks, MAX_CUTS
+cuts, MAX_NODES nodes; MAX_UNITS grains per route and MAX_TABLE entries ((grains + 1) tasks) in one
+completion table, MAX_TREE_TABLE over the leaves of a proof tree (the table takes 24 bytes an entry,
+and up to 120 more once its layers are read as lists); MAX_MEMORIES ng memories (the sum over the tasks
+of 2^(|N_j| - 1): the labelling keeps up to one label per memory, predecessor and resource, so its work
+grows with it); and, while labelling, MAX_LABELS labels per leaf. Resources beyond R are never put in
+an int64 table (such a step is absent), and the table is built only when every entry fits.
 
 Proof trees (`tree`: branch-and-price's searches). Every solution with f2 <= T follows one path from the
 root: at a branch on the arc (i, j) (i a task or the start, j a task or the end) it either does not fly the
@@ -98,7 +114,11 @@ MAX_CUTS = 2000
 MAX_LABELS = 16_000_000  # labels created (the m = 2 MTSPLib certificates take 4-8 million, under 1 GB;
 # eil76 m = 3's proof 14.4 million, 1.5 GB)
 MAX_HOOD = 16  # tasks in one ng neighbourhood
+MAX_MEMORIES = 2**18  # sum over the tasks of 2^(|N_j| - 1) (the shipped certificates: at most 140,416)
+MAX_TABLE = 5_000_000  # entries of one completion table, (grains + 1) x tasks (the shipped: <= 1.2 million)
+MAX_TREE_TABLE = 50_000_000  # the same, summed over the leaves of a proof tree (the shipped: <= 2.3 million)
 MAX_DIGITS = 60  # of a numerator or denominator, and of a dual
+TOLERANCE = Fraction(1, 10**6)  # a route keeps a flight limit L iff its length is <= L (1 + TOLERANCE)
 INF = 2**62  # "no walk" in the completion tables
 
 MAX_NODES = 100_000  # of a proof tree
@@ -182,10 +202,22 @@ class Verdict:
     witness: tuple[int, ...] | None = None  # a relaxed route (task positions) too cheap for the claim
 
 
+@dataclass(frozen=True)
+class LongInteger:
+    """A JSON integer of more than MAX_DIGITS + 1 digits, kept as its digit count: never converted."""
+
+    digits: int
+
+
+def _json_integer(text: str) -> int | LongInteger:
+    digits = len(text.lstrip("-"))
+    return LongInteger(digits) if digits > MAX_DIGITS + 1 else int(text)
+
+
 def read(path: str | Path) -> Claim:
     """The certificate in the JSON file `path`, validated (InputError naming the field otherwise)."""
     try:
-        raw = json.loads(Path(path).read_bytes().decode("utf-8"))
+        raw = json.loads(Path(path).read_bytes().decode("utf-8"), parse_int=_json_integer)
     except UnicodeDecodeError:
         raise InputError(path, "", "not a bound certificate: not UTF-8 text") from None
     except json.JSONDecodeError as e:
@@ -335,19 +367,41 @@ def _cuts(raw, m: int, source) -> tuple[Cut, ...]:
     return tuple(out)
 
 
+def _show(x) -> str:
+    """A field's value for a message, short and without converting a long integer or a float."""
+    if isinstance(x, LongInteger):
+        return f"an integer of {x.digits} digits"
+    if isinstance(x, int) and not isinstance(x, bool):
+        if -(10**15) < x < 10**15:
+            return str(x)
+        k = int(abs(x).bit_length() * 0.30103)  # the digit count, or one less
+        digits = k + (abs(x) >= 10**k) + (abs(x) >= 10 ** (k + 1))
+        power = abs(x) == 10 ** (digits - 1)
+        return ("-" if x < 0 else "") + f"10^{digits - 1}" if power else f"an integer of {digits} digits"
+    if isinstance(x, str):
+        return json.dumps(x[:40])
+    if isinstance(x, list | dict):
+        return f"a {'list' if isinstance(x, list) else 'JSON object'} of {len(x)} items"
+    return json.dumps(x)  # a float, bool or null: always short
+
+
 def _position(x, field, source, m: int) -> int:
     """A task position: one of the m duals' tasks."""
     if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < m:
         raise InputError(source, field, f"a task position 0..{m - 1} (one per dual in pi) is needed, "
-                         f"got {json.dumps(x)[:40]}")  # fmt: skip
+                         f"got {_show(x)}")  # fmt: skip
     return x
 
 
-def _integer(x, field, source, lo, hi) -> int:
+def _integer(x, field, source, lo: int, hi: int) -> int:
+    """An integer in [lo, hi], compared as an integer (never as a float)."""
+    if isinstance(x, LongInteger):
+        raise InputError(source, field, f"an integer of at most {MAX_DIGITS + 1} digits is needed, got "
+                         f"{_show(x)}")  # fmt: skip
     if isinstance(x, bool) or not isinstance(x, int):
-        raise InputError(source, field, f"an integer is needed, got {json.dumps(x)[:40]}")
+        raise InputError(source, field, f"an integer is needed, got {_show(x)}")
     if not lo <= x <= hi:
-        raise InputError(source, field, f"must lie in [{lo:g}, {hi:g}], got {x:.6g}")
+        raise InputError(source, field, f"must lie in [{_show(lo)}, {_show(hi)}], got {_show(x)}")
     return x
 
 
@@ -357,8 +411,8 @@ def _fraction(x, field, source) -> Fraction:
         return Fraction(x)
     match = _FRACTION.fullmatch(x) if isinstance(x, str) else None
     if match is None or match.group(2) is not None and int(match.group(2)) == 0:
-        got = json.dumps(x)[:40]
-        raise InputError(source, field, f'an exact fraction "p/q" (digits, q > 0) is needed, got {got}')
+        raise InputError(source, field, f'an exact fraction "p/q" (digits, q > 0, at most {MAX_DIGITS} each) '
+                         f"is needed, got {_show(x)}")  # fmt: skip
     return Fraction(int(match.group(1)), int(match.group(2) or 1))
 
 
@@ -389,7 +443,40 @@ def verify(
         raise InputError(source, "pi", f"{len(problem.tasks)} tasks: this checker takes at most {MAX_TASKS}")
     if isinstance(claim, Claim):
         return _lagrangian(problem, claim, frozenset(), source, max_labels)
+    total = 0  # every leaf's size, before any leaf is judged
+    for k, node in enumerate(claim.nodes):
+        if isinstance(node, Claim):
+            total += _size(problem, node, f"{source} tree[{k}]")
+    if total > MAX_TREE_TABLE:
+        raise InputError(source, "tree", f"completion tables of {total} entries over its leaves: this "
+                         f"checker takes at most {MAX_TREE_TABLE}")  # fmt: skip
     return _walk(problem, claim, source, max_labels)
+
+
+def route_limit(problem, bound: Fraction) -> Fraction:
+    """T' = min(T, L (1 + TOLERANCE)) exactly, L the flight limit as a distance (module docstring)."""
+    cap = problem.max_route_length
+    return bound if cap is None else min(bound, Fraction(cap) * (1 + TOLERANCE))
+
+
+def _size(problem, claim: Claim, source) -> int:
+    """The entries of the claim's completion table, once its grains, its table and its ng memories are
+    within this checker's limits (InputError otherwise): computed from the fields alone."""
+    m = len(problem.tasks)
+    grains = math.floor(route_limit(problem, claim.bound) / claim.delta) // claim.grain
+    if grains > MAX_UNITS:
+        raise InputError(source, "grain", f"{grains} grains per route: this checker takes at most "
+                         f"{MAX_UNITS} (a coarser delta or grain)")  # fmt: skip
+    entries = (grains + 1) * m
+    if entries > MAX_TABLE:
+        raise InputError(source, "grain", f"a completion table of {entries} entries ({grains + 1} layers x "
+                         f"{m} tasks, {24 * entries / 2**30:.1f} GiB and more): this checker takes at most "
+                         f"{MAX_TABLE} (a coarser delta or grain)")  # fmt: skip
+    memories = sum(1 << (len(row) - 1) for row in claim.ng) if claim.ng else m
+    if memories > MAX_MEMORIES:
+        raise InputError(source, "ng", f"{memories} ng memories (the sum of 2^(|N_j| - 1) over the tasks): "
+                         f"this checker takes at most {MAX_MEMORIES} (narrower neighbourhoods)")  # fmt: skip
+    return entries
 
 
 def _lagrangian(problem, claim: Claim, removed: frozenset, source, max_labels) -> Verdict:
@@ -397,12 +484,8 @@ def _lagrangian(problem, claim: Claim, removed: frozenset, source, max_labels) -
     tasks = list(problem.tasks)
     if len(claim.pi) != len(tasks):
         raise InputError(source, "pi", f"{len(claim.pi)} duals for a mission of {len(tasks)} tasks")
-    cap = problem.max_route_length
-    limit = claim.bound if cap is None else min(claim.bound, Fraction(cap))
-    units = math.floor(limit / claim.delta)
-    if units // claim.grain > MAX_UNITS:
-        raise InputError(source, "grain", f"{units // claim.grain} grains per route: this checker takes at "
-                         f"most {MAX_UNITS} (a coarser delta or grain)")  # fmt: skip
+    _size(problem, claim, source)  # refused here if beyond the checker
+    units = math.floor(route_limit(problem, claim.bound) / claim.delta)
     d = _Floored(problem.matrix.tolist(), problem.start, problem.end, tasks, claim.unit, claim.delta, units,
                  claim.grain, removed)  # fmt: skip
     if d.zero_step is not None:
@@ -429,8 +512,7 @@ def _walk(problem, tree: Tree, source, max_labels) -> Verdict:
     arc (i, j) it either does not fly it, or flies it and then no other arc out of task i nor into task
     j, as it visits each task once (eqs. 4, 5). Each leaf shows that no solution on its path exists."""
     m, c = len(problem.tasks), problem.matrix.tolist()
-    cap = problem.max_route_length
-    limit = tree.bound if cap is None else min(tree.bound, Fraction(cap))
+    limit = route_limit(problem, tree.bound)
     places = [problem.start, *problem.tasks]  # tail -1 (START) is the start, head -1 (END) the end
     ends = [problem.end, *problem.tasks]
     stack, leaves = [(0, frozenset(), frozenset())], 0  # node, removed arcs, flown arcs
@@ -527,12 +609,13 @@ def _completion_bounds(d: _Floored, pi):
               + [abs(x) for x in d.ce if x is not None])  # fmt: skip
     if (units + 2) * 2 * big >= INF // 4:
         return None
-    absent = np.array([[x is None for x in row] for row in d.r]) | np.eye(m, dtype=bool)
-    r = np.array([[0 if x is None else x // g for x in row] for row in d.r], dtype=np.int64)
+    # a step of more than R units is in no walk: absent, so no resource beyond R reaches an int64 table
+    absent = np.array([[x is None or x > d.units for x in row] for row in d.r]) | np.eye(m, dtype=bool)
+    r = np.array([[0 if x is None or x > d.units else x // g for x in row] for row in d.r], dtype=np.int64)
     w = np.array([[0 if x is None else x for x in row] for row in d.c], dtype=np.int64)
     w = w - np.array(pi, dtype=np.int64)[None, :]  # step j -> k: c(j, k) - pi_k
     ce = np.array([INF if x is None else x for x in d.ce], dtype=np.int64)
-    re = np.array([units + 1 if x is None else x // g for x in d.re], dtype=np.int64)
+    re = np.array([units + 1 if x is None or x > d.units else x // g for x in d.re], dtype=np.int64)
     b1 = np.full((units + 1, m), INF, dtype=np.int64)
     s1 = np.full((units + 1, m), -2, dtype=np.int64)
     b2 = np.full((units + 1, m), INF, dtype=np.int64)

@@ -52,7 +52,7 @@ class FrontResult:
 def top_bound(problem: Problem, solutions) -> float:
     """The largest T worth a look: the flight limit, or the least f1 of `solutions` (no route of a least-f1
     solution is longer than its f1)."""
-    limit = problem.max_route_length
+    limit = problem.route_cap
     best = min((problem.objectives(r)[0] for r in solutions), default=None)
     if best is None:
         if limit is None:

@@ -546,7 +546,7 @@ def lower_bound(
     result = BoundResult(rt, None, rt, upper)
     if not problem.tasks or rt <= 0 or (upper is not None and upper <= rt):
         return result  # nothing to visit, every solution at f2 = 0, or the round trip reaches `upper`
-    cap = problem.max_route_length
+    cap = problem.route_cap
     top = upper if upper is not None else (cap if cap is not None else _one_route(problem))
     pool, unit = pool if pool is not None else _Pool(problem), _unit(problem)
     found: list[Certificate] = []  # by rising T

@@ -21,7 +21,7 @@ i, j in T, and S->E, the direct flight of an idle UAV.
   f1 >= lambda (d_i + c_iE) on the last arcs. (Desrochers-Laporte lifting of the label rows was tried
   and bought nothing measurable; it is not used.)
 Valid inequalities in both: z >= max_k (c_sk + c_kt), N_v z >= f1, and z >= c_st when a UAV is idle.
-The flight-time limit caps every route (L_k, or d_i + c_iE) at max_route_length.
+The flight-time limit caps every route (L_k, or d_i + c_iE) at `Problem.route_cap` (the validator's reading).
 `U` is an upper bound on any route of some optimal solution (from the caller: a heuristic's objective,
 the flight-time limit, or a bound valid for every route).
 """
@@ -69,8 +69,8 @@ def build(
     ub = route_upper_bound(problem)
     if route_ub is not None:
         ub = min(ub, route_ub)
-    if problem.max_route_length is not None:
-        ub = min(ub, problem.max_route_length)
+    if problem.route_cap is not None:
+        ub = min(ub, problem.route_cap)
     return (_compact if kind == "compact" else _paper)(problem, n_uavs, ub, balance)
 
 
