@@ -590,6 +590,9 @@ def checker_limits() -> str:
     from solvers.bounds import checker
 
     limits = [("MAX_LABELS", "labels created in one labelling"), ("MAX_UNITS", "grains of resource a route"),
+              ("MAX_TABLE", "entries of one completion table, (grains + 1) × tasks"),
+              ("MAX_TREE_TABLE", "completion-table entries summed over a proof tree's leaves"),
+              ("MAX_MEMORIES", _cell("ng memories, the sum over the tasks of 2^(|N_j| − 1)")),
               ("MAX_TASKS", "tasks"), ("MAX_CUTS", "cuts"), ("MAX_HOOD", "tasks in one ng neighbourhood"),
               ("MAX_DIGITS", "digits of a numerator, denominator or dual"),
               ("MAX_NODES", "nodes of a proof tree")]  # fmt: skip
