@@ -6,7 +6,7 @@ the end depot, and an idle UAV's route is [start, end]. `Problem.ids` maps indic
 Flight limits, one reading for every solver, the validator and the bound's producer: a route keeps a
 limit L (max_flight_time x speed as a distance, the battery's range, or on a dynamic mission the flight
 time and the energy themselves) iff its value is <= L (1 + LIMIT_TOL), LIMIT_TOL = 1e-6 relative
-(`route_cap`, `time_cap`, `energy_cap`; `within`). Why a tolerance and not the exact limit: distances are
+(`Problem.route_cap`, `time_cap`, `energy_cap`). Why a tolerance and not the exact limit: distances are
 floats computed by different means (A* paths, sums in different orders, a MIP's feasibility tolerance,
 OR-Tools' and PyVRP's integer scalings), so an exact limit would make a route's validity depend on
 rounding; 1e-6 (1 mm per km) is far above that rounding and far below any physical meaning. Every solver
@@ -41,11 +41,6 @@ def exact_cap(limit: float) -> Fraction:
 def cap(limit: float | None) -> float | None:
     """L (1 + LIMIT_TOL) as the nearest float (None: no limit); a value keeps the limit iff <= it."""
     return None if limit is None else float(exact_cap(limit))
-
-
-def within(value: float, limit: float | None) -> bool:
-    """Does `value` keep the limit `limit` (None: no limit)? The module docstring's rule."""
-    return limit is None or value <= cap(limit)
 
 
 @dataclass
