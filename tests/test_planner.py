@@ -13,7 +13,8 @@ from conftest import ARTIFACTS, CHROMIUM, ROOT, SEED, run_cli
 from fastapi.testclient import TestClient
 
 from benchmark.library.readers import read_instance
-from benchmark.planner.app import Planner, create_app
+from benchmark.planner import app as planner_app
+from benchmark.planner.app import Planner, cookie_name, create_app
 from benchmark.planner.mission import from_instance
 from solvers import registry
 from solvers.interface import Budget
@@ -49,9 +50,10 @@ def _put(client, mission: dict):
 
 
 def _client(planner) -> TestClient:
-    """The app's test client as the planner's page: a local Host and the page's token."""
+    """The app's test client as the planner's page: a local Host, the cookie and the page's token."""
     app = create_app(planner)
-    return TestClient(app, base_url="http://127.0.0.1", headers={"X-Uavbench-Token": planner.token})
+    own = {"X-Uavbench-Token": planner.token, "Cookie": f"{cookie_name(None)}={planner.cookie}"}
+    return TestClient(app, base_url="http://127.0.0.1", headers=own)
 
 
 @pytest.fixture
@@ -61,27 +63,32 @@ def seed_client(tmp_path):
         yield client, planner
 
 
-def test_edits_are_checked_like_files_and_never_lost(seed_client):
+def test_edits_are_checked_like_files_and_a_refused_one_is_not_kept(seed_client):
     client, planner = seed_client
     mission = client.get("/api/mission").json()["mission"]
     r = _put(client, mission)
     assert r.status_code == 200 and "16 waypoints" in r.json()["summary"]
+    version = r.json()["version"]
     bad = json.loads(json.dumps(mission))
     bad["waypoints"].append({"id": 3, "x": 2.0, "y": 2.0})  # a repeated id
     r = _put(client, bad)
     assert (
         r.status_code == 422
         and r.json()["error"]["message"] == "mission: waypoints[id=3]: duplicate waypoint id"
+        and r.json()["version"] == version
     )
-    assert client.get("/api/mission").json()["mission"] == bad  # the edit is kept to be fixed
+    held = client.get("/api/mission").json()
+    assert held["mission"] == mission and held["version"] == version  # the mission held stays
     bad["waypoints"][-1] = {"id": 17, "x": 5.0, "y": 6.0}  # on the point obstacle at (5, 6)
     r = _put(client, bad)
     assert r.status_code == 422 and "waypoints[id=17]" in r.json()["error"]["field"]
     for body in ("not json", json.dumps([1, 2])):
         r = client.put("/api/mission", content=body, headers={"Content-Type": "application/json"})
         assert r.status_code == 422 and r.json()["error"]["reason"]
-    r = client.post("/api/solve", json={"solver": "aco", "n_uavs": 2})
-    assert r.status_code == 422  # an invalid mission is not solved
+    r = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2})  # the mission held is solved
+    assert r.status_code == 200 and _wait(client, r.json()["job"])["result"]["version"] == version
+    with _client(Planner(folder=planner.folder)) as empty:  # nothing to solve yet: refused at once
+        assert empty.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).status_code == 422
 
 
 def test_a_huge_mission_is_refused_with_the_cli_error(seed_client):
@@ -193,20 +200,18 @@ def _free_port() -> int:
 
 
 def _serve(planner):
-    """A real uvicorn server for the app, in a thread: (server, thread, url)."""
-    import uvicorn
-
+    """`uavbench plan`'s uvicorn server for the app, in a thread: (server, thread, the one-time link that
+    `uavbench plan` would print, for a browser's first visit)."""
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))  # bound here and handed over: no other process can take the port between
     port = sock.getsockname()[1]
-    config = uvicorn.Config(create_app(planner, port), log_level="warning")
-    srv = uvicorn.Server(config)
+    srv = planner_app.server(planner, port)
     thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not srv.started:
         assert thread.is_alive(), "the planner's server stopped before it started"
         time.sleep(0.05)
-    return srv, thread, f"http://127.0.0.1:{port}/"
+    return srv, thread, f"http://127.0.0.1:{port}/?token={planner.login}"
 
 
 @pytest.fixture
@@ -217,6 +222,11 @@ def server(tmp_path):
     yield url, tmp_path
     srv.should_exit = True
     thread.join(10)
+
+
+def _link(planner, url: str) -> str:
+    """The one-time link `uavbench plan` prints now (the one `url` had is used by the first browser)."""
+    return f"{url.split('?')[0]}?token={planner.login}"
 
 
 needs_chromium = pytest.mark.usefixtures("chromium")  # a skip without it, a failure in CI
@@ -242,7 +252,7 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
     seed = read_instance(SEED)
     with sync_playwright() as p:
         browser, page, errors = _open(p, url)
-        page.wait_for_function("document.querySelectorAll('#solver option').length > 0")
+        page.wait_for_function("() => document.querySelectorAll('#solver option').length > 0")
         for field, value in (
             ("#bounds", "0,0,14,10"),
             ("#model", "grid"),
@@ -265,34 +275,36 @@ def test_build_the_seed_map_by_clicks_solve_and_save(server):
         tool("waypoint")
         for k, (x, y) in enumerate(seed.xy):
             click(x, y)
-            page.wait_for_function(f"mission.waypoints.length === {k + 1}")  # this click handled
+            page.wait_for_function(f"() => mission.waypoints.length === {k + 1}")  # this click handled
         tool("wall")
         for k, g in enumerate(seed.obstacles):
             coords = list(g.coords)
             click(*coords[0])
-            page.wait_for_function("layers.draft.getLayers().length === 1")  # the wall's first end
+            page.wait_for_function("() => layers.draft.getLayers().length === 1")  # the wall's first end
             click(*coords[-1])
-            page.wait_for_function(f"mission.obstacles.length === {k + 1} && draft.length === 0")
+            page.wait_for_function(f"() => mission.obstacles.length === {k + 1} && draft.length === 0")
         tool("end")
         click(*seed.xy[seed.end])
         page.wait_for_function(
-            "document.getElementById('mission-ok').textContent.includes('16 waypoints, 8 obstacles')"
+            "() => document.getElementById('mission-ok').textContent.includes('16 waypoints, 8 obstacles')"
         )
         page.fill("#uavs", "4")
         t0 = time.perf_counter()
         page.click("#solve")
-        page.wait_for_function("document.getElementById('job').textContent.includes('shown after')")
+        page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
         shown = time.perf_counter() - t0
         assert page.locator("path.route").count() == 4
         page.click("#front")
-        page.wait_for_function("document.getElementById('chart-caption').textContent.includes('points')")
+        page.wait_for_function(
+            "() => document.getElementById('chart-caption').textContent.includes('points')"
+        )
         points, _ = get_solver("dp").pareto(Problem.from_instance(seed), 4)
         assert page.locator("circle.front-point").count() == len(points)
         page.locator("circle.front-point").first.click()
         assert page.locator("path.route").count() >= 1
         page.fill("#save-path", "drawn.toml")
         page.click("#save")
-        page.wait_for_function("document.getElementById('keep').textContent.startsWith('saved')")
+        page.wait_for_function("() => document.getElementById('keep').textContent.startsWith('saved')")
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / "planner.png"))
         browser.close()
@@ -349,7 +361,7 @@ def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
     try:
         with sync_playwright() as p:
             browser, page, errors = _open(p, url)
-            page.wait_for_function("layers && layers.waypoints.getLayers().length === 27")
+            page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
             shown = page.evaluate(
                 "layers.waypoints.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])"
             )
@@ -358,7 +370,7 @@ def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
             page.fill("#uavs", "3")
             page.select_option("#solver", "greedy")
             page.click("#solve")
-            page.wait_for_function("document.getElementById('job').textContent.includes('shown after')")
+            page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
             assert page.locator("path.route").count() == 3
             browser.close()
         assert errors == []
@@ -382,69 +394,6 @@ def test_a_dynamic_mission_shows_its_dynamic_obstacles(tmp_path):
             assert dashed.count() == len(inst.dynamic) and not errors
             assert page.locator("path.obstacle").count() == len(inst.obstacles) + len(inst.dynamic)
             browser.close()
-    finally:
-        srv.should_exit = True
-        thread.join(10)
-
-
-# ---------------------------------------------------------------- the server as an attack surface
-
-
-def _raw(url: str, method: str, path: str, body: bytes | None = None, headers: dict | None = None):
-    """One request to the real server, every header as given (httpx sets none of its own but these)."""
-    import httpx
-
-    with httpx.Client(base_url=url, timeout=30) as c:
-        return c.request(method, path, content=body, headers=headers or {})
-
-
-def test_the_server_takes_orders_only_from_its_own_page(tmp_path):
-    """The real server on loopback, attacked as a foreign page would: a rebound Host, a foreign Origin,
-    no or a wrong token, text/plain, traversal and absolute paths, oversize bodies. Each is refused with
-    a 4xx and nothing is written; the page's own requests still work."""
-    planner = Planner(from_instance(read_instance(SEED)), folder=tmp_path / "work")
-    planner.folder.mkdir()
-    srv, thread, url = _serve(planner)
-    host = url.split("//")[1].rstrip("/")
-    own = {"Host": host, "Origin": f"http://{host}", "X-Uavbench-Token": planner.token,
-           "Content-Type": "application/json"}  # fmt: skip
-    body = json.dumps({"path": "ok.toml"}).encode()
-    try:
-        page = _raw(url, "GET", "/", headers={"Host": host}).text
-        assert planner.token in page  # the page carries the token; nothing else hands it out
-        attacks = [
-            ({**own, "Host": "evil.example:80"}, body, 403),  # DNS rebinding
-            ({**own, "Host": "127.0.0.1:1"}, body, 403),  # another port
-            ({**own, "Origin": "http://evil.example"}, body, 403),
-            ({**own, "Origin": "null"}, body, 403),
-            ({k: v for k, v in own.items() if k != "X-Uavbench-Token"}, body, 403),
-            ({**own, "X-Uavbench-Token": "guess"}, body, 403),
-            ({**own, "Content-Type": "text/plain"}, body, 415),  # a "simple" cross-site POST
-            ({**own, "Content-Type": "application/x-www-form-urlencoded"}, b"path=ok.toml", 415),
-            (own, json.dumps({"path": "../escape.toml"}).encode(), 422),
-            (own, json.dumps({"path": str(tmp_path / "abs.toml")}).encode(), 422),
-            (own, json.dumps({"path": "sub/../../escape.toml"}).encode(), 422),
-            (own, json.dumps({"path": "x.sh"}).encode(), 422),
-            (own, b'{"path": "big.toml", "pad": "' + b"x" * (9 * 2**20) + b'"}', 413),
-        ]
-        for headers, data, status in attacks:
-            r = _raw(url, "POST", "/api/save", data, headers)
-            assert r.status_code == status, (headers, data[:60], r.status_code, r.text[:200])
-        assert _raw(url, "GET", "/api/mission", headers={"Host": host}).status_code == 403  # no token
-        rebound = {**own, "Host": "localhost.evil:1"}
-        assert _raw(url, "GET", "/api/mission", headers=rebound).status_code == 403
-        export = {"routes": [], "origin": [47, 8, 0], "folder": "/tmp/AutoLoad", "version": planner.version}
-        export = json.dumps(export).encode()
-        assert _raw(url, "POST", "/api/export", export, own).status_code == 422
-        experiment = json.dumps({"name": "../x"}).encode()
-        assert _raw(url, "POST", "/api/experiment", experiment, own).status_code == 422
-        assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == []  # nothing written anywhere
-        r = _raw(url, "POST", "/api/save", body, own)  # the page's own request
-        assert r.status_code == 200 and (planner.folder / "ok.toml").is_file()
-        assert _raw(url, "POST", "/api/save", body, own).json()["error"]["field"] == "overwrite"
-        r = _raw(url, "POST", "/api/save", json.dumps({"path": "ok.toml", "overwrite": True}).encode(), own)
-        assert r.status_code == 200
-        assert _raw(url, "GET", "/favicon.ico", headers={"Host": host}).status_code == 200
     finally:
         srv.should_exit = True
         thread.join(10)

@@ -21,6 +21,7 @@ from test_planner import (
     FLAGS,
     _client,
     _free_port,
+    _link,
     _open,
     _put,
     _serve,
@@ -224,7 +225,7 @@ def _structure(page) -> dict:
 def _until(page, element: str, text: str, timeout: float = 30000) -> None:
     """Wait until the element with id `element` shows `text`."""
     page.wait_for_function(
-        f"document.getElementById({element!r}).textContent.includes({text!r})", timeout=timeout
+        f"() => document.getElementById({element!r}).textContent.includes({text!r})", timeout=timeout
     )
 
 
@@ -247,7 +248,7 @@ def _solve(page, solver="aco", uavs=4, button="#solve"):
     page.select_option("#solver", solver)
     page.click(button)
     page.wait_for_function(
-        "document.getElementById('job').textContent.includes('shown after')", timeout=60000
+        "() => document.getElementById('job').textContent.includes('shown after')", timeout=60000
     )
 
 
@@ -294,21 +295,21 @@ def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page)
             (x, y) for y in range(1, 10) for x in range(13) if not {(x, y), (x + 1, y), (x + 2, y)} & taken
         )  # a short wall on free grid nodes
         done = (  # what each click has done once the page has handled it
-            "layers.draft.getLayers().length === 1",
-            f"mission.obstacles.length === {len(seed['obstacles']) + 1} && draft.length === 0",
+            "() => layers.draft.getLayers().length === 1",
+            f"() => mission.obstacles.length === {len(seed['obstacles']) + 1} && draft.length === 0",
         )
         for (x, y), handled in zip(((x0, y0), (x0 + 2, y0)), done):
             px, py = page.evaluate(f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); "
                                    "return [q.x, q.y] })()")  # fmt: skip
             page.mouse.click(box["x"] + px, box["y"] + py)
             page.wait_for_function(handled)
-        page.wait_for_function("document.getElementById('stale-note').textContent.startsWith('stale')")
+        page.wait_for_function("() => document.getElementById('stale-note').textContent.startsWith('stale')")
         s = _shot(page, "stale")
         assert s["stale_routes"] == 4 and s["export_disabled"] and "solve again" in s["stale_note"]
         assert len(planner.mission["obstacles"]) == len(seed["obstacles"]) + 1
         # undo brings the mission back, on the server too
         page.click("#undo")
-        page.wait_for_function(f"layers.obstacles.getLayers().length === {len(seed['obstacles']) + 1}")
+        page.wait_for_function(f"() => layers.obstacles.getLayers().length === {len(seed['obstacles']) + 1}")
         _server_until(lambda: len(planner.mission["obstacles"]) == len(seed["obstacles"]))
         browser.close()
     assert errors == [] and failed == []
@@ -321,15 +322,15 @@ def test_tabs_see_each_other_and_a_reload_reattaches(seed_page):
     planner, url = seed_page
     with sync_playwright() as p:
         browser, a, errors = _open(p, url)
-        b = browser.new_page(viewport={"width": 1300, "height": 900})
-        b.goto(url)
+        b = browser.new_page(viewport={"width": 1300, "height": 900})  # another browser: the next link
+        b.goto(_link(planner, url))
         for page in (a, b):
             page.wait_for_function(
-                "document.getElementById('mission-ok').textContent.includes('16 waypoints')"
+                "() => document.getElementById('mission-ok').textContent.includes('16 waypoints')"
             )
         a.fill("#speed", "12")
         a.dispatch_event("#speed", "change")
-        b.wait_for_function("document.getElementById('speed').value === '12'", timeout=5000)
+        b.wait_for_function("() => document.getElementById('speed').value === '12'", timeout=5000)
         assert "another tab" in b.inner_text("#sync") and planner.mission["fleet"]["speed"] == 12
         # a long solve started in A, B reloads mid-solve and reattaches; A shows the result too
         a.fill("#time-limit", "3")
@@ -339,10 +340,10 @@ def test_tabs_see_each_other_and_a_reload_reattaches(seed_page):
         _until(a, "job", "running")
         b.reload()
         b.wait_for_function(
-            "document.getElementById('job').textContent.includes('shown after')", timeout=30000
+            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
         )
         a.wait_for_function(
-            "document.getElementById('job').textContent.includes('shown after')", timeout=30000
+            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
         )
         assert _structure(b)["routes"] == 4 and _structure(a)["routes"] == 4
         assert a.inner_text("#result") == b.inner_text("#result")  # the same validated numbers
@@ -354,7 +355,7 @@ def test_tabs_see_each_other_and_a_reload_reattaches(seed_page):
         b.fill("#iterations", "50")
         b.click("#solve")
         a.wait_for_function(
-            "document.getElementById('job').textContent.includes('shown after')", timeout=30000
+            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
         )
         _shot(a, "tabs")
         browser.close()
@@ -383,7 +384,7 @@ def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
             point = page.locator("circle.front-point").nth(k)
             page.evaluate("window.before = shown")
             point.dispatch_event("click")
-            page.wait_for_function("shown !== window.before")  # the point drawn (result text with it)
+            page.wait_for_function("() => shown !== window.before")  # the point drawn (result text with it)
             text = page.inner_text("#result")
             f2 = float(text.split("f2 = ")[1].split()[0])
             assert f2 == pytest.approx(float(point.text_content().split()[-1]), abs=1e-3)  # the one clicked
@@ -396,7 +397,7 @@ def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
         page.select_option("#solver", "test-hang")
         page.click("#solve")
         page.wait_for_function(
-            "document.getElementById('result').textContent.includes('timed out')", timeout=60000
+            "() => document.getElementById('result').textContent.includes('timed out')", timeout=60000
         )
         assert page.locator("#result pre.timed-out").count() == 1 and _structure(page)["routes"] == 0
         browser.close()
@@ -443,7 +444,9 @@ def test_a_dynamic_mission_plays_in_time(tmp_path):
                     assert np.hypot(*(rows[max(k - 1, 0), :2] - (x, y))) <= np.hypot(
                         *(rows[max(k - 1, 0), :2] - rows[k, :2])) + 1e-6  # fmt: skip
             page.click("#play")
-            page.wait_for_function("document.getElementById('play').textContent === 'Play'", timeout=20000)
+            page.wait_for_function(
+                "() => document.getElementById('play').textContent === 'Play'", timeout=20000
+            )
             assert float(page.input_value("#time")) == pytest.approx(horizon)
             browser.close()
         assert errors == []
@@ -505,7 +508,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
                     page.on("request", lambda r, asked=asked: asked.append(r.url))
                     page.goto(url)
-                    page.wait_for_function("layers && layers.waypoints.getLayers().length === 27")
+                    page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
                     if name == "tiles":
                         page.wait_for_selector("img.leaflet-tile-loaded")
                         s = _shot(page, "geo-tiles")
@@ -515,7 +518,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                         assert "unreachable" in page.inner_text("#tiles-note")
                         _shot(page, "geo-offline")
                     else:  # OpenStreetMap by default: its tiles with its attribution, or the grid offline
-                        page.wait_for_function("document.querySelector('img.leaflet-tile-loaded') || "
+                        page.wait_for_function("() => document.querySelector('img.leaflet-tile-loaded') || "
                                                "document.querySelector('.blank-grid')")  # fmt: skip
                         assert any(u.startswith("https://tile.openstreetmap.org/") for u in asked)
                         shown = page.inner_text(".leaflet-control-attribution")
@@ -538,7 +541,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     before = list(planner.mission["map"]["bounds"])
                     page.mouse.click(box["x"] + 100, box["y"] + 120)  # left of the bounds, below the zoom
                     page.wait_for_function(
-                        "document.getElementById('mission-ok').textContent.includes('28 waypoints')"
+                        "() => document.getElementById('mission-ok').textContent.includes('28 waypoints')"
                     )
                     after = planner.mission["map"]["bounds"]
                     new = planner.mission["waypoints"][-1]

@@ -1,50 +1,65 @@
 """`uavbench plan`: the mission planner, a FastAPI app served by uvicorn on 127.0.0.1.
 
-The server holds the mission being edited (every edit is kept, valid or not, so nothing is lost) and runs
-every solve in the runner's isolated worker process (`benchmark.runner.worker`: a hard time limit, a
-crash or a kill costs only that job). One job runs at a time; a new one or a cancel
-(`/api/jobs/{id}/cancel`) kills the running one, and a job outlives the page that started it (a reload
-reattaches). Results come back with the real obstacle-avoiding path of every leg.
+The server holds the mission being edited and runs every solve in the runner's isolated worker process
+(`benchmark.runner.worker`: a hard time limit, a crash or a kill costs only that job). One job runs at a
+time; a new one or a cancel (`/api/jobs/{id}/cancel`) kills the running one, and a job outlives the page
+that started it (a reload reattaches). Results come back with the real obstacle-avoiding path of every leg.
 
-The mission is versioned: every accepted write (PUT /api/mission with the version it was made from)
-bumps it, and a write made from an older version is refused (409), so two tabs never overwrite each
-other; each page polls GET /api/state (the version and the current job) and reloads what another tab
-changed, reattaches to a running job after a reload, and marks results solved for an older version stale.
-A cancelled or killed worker is replaced by a warm spare at once. Every number a result carries is the
-validator's (`solvers.validator`) for the routes drawn, in the mission's unit (m, or s on a dynamic one).
+The mission is versioned: a write (PUT /api/mission with the version it was made from) is checked as
+`uavbench check` checks a file and kept only if it passes (validate, then swap: a refused mission never
+replaces the one held), which bumps the version; a write made from an older version is refused (409), so
+two tabs never overwrite each other. The check of the mission held runs once per version. Each page polls
+GET /api/state (the version and the current job), reloads what another tab changed, reattaches to a
+running job after a reload, and marks results solved for an older version stale. A cancelled or killed
+worker is replaced by the warm spare; there is one worker and at most one spare process. Every number a
+result carries is the validator's (`solvers.validator`) for the routes drawn, in the mission's unit (m,
+or s on a dynamic one).
 
 API (JSON): GET /api/state, GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
 /api/jobs/{id}/cancel, POST /api/front, POST /api/fleet, POST /api/save, POST /api/export, POST
 /api/experiment, POST /api/project. Errors are {"error": {"field", "reason"}} with status 422 (409 for a
 stale mission write), the CLI's one-line errors.
 
-Threat model: any page the user visits can send requests to 127.0.0.1. `Guard` answers only the
-planner's own page: the Host must be this server (127.0.0.1, localhost or [::1] at its port: a DNS
-rebinding name is refused), an Origin header must be that too, every /api/ request carries the per-run
-token that only the served page holds (a foreign page cannot read it, nor set the header without a CORS
-preflight, which is never granted), bodies are JSON (application/json: no "simple" cross-site POST) of
-at most MAX_BODY bytes with a Content-Length. Writes stay inside the planner's folder (`--workdir`),
-named by relative paths without "..", and never replace a file unless the page confirmed it.
+Threat model: any page the user visits can send requests to 127.0.0.1, and any other local user can
+connect to the port. `Guard` answers only the planner's own page, in its user's browser:
+- the Host must be this server (127.0.0.1, localhost or [::1] at its port: a DNS rebinding name is
+  refused), an Origin header must be that too;
+- every request but the favicon carries the per-run cookie (HttpOnly, SameSite=Strict). A browser gets
+  it by opening the one-time link that `uavbench plan` prints (and opens): GET /?token=T is exchanged for
+  the cookie once, and the next one-time link is printed. Without the cookie: 401, and nothing else;
+- every /api/ request also carries the header token that only the page served with the cookie holds (a
+  foreign page cannot read it, nor set the header without a CORS preflight, which is never granted);
+- bodies are JSON (application/json: no "simple" cross-site POST) of at most MAX_BODY bytes however they
+  are framed (Content-Length or chunked), read before the app sees them;
+- every response forbids framing and carries a strict Content-Security-Policy (no inline script);
+- connections are bounded (`_Bounded`): MAX_CONNECTIONS at once, the headers of a request within
+  HEADER_TIMEOUT.
+Writes stay inside the planner's folder (`--workdir`), named by relative paths without "..", control
+characters or drive letters, and never replace a file unless the page confirmed it.
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
-import copy
 import json
 import re
 import secrets
 import tempfile
 import threading
 import time
+import unicodedata
 import uuid
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
+import uvicorn
 from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from solvers.errors import InputError
 from solvers.interface import OBJECTIVES
@@ -62,60 +77,272 @@ FRONT_TASKS = 16  # the exact dp front up to this many tasks (well under a secon
 MAX_BUDGET = 600.0
 GRACE = 10.0  # seconds past a job's budget before its worker is killed
 MAX_BODY = 8 * 2**20  # bytes of one request body (a 100,000-waypoint mission is ~5 MB)
+MAX_CONNECTIONS = 64  # open connections at once (a browser opens ~6 per server)
+HEADER_TIMEOUT = 10.0  # seconds for a request's headers, from the connection or the previous response
+MAX_HEADERS = 16 * 2**10  # bytes of a request's headers (h11)
 TOKEN_HEADER = "x-uavbench-token"
 LOCAL = ("127.0.0.1", "localhost", "[::1]")
+PUBLIC = ("/favicon.ico",)  # the one path answered without the cookie
 OSM_TILES = "https://tile.openstreetmap.org/{z}/{x}/{y}.png"  # the default base map (`--tiles`)
 OSM_ATTRIBUTION = '&copy; <a href="https://www.openstreetmap.org/copyright">OpenStreetMap</a> contributors'
+SINGLE = ("host", "origin", "cookie", "content-length", "transfer-encoding", "content-type", TOKEN_HEADER)
+
+
+def cookie_name(port: int | None) -> str:
+    """The cookie's name: one per port, as browsers send a host's cookies to each of its ports."""
+    return f"uavbench-planner-{port}" if port else "uavbench-planner"
+
+
+def _tile_source(url: str | None) -> str:
+    """The CSP source that admits the base map's tiles: its origin, `*.` for a {s} subdomain."""
+    if not url:
+        return ""
+    parts = urlsplit(url)
+    host = re.sub(r"^\{[a-z]+\}\.", "*.", parts.netloc)
+    return f"{parts.scheme}://{host}" if re.fullmatch(r"(\*\.)?[A-Za-z0-9.-]+(:[0-9]+)?", host) else ""
+
+
+def security_headers(tiles: str | None) -> list[tuple[bytes, bytes]]:
+    """Headers of every response: no framing, no inline or foreign script, no sniffing, no referrer."""
+    csp = (
+        "default-src 'self'; script-src 'self'; style-src 'self'; "
+        f"img-src 'self' data: {_tile_source(tiles)}".rstrip()
+        + "; connect-src 'self'; object-src 'none'; base-uri 'none'; form-action 'none'; "
+        "frame-ancestors 'none'"
+    )
+    return [
+        (b"content-security-policy", csp.encode()),
+        (b"x-frame-options", b"DENY"),
+        (b"x-content-type-options", b"nosniff"),
+        (b"referrer-policy", b"no-referrer"),
+        (b"cross-origin-opener-policy", b"same-origin"),
+        (b"cross-origin-resource-policy", b"same-origin"),
+    ]
 
 
 class Guard:
-    """ASGI middleware: refuse every request that is not from the planner's own page (the module's
-    threat model), before the app sees it: 403 (Host, Origin, token), 415 (not JSON), 411 (no
-    Content-Length), 413 (too large)."""
+    """ASGI middleware: refuse every request that is not from the planner's own page in its user's
+    browser (the module's threat model) before the app sees it, and add `security_headers` to every
+    response: 400 (a malformed request), 401 (no cookie), 403 (Host, Origin, header token), 415 (not
+    JSON), 413 (too large); GET /?token=T exchanges the one-time token for the cookie."""
 
-    def __init__(self, app, token: str, port: int | None):
-        self.app, self.token = app, token
+    def __init__(self, app, planner: Planner, port: int | None):
+        self.app, self.planner = app, planner
         self.hosts = {f"{h}:{port}" if port else h for h in LOCAL}
+        self.cookie = cookie_name(port)
+        self.headers = security_headers(planner.tiles)
 
-    def refusal(self, scope) -> tuple[int, str] | None:
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+    def _authenticated(self, headers: dict) -> bool:
+        for part in headers.get("cookie", "").split(";"):
+            name, _, value = part.strip().partition("=")
+            if name == self.cookie and secrets.compare_digest(value.encode(), self.planner.cookie.encode()):
+                return True
+        return False
+
+    def refusal(self, scope, headers: dict) -> tuple[int, str] | None:
         if headers.get("host", "").lower() not in self.hosts:
             return 403, "this server answers only as " + " or ".join(sorted(self.hosts))
         origin = headers.get("origin")
         if origin is not None and origin.lower() not in {f"http://{h}" for h in self.hosts}:
             return 403, f"requests from {origin[:80]} are refused"
-        if scope["path"].startswith("/api/") and not secrets.compare_digest(
-            headers.get(TOKEN_HEADER, "").encode(), self.token.encode()
+        path = scope["path"]
+        if path not in PUBLIC and not self._authenticated(headers):
+            return 401, "open the planner through the link that `uavbench plan` printed"
+        if path.startswith("/api/") and not secrets.compare_digest(
+            headers.get(TOKEN_HEADER, "").encode(), self.planner.token.encode()
         ):
-            return 403, "the planner's token is missing or wrong (open the page the server printed)"
-        if scope["method"] in ("POST", "PUT", "PATCH", "DELETE"):
-            kind = headers.get("content-type", "").split(";")[0].strip().lower()
-            if kind != "application/json" and (headers.get("content-length", "0") != "0" or kind):
+            return 403, "the page's token is missing or wrong: reload the page"
+        length, framing = headers.get("content-length"), headers.get("transfer-encoding")
+        if length is not None and not re.fullmatch(r"[0-9]{1,12}", length):  # what int() reads, bounded
+            return 400, "a malformed Content-Length"
+        if framing is not None or int(length or 0) > 0:
+            if scope["method"] not in ("POST", "PUT"):
+                return 400, f"a {scope['method']} request has no body"
+            if headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
                 return 415, "request bodies are application/json"
-            length = headers.get("content-length")
-            if length is None or not re.fullmatch(r"[0-9]{1,12}", length):  # what int() reads, bounded
-                return 411, "a Content-Length is needed"
-            if int(length) > MAX_BODY:
+            if int(length or 0) > MAX_BODY:
                 return 413, f"bodies of at most {MAX_BODY} bytes"
         return None
 
-    async def __call__(self, scope, receive, send):
-        if scope["type"] == "http" and (refused := self.refusal(scope)) is not None:
-            status, reason = refused
+    async def _respond(self, send, status: int, reason: str, api: bool, extra=()) -> None:
+        """A refusal (or the login's answer), and the connection closed after it (its body unread)."""
+        if api:
             body = json.dumps({"error": {"source": "request", "field": "", "reason": reason,
                                          "message": f"request: {reason}"}}).encode()  # fmt: skip
-            await send({"type": "http.response.start", "status": status,
-                        "headers": [(b"content-type", b"application/json"),
-                                    (b"content-length", str(len(body)).encode())]})  # fmt: skip
-            await send({"type": "http.response.body", "body": body})
+            kind = b"application/json"
+        else:
+            body = (
+                '<!doctype html><meta charset="utf-8"><title>uavbench planner</title>'
+                f"<p>{reason.replace('&', '&amp;').replace('<', '&lt;')}</p>\n"
+            ).encode()
+            kind = b"text/html; charset=utf-8"
+        headers = [(b"content-type", kind), (b"content-length", str(len(body)).encode()),
+                   (b"cache-control", b"no-store"), (b"connection", b"close"),
+                   *extra, *self.headers]  # fmt: skip
+        await send({"type": "http.response.start", "status": status, "headers": headers})
+        await send({"type": "http.response.body", "body": body})
+
+    async def _login(self, scope, headers, send) -> bool:
+        """GET /?token=T: the one-time token for the cookie (a browser that has it keeps it), then on to
+        the page at the clean URL (a page of our own that moves on, so that the SameSite=Strict cookie
+        goes with that request however the link was opened). False: not a login request."""
+        if scope["method"] != "GET" or scope["path"] != "/" or headers.get("content-length", "0") != "0":
+            return False
+        if "transfer-encoding" in headers:
+            return False
+        tokens = parse_qs(scope["query_string"].decode("latin-1")).get("token")
+        if not tokens:
+            return False
+        if self._authenticated(headers):
+            extra = []
+        elif len(tokens) == 1 and self.planner.redeem(tokens[0]):
+            cookie = f"{self.cookie}={self.planner.cookie}; HttpOnly; SameSite=Strict; Path=/"
+            extra = [(b"set-cookie", cookie.encode())]
+        else:
+            await self._respond(send, 401, "this link was used already or is wrong: open the newest link "
+                                "that `uavbench plan` printed", api=False)  # fmt: skip
+            return True
+        body = (
+            b'<!doctype html><meta charset="utf-8"><meta http-equiv="refresh" content="0; url=/">'
+            b'<title>uavbench planner</title><p><a href="/">Open the planner</a></p>\n'
+        )
+        await send({"type": "http.response.start", "status": 200, "headers": [
+            (b"content-type", b"text/html; charset=utf-8"), (b"content-length", str(len(body)).encode()),
+            (b"cache-control", b"no-store"), *extra, *self.headers]})  # fmt: skip
+        await send({"type": "http.response.body", "body": body})
+        return True
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "lifespan":
+            return await self.app(scope, receive, send)
+        if scope["type"] != "http":  # no websockets (uvicorn runs without them)
             return
-        await self.app(scope, receive, send)
+        raw: dict[str, list[str]] = {}
+        for k, v in scope["headers"]:
+            raw.setdefault(k.decode("latin-1").lower(), []).append(v.decode("latin-1"))
+        headers = {k: v[0] for k, v in raw.items()}
+        api = scope["path"].startswith("/api/")
+        if any(len(raw.get(k, ())) > 1 for k in SINGLE):
+            return await self._respond(send, 400, "a header that may be sent once was sent twice", api)
+        refused = self.refusal(scope, headers)
+        if (refused is None or refused[0] == 401) and await self._login(scope, headers, send):
+            return
+        if refused is not None:
+            return await self._respond(send, *refused, api)
+        if "transfer-encoding" in headers or int(headers.get("content-length") or 0) > 0:
+            body = await _read_body(receive)
+            if body is None:
+                return await self._respond(send, 413, f"bodies of at most {MAX_BODY} bytes", api)
+            receive = _replay(body, receive)
+
+        async def secured(message):
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), *self.headers]}
+            await send(message)
+
+        await self.app(scope, receive, secured)
+
+
+async def _read_body(receive) -> bytes | None:
+    """The whole request body, or None once it passes MAX_BODY (the rest is never read) or the client
+    went away."""
+    chunks, size = [], 0
+    while True:
+        message = await receive()
+        if message["type"] != "http.request":
+            return None
+        chunks.append(message.get("body", b""))
+        size += len(chunks[-1])
+        if size > MAX_BODY:
+            return None
+        if not message.get("more_body"):
+            return b"".join(chunks)
+
+
+def _replay(body: bytes, receive):
+    """A `receive` that hands the app the body read already, then waits as the original one does."""
+    done = False
+
+    async def replay():
+        nonlocal done
+        if done:
+            return await receive()
+        done = True
+        return {"type": "http.request", "body": body, "more_body": False}
+
+    return replay
+
+
+class _Bounded(H11Protocol):
+    """uvicorn's h11 protocol with bounded connections: at most MAX_CONNECTIONS open (a new one closes the
+    oldest that has no request in progress, so half-sent requests cannot lock the page out, nor use up
+    the process's file descriptors), and a request's headers within HEADER_TIMEOUT of the connection or
+    of the previous response (uvicorn's keep-alive timeout restarts on every byte received)."""
+
+    header_timer: asyncio.TimerHandle | None = None
+
+    def _waiting(self) -> bool:  # no request in progress: connected, between requests, or half-sent
+        return self.cycle is None or self.cycle.response_complete
+
+    def _arm(self) -> None:
+        if self.header_timer is not None:
+            self.header_timer.cancel()
+        self.idle_since = time.monotonic()
+        self.header_timer = self.loop.call_later(HEADER_TIMEOUT, self._too_slow)
+
+    def _too_slow(self) -> None:
+        self.header_timer = None
+        if self._waiting() and not self.transport.is_closing():
+            self.transport.close()
+
+    def connection_made(self, transport):
+        super().connection_made(transport)
+        self._arm()
+        live = [c for c in self.connections if c.transport is not None and not c.transport.is_closing()]
+        if len(live) <= MAX_CONNECTIONS:
+            return
+        idle = sorted((c for c in live if c is not self and c._waiting()), key=lambda c: c.idle_since)
+        for c in idle[: len(live) - MAX_CONNECTIONS]:
+            c.transport.close()
+        if len(live) - len(idle) > MAX_CONNECTIONS:  # every other one is busy: this one waits its turn
+            transport.close()
+
+    def handle_events(self) -> None:
+        super().handle_events()
+        if not self._waiting() and self.header_timer is not None:  # a request's headers are in
+            self.header_timer.cancel()
+            self.header_timer = None
+
+    def on_response_complete(self) -> None:
+        self._arm()  # before the next (pipelined) request, which cancels it
+        super().on_response_complete()
+
+    def connection_lost(self, exc) -> None:
+        if self.header_timer is not None:
+            self.header_timer.cancel()
+        super().connection_lost(exc)
+
+
+def server(planner: Planner, port: int) -> uvicorn.Server:
+    """The uvicorn server of `uavbench plan` (and of the tests): the app behind `Guard`, bounded."""
+    config = uvicorn.Config(
+        create_app(planner, port),
+        log_level="warning",
+        http=_Bounded,
+        ws="none",
+        limit_concurrency=2 * MAX_CONNECTIONS,  # 503 beyond: a backstop, `_Bounded` keeps fewer
+        timeout_keep_alive=5,
+        h11_max_incomplete_event_size=MAX_HEADERS,
+    )
+    return uvicorn.Server(config)
 
 
 def inside(folder: Path, name, field: str, suffix: str | None = None) -> Path:
     """`name` (from the page) as a path inside `folder`: relative, no "..", optionally with `suffix`."""
     if not isinstance(name, str) or not name.strip():
         raise InputError("request", field, "a relative path inside the planner's folder is needed")
+    if any(unicodedata.category(c) in ("Cc", "Cf") for c in name):  # NUL, newline, bidi overrides
+        raise InputError("request", field, f"{name!r}: no control characters in a file name")
     path = Path(name)
     if path.is_absolute() or name.startswith(("/", "\\")) or ".." in path.parts or ":" in name:
         raise InputError("request", field, f"{name!r}: only relative paths inside {folder}, without ..")
@@ -160,26 +387,62 @@ class Planner:
         self.folder = Path(folder or Path.cwd())  # where save, export and experiments write by default
         self.worker = WorkerProcess()
         self.spare: WorkerProcess | None = None  # warm, to take over from a cancelled or killed worker
+        self.making = False  # a spare is being started and warmed (never two at once)
         self.spare_lock = threading.Lock()
         self.closed = False
         self.lock = threading.Lock()  # one job at a time in the worker
         self.jobs: dict[str, _Job] = {}
         self.current: _Job | None = None
         self.tmp = tempfile.TemporaryDirectory(prefix="uavbench-plan-")
-        self.token = secrets.token_urlsafe(32)  # only the served page holds it
+        self.token = secrets.token_urlsafe(32)  # the API's header token: only the served page holds it
+        self.cookie = secrets.token_urlsafe(32)  # what a browser holds once it opened a one-time link
+        self.login = secrets.token_urlsafe(32)  # the one-time link's token, replaced when it is used
+        self.on_link = None  # called with each new one-time token (`uavbench plan` prints its link)
+        self.login_lock = threading.Lock()
+        self.check_lock = threading.Lock()  # one mission check at a time; writes swap under it
+        self._verdict: tuple[int, dict] | None = None  # (version, the check of that version)
 
-    def write(self, version, mission: dict) -> int:
-        """Keep `mission` (valid or not: nothing drawn is lost) if it was made from the current version;
-        the new version."""
-        if version != self.version:
-            raise InputError(
-                "request",
-                "version",
-                f"the mission was changed elsewhere (now version {self.version}, this edit was made on "
-                f"version {version!r}): the page reloads it",
-            )
-        self.mission, self.version = copy.deepcopy(mission), self.version + 1
-        return self.version
+    def redeem(self, token: str) -> bool:
+        """Use up the one-time token (True if it was the current one) and make the next one."""
+        with self.login_lock:
+            if not secrets.compare_digest(token.encode("utf-8", "replace"), self.login.encode()):
+                return False
+            self.login = fresh = secrets.token_urlsafe(32)
+        if self.on_link is not None:
+            self.on_link(fresh)
+        return True
+
+    def verdict(self) -> dict:
+        """The check of the mission held (what `uavbench check` says of it), run once per version:
+        {"ok": True, "summary", "tasks"} or {"ok": False, "error": InputError}."""
+        with self.check_lock:
+            if self._verdict is None or self._verdict[0] != self.version:
+                self._verdict = (self.version, _check(self.mission))
+            return self._verdict[1]
+
+    def problem(self) -> Problem:
+        """The mission held as a problem (its check's one-line error if it fails), one at a time."""
+        with self.check_lock:
+            return missions.check(self.mission)
+
+    def write(self, version, mission: dict) -> tuple[int, dict]:
+        """Check `mission` and keep it if it was made from the current version and passes (validate, then
+        swap: a refused mission never replaces the one held); the new version and the check. Raises
+        `Stale` for an older version, the check's `InputError` for a mission that fails."""
+        with self.check_lock:
+            if version != self.version:
+                raise Stale(
+                    "request",
+                    "version",
+                    f"the mission was changed elsewhere (now version {self.version}, this edit was made "
+                    f"on version {version!r}): the page reloads it",
+                )
+            verdict = _check(mission)
+            if not verdict["ok"]:
+                raise verdict["error"]
+            self.mission, self.version = mission, self.version + 1
+            self._verdict = (self.version, verdict)
+            return self.version, verdict
 
     # ------------------------------------------------------------ jobs in the worker
 
@@ -190,7 +453,9 @@ class Planner:
 
     def start(self, kind: str, jobs: list[dict]) -> _Job:
         """Run `jobs` (runner job dicts without the instance) one after the other in the worker."""
-        missions.check(self.mission)  # a one-line error before anything starts
+        verdict = self.verdict()
+        if not verdict["ok"]:
+            raise verdict["error"]  # a one-line error before anything starts
         self.cancel(reason=f"replaced by a new {kind} (from this or another tab)")
         job = _Job(kind, self.version)
         self.jobs[job.id], self.current = job, job
@@ -217,9 +482,13 @@ class Planner:
                 }
                 full["hard_limit"] = (full["time_limit"] or 60.0) + GRACE
                 full["progress"] = True
-                out = self.worker.run(full, job.progress.update)
-                if self.worker.proc is None:  # killed at its hard limit, or it died: the spare takes over
-                    self._replace_worker()
+                with self.spare_lock:  # a cancel from here on retires this worker, and the job with it
+                    if job.state != "running":
+                        return
+                    worker = self.worker
+                out = worker.run(full, job.progress.update)
+                if worker.proc is None and job.state == "running":  # killed at its hard limit, or it died
+                    self._replace_worker(worker)  # the spare takes over
                 if job.state != "running":
                     return
                 results.append(out)
@@ -235,23 +504,38 @@ class Planner:
             job.state, job.reason = "cancelled", reason
             self._replace_worker()  # kills the child at once; the job thread sees the state and returns
 
-    def _replace_worker(self) -> None:
-        """Put the warm spare (else a fresh worker) in place of the current one, stop that one, and warm
-        the next spare."""
+    def _replace_worker(self, expected: WorkerProcess | None = None) -> None:
+        """Put the warm spare (else a fresh worker, started by its first job) in place of the current
+        one (if it is still `expected`), retire that one, and warm the next spare unless one is being
+        made: one worker and at most one spare, however many cancels arrive."""
         with self.spare_lock:
+            if expected is not None and self.worker is not expected:
+                return
             old, self.worker, self.spare = self.worker, self.spare or WorkerProcess(), None
-        old.stop()
-        if not self.closed:
-            threading.Thread(target=self._make_spare, daemon=True).start()
+        old.retire()
+        self._spare_soon()
+
+    def _spare_soon(self) -> None:
+        with self.spare_lock:
+            if self.closed or self.making or self.spare is not None:
+                return
+            self.making = True
+        threading.Thread(target=self._make_spare, daemon=True).start()
 
     def _make_spare(self) -> None:
+        """Start and warm a spare worker, now."""
+        self.making = True
         spare = WorkerProcess()
-        self._warm(spare)
-        with self.spare_lock:
-            if self.closed or self.spare is not None:
-                spare.stop()
-            else:
-                self.spare = spare
+        try:
+            self._warm(spare)
+        finally:
+            with self.spare_lock:
+                self.making = False
+                keep = not self.closed and self.spare is None
+                if keep:
+                    self.spare = spare
+            if not keep:
+                spare.retire()
 
     def _warm(self, worker: WorkerProcess) -> None:
         """Start `worker` and load the solvers' compiled code in it (a tiny mission, aco, dp and aco-ls),
@@ -266,6 +550,8 @@ class Planner:
             job = {"instance": str(path), "model": None, "params": {}, "seed": 0, "n_uavs": 2,
                    "iterations": 5, "time_limit": 5.0, "bound_time": None, "solver": solver,
                    "objective": objective, "hard_limit": 60.0}  # fmt: skip
+            if worker.retired or self.closed:
+                return
             worker.run(job)
 
     def warm(self) -> None:
@@ -274,7 +560,7 @@ class Planner:
         def run():
             with self.lock:
                 self._warm(self.worker)
-            self._make_spare()
+            self._spare_soon()
 
         threading.Thread(target=run, daemon=True).start()
 
@@ -284,8 +570,21 @@ class Planner:
         with self.spare_lock:
             for worker in (self.worker, self.spare):
                 if worker is not None:
-                    worker.stop()
+                    worker.retire()
         self.tmp.cleanup()
+
+
+class Stale(InputError):
+    """A mission write made from an older version (409)."""
+
+
+def _check(mission: dict) -> dict:
+    """`Planner.verdict` of `mission`: its problem is not kept (a large one holds its whole matrix)."""
+    try:
+        problem = missions.check(mission)
+    except InputError as e:
+        return {"ok": False, "error": e}
+    return {"ok": True, "summary": _summary(problem), "tasks": len(problem.tasks)}
 
 
 def _timeline(problem: Problem, route) -> tuple[list[list[float]], list[float]]:
@@ -416,7 +715,7 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
     app = FastAPI(title="uavbench planner", lifespan=lifespan)
     app.state.planner = planner
-    app.add_middleware(Guard, token=planner.token, port=port)
+    app.add_middleware(Guard, planner=planner, port=port)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
 
     @app.exception_handler(InputError)
@@ -441,11 +740,12 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     @app.get("/api/mission")
     async def get_mission():
         mission, version = planner.mission, planner.version
-        try:
-            problem = await run_in_threadpool(missions.check, mission)
-            check = {"ok": True, "summary": _summary(problem)}
-        except InputError as e:
-            check = {"ok": False, "error": _error(e)}
+        verdict = await run_in_threadpool(planner.verdict)  # once per version (cached)
+        if planner.version != version:  # written meanwhile: this mission's check, never another's
+            mission, version = planner.mission, planner.version
+            verdict = await run_in_threadpool(planner.verdict)
+        check = {"ok": True, "summary": verdict["summary"]} if verdict["ok"] else {
+            "ok": False, "error": _error(verdict["error"])}  # fmt: skip
         return {"mission": mission, "version": version, "check": check, "origin": planner.origin,
                 "solvers": solver_names(), "tiles": planner.tiles,
                 "attribution": OSM_ATTRIBUTION if planner.tiles == OSM_TILES else ""}  # fmt: skip
@@ -462,15 +762,13 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         body = await _json(request)
         if not isinstance(body, dict) or not isinstance(body.get("mission"), dict):
             raise InputError("request", "mission", 'expected {"version": N, "mission": {...}}')
-        try:
-            version = planner.write(body.get("version"), body["mission"])
-        except InputError as e:
+        try:  # off the event loop
+            version, verdict = await run_in_threadpool(planner.write, body.get("version"), body["mission"])
+        except Stale as e:
             return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
-        try:
-            problem = await run_in_threadpool(missions.check, planner.mission)  # off the event loop
-        except InputError as e:
-            return JSONResponse({"error": _error(e), "version": version}, status_code=422)
-        return {"ok": True, "version": version, "summary": _summary(problem)}
+        except InputError as e:  # refused: the mission held stays
+            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=422)
+        return {"ok": True, "version": version, "summary": verdict["summary"]}
 
     @app.post("/api/solve")
     async def solve(request: Request):
@@ -480,9 +778,11 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     @app.post("/api/front")
     async def front(request: Request):
         body = await _json(request)
-        problem = await run_in_threadpool(missions.check, planner.mission)
+        verdict = await run_in_threadpool(planner.verdict)
+        if not verdict["ok"]:
+            raise verdict["error"]
         n_uavs = _solver_spec(body, planner.mission)["n_uavs"]
-        if len(problem.tasks) <= FRONT_TASKS:
+        if verdict["tasks"] <= FRONT_TASKS:
             spec = {"solver": "dp", "objective": "pareto", "n_uavs": n_uavs, "time_limit": 30.0}
         else:
             spec = {"solver": "aco-ls", "objective": "max", "n_uavs": n_uavs, "time_limit": 5.0}
@@ -549,13 +849,18 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
                 f"these routes were solved for mission version {body.get('version')!r}, the mission is "
                 f"now version {planner.version}: solve again before exporting",
             )
-        problem = await run_in_threadpool(missions.check, planner.mission)
+        problem = await run_in_threadpool(planner.problem)
         try:
             routes = problem.from_ids(body.get("routes") or [])
         except (KeyError, TypeError):
             raise InputError("request", "routes", "routes of the mission's waypoint ids expected") from None
         folder = _fresh(inside(planner.folder, body.get("folder") or "plans", "folder"), body)
-        origin = tuple(body["origin"]) if body.get("origin") else planner.origin
+        origin = body.get("origin") or planner.origin
+        if body.get("origin") and not (
+            isinstance(origin, list) and len(origin) in (2, 3) and all(_is_number(v) for v in origin)
+        ):
+            raise InputError("request", "origin", "expected [latitude, longitude] or [lat, lon, altitude]")
+        origin = tuple(origin) if origin else None
         files = await run_in_threadpool(export_plans, problem, routes, folder, origin)
         return {"files": [str(f) for f in files]}
 
@@ -577,6 +882,10 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     return app
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
 def _summary(problem: Problem) -> str:
     return f"{problem.n} waypoints, {len(problem.instance.obstacles)} obstacles, {problem.costs.name} model"
 
@@ -585,8 +894,23 @@ def _error(e: InputError) -> dict:
     return {"source": e.source, "field": e.field, "reason": e.reason, "message": str(e)}
 
 
-async def _json(request: Request):
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not JSON")
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):  # 1e999
+        raise ValueError(f"{text} is out of range")
+    return value
+
+
+async def _json(request: Request) -> dict:
+    """The request's JSON object (strict JSON: no NaN or Infinity)."""
     try:
-        return await request.json()
+        body = json.loads(await request.body(), parse_constant=_no_constant, parse_float=_finite)
     except (ValueError, RecursionError):
         raise InputError("request", "body", "not JSON (or nested too deep)") from None
+    if not isinstance(body, dict):
+        raise InputError("request", "body", "a JSON object is expected")
+    return body

@@ -35,6 +35,7 @@ class WorkerProcess:
 
     def __init__(self):
         self.proc = None
+        self.retired = False  # set by `retire`: no process is started any more
         self.lines: queue.Queue = queue.Queue()
 
     def _start(self) -> None:
@@ -69,11 +70,17 @@ class WorkerProcess:
 
     def run(self, job: dict, on_progress=None) -> dict:
         """The job's result; `stop` from another thread (the planner's cancel) ends it as a dead worker."""
+        retired = {"status": "error", "message": "worker retired", "wall_time": 0.0}
+        if self.retired:
+            return retired
         if self.proc is None or self.proc.poll() is not None:
             try:
                 self._start()
             except RuntimeError as e:
                 return {"status": "error", "message": str(e), "wall_time": 0.0}
+            if self.retired:  # retired while it started: that process is not kept either
+                self.stop()
+                return retired
         proc, lines, t0 = self.proc, self.lines, time.perf_counter()
         try:
             proc.stdin.write(json.dumps(job) + "\n")
@@ -106,10 +113,16 @@ class WorkerProcess:
         return json.loads(line)
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
+        proc = self.proc
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait()
         self.proc = None
+
+    def retire(self) -> None:
+        """Stop for good, from any thread: a `run` after (or starting during) this starts no process."""
+        self.retired = True
+        self.stop()
 
 
 def _progress_writer(out):

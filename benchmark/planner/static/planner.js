@@ -21,11 +21,14 @@ const geoOf = new Map();  // "x,y" -> L.latLng, for a geographic mission
 
 const ll = (x, y) => (origin ? geoOf.get(`${x},${y}`) : L.latLng(y, x));
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+// mission data is shown as text, never parsed as markup: tooltips get an element with textContent (a
+// string given to Leaflet would be innerHTML), and nothing in this file sets innerHTML
+const text = (s) => { const e = document.createElement("span"); e.textContent = s; return e; };
 const fmt = (v, d = 2) => (v === null || v === undefined || Number.isNaN(v) ? "–" : Number(v).toFixed(d));
 const isDynamic = (o) => o.active !== undefined || o.track !== undefined;
 const missionUnit = () => (mission.obstacles.some(isDynamic) ? "s" : "m");  // f1, f2: times on a dynamic one
 
-// the per-run token the server put in this page: every API request carries it (README, "The planner")
+// the header token the server put in this page (served only with the cookie): every API request carries it
 const HEADERS = { "Content-Type": "application/json",
                   "X-Uavbench-Token": document.querySelector("meta[name=uavbench-token]").content };
 
@@ -216,7 +219,7 @@ async function drawMission(badId) {
     const depot = w.id === mission.depots.start ? (w.id === mission.depots.end ? "S/E" : "S") : w.id === mission.depots.end ? "E" : "";
     const m = L.circleMarker(ll(w.x, w.y), { radius: depot ? 8 : 6, color: depot ? "#000" : "#555",
       fillColor: depot ? "#ffd700" : "#fff", fillOpacity: 1, className: "waypoint" + (w.id === badId ? " bad-marker" : "") });
-    m.bindTooltip(`${w.id}${depot ? " " + depot : ""}`, { permanent: true, direction: "right", className: "wp-label" });
+    m.bindTooltip(text(`${w.id}${depot ? " " + depot : ""}`), { permanent: true, direction: "right", className: "wp-label" });
     m.on("click", (e) => { L.DomEvent.stop(e); clickWaypoint(w); });
     m.on("mousedown", (e) => { if (tool() === "waypoint") startDrag(w, m, e); });
     m.addTo(layers.waypoints);
@@ -230,9 +233,9 @@ async function items() {
   const rows = mission.waypoints;
   await prepare(rows.map((w) => [w.x, w.y]));
   const alt = mission.fleet.altitude ?? 0, body = $("items").tBodies[0];
-  body.innerHTML = "";
-  $("items-head").innerHTML = origin ? "<th>id</th><th>lon</th><th>lat</th><th>alt m</th><th></th>"
-                                     : "<th>id</th><th>x m</th><th>y m</th><th>alt m</th><th></th>";
+  body.replaceChildren();
+  $("items-head").replaceChildren(...(origin ? ["id", "lon", "lat", "alt m", ""] : ["id", "x m", "y m", "alt m", ""])
+    .map((h) => { const th = document.createElement("th"); th.textContent = h; return th; }));
   for (const w of rows) {
     const tr = body.insertRow();
     tr.className = "item";
@@ -412,14 +415,14 @@ async function drawRun(run, ver) {
     if (path.length < 2) return;
     const stops = run.uavs[k].stops.map(([id, t]) => `${id} at ${fmt(t, 1)} s`).join(", ");
     L.polyline(path.map((p) => ll(p[0], p[1])), { color: color(k), weight: 3, className: "route" })
-      .bindTooltip(`UAV ${k + 1}: ${stops}`, { sticky: true }).addTo(layers.routes);
+      .bindTooltip(text(`UAV ${k + 1}: ${stops}`), { sticky: true }).addTo(layers.routes);
     for (const [x, y, t, s] of run.uavs[k].holds) {
       L.circleMarker(ll(x, y), { radius: 4, color: color(k), fillColor: "#fff", fillOpacity: 1, className: "hold" })
-        .bindTooltip(`UAV ${k + 1} holds ${fmt(s, 1)} s from t = ${fmt(t, 1)} s`).addTo(layers.routes);
+        .bindTooltip(text(`UAV ${k + 1} holds ${fmt(s, 1)} s from t = ${fmt(t, 1)} s`)).addTo(layers.routes);
     }
   });
   const out = $("result");
-  out.innerHTML = "";
+  out.replaceChildren();
   const pre = document.createElement("pre");
   if (!run.routes.length) {
     pre.className = run.status === "timeout" ? "timed-out" : "";
@@ -444,7 +447,7 @@ async function drawRun(run, ver) {
 
 function legend(run) {
   const body = $("legend").tBodies[0];
-  body.innerHTML = "";
+  body.replaceChildren();
   run.uavs.forEach((v, k) => {
     const tr = body.insertRow();
     tr.className = "legend-row";
@@ -479,14 +482,14 @@ async function drawTime() {
   for (const [o, d] of dyn) {
     const shape = shapeOf(o, d.points, { color: "#d62728", dashArray: "6 4", opacity: d.on ? 1 : 0.25, fillOpacity: d.on ? 0.35 : 0.03,
                                          className: "obstacle dynamic" + (d.on ? "" : " inactive") });
-    shape.bindTooltip(`dynamic: ${d.on ? "present" : "absent"} at t = ${t.toFixed(1)} s; active ${JSON.stringify(o.active || "always")}` +
-      (o.track ? `, track ${JSON.stringify(o.track)}` : ""));
+    shape.bindTooltip(text(`dynamic: ${d.on ? "present" : "absent"} at t = ${t.toFixed(1)} s; active ${JSON.stringify(o.active || "always")}` +
+      (o.track ? `, track ${JSON.stringify(o.track)}` : "")));
     shape.addTo(layers.dynamic);
   }
   layers.uavs.clearLayers();
   uavs.forEach((p, k) => {
     if (p) L.circleMarker(ll(p[0], p[1]), { radius: 6, color: "#000", weight: 1, fillColor: color(k), fillOpacity: 1, className: "uav" })
-      .bindTooltip(`UAV ${k + 1} at t = ${t.toFixed(1)} s`).addTo(layers.uavs);
+      .bindTooltip(text(`UAV ${k + 1} at t = ${t.toFixed(1)} s`)).addTo(layers.uavs);
   });
 }
 $("time").oninput = () => drawTime();
@@ -517,7 +520,7 @@ function markStale() {
 
 function scatter(points, xKey, yKey, xLabel, yLabel, onClick, caption) {
   const svg = $("chart"), W = 300, H = 210, L0 = 52, B = 36, T = 8, R = 12;
-  svg.innerHTML = "";
+  svg.replaceChildren();
   const xs = points.map((p) => p[xKey]), ys = points.map((p) => p[yKey]);
   const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
   const sx = (v) => L0 + (x1 > x0 ? (v - x0) / (x1 - x0) : 0.5) * (W - L0 - R);
