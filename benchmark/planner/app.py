@@ -759,10 +759,10 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
     @app.put("/api/mission")
     async def put_mission(request: Request):
-        body = await _json(request)
-        if not isinstance(body, dict) or not isinstance(body.get("mission"), dict):
-            raise InputError("request", "mission", 'expected {"version": N, "mission": {...}}')
-        try:  # off the event loop
+        try:
+            body = await _json(request)
+            if not isinstance(body.get("mission"), dict):
+                raise InputError("request", "mission", 'expected {"version": N, "mission": {...}}')
             version, verdict = await run_in_threadpool(planner.write, body.get("version"), body["mission"])
         except Stale as e:
             return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
