@@ -104,6 +104,7 @@ nav:
       - Experiments and results store: reference/experiments.md
       - The report: reference/report.md
       - Flight plans: reference/flight-plans.md
+      - The planner server: reference/planner.md
       - Certificates: reference/certificates.md
       - Python API: reference/api.md
   - Results:

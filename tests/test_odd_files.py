@@ -149,13 +149,18 @@ def test_the_same_solver_spec_twice_is_one_job_and_one_row(tmp_path):
     assert len(jobs) == 1 and len({j.key for j in jobs}) == 1
 
 
-def test_a_planner_port_in_use_is_one_line_before_anything_is_printed(tmp_path):
+def test_a_planner_port_in_use_is_one_line_before_anything_is_printed(tmp_path, monkeypatch):
     import socket
 
+    opened = tmp_path / "opened"
+    browser = tmp_path / "browser.sh"  # a "browser" that records being asked to open anything
+    browser.write_text(f'#!/bin/sh\necho "$1" >> {opened}\n')
+    browser.chmod(0o700)
+    monkeypatch.setenv("BROWSER", f"{browser} %s")
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        r = run_cli("plan", SEED, "--port", str(port), "--no-browser", "--workdir", tmp_path)
+        r = run_cli("plan", SEED, "--port", str(port), "--workdir", tmp_path / "work", isolated=True)
     _one_line(r, f"--port: port: 127.0.0.1:{port} cannot be used")
-    assert r.stdout == ""  # no URL printed, no page opened on whoever holds the port
+    assert r.stdout == "" and not opened.exists()  # no link printed, no page opened on the port's holder

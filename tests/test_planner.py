@@ -240,8 +240,14 @@ def _open(p, url):
     page = browser.new_page(viewport={"width": 1300, "height": 900})
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url)
+    _goto(page, url)
     return browser, page, errors
+
+
+def _goto(page, link: str) -> None:
+    """Open a one-time link as a browser does: it signs in, then moves on to the page's clean address."""
+    page.goto(link)
+    page.wait_for_url(link.split("?")[0])
 
 
 @needs_chromium

@@ -21,6 +21,7 @@ from test_planner import (
     FLAGS,
     _client,
     _free_port,
+    _goto,
     _link,
     _open,
     _put,
@@ -323,7 +324,7 @@ def test_tabs_see_each_other_and_a_reload_reattaches(seed_page):
     with sync_playwright() as p:
         browser, a, errors = _open(p, url)
         b = browser.new_page(viewport={"width": 1300, "height": 900})  # another browser: the next link
-        b.goto(_link(planner, url))
+        _goto(b, _link(planner, url))
         for page in (a, b):
             page.wait_for_function(
                 "() => document.getElementById('mission-ok').textContent.includes('16 waypoints')"
@@ -507,7 +508,7 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     page, errors, asked = browser.new_page(viewport={"width": 1300, "height": 900}), [], []
                     page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
                     page.on("request", lambda r, asked=asked: asked.append(r.url))
-                    page.goto(url)
+                    _goto(page, url)
                     page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
                     if name == "tiles":
                         page.wait_for_selector("img.leaflet-tile-loaded")

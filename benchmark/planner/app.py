@@ -415,10 +415,14 @@ class Planner:
     def verdict(self) -> dict:
         """The check of the mission held (what `uavbench check` says of it), run once per version:
         {"ok": True, "summary", "tasks"} or {"ok": False, "error": InputError}."""
+        return self.held()[2]
+
+    def held(self) -> tuple[int, dict, dict]:
+        """(version, mission, verdict) of the mission held, together."""
         with self.check_lock:
             if self._verdict is None or self._verdict[0] != self.version:
                 self._verdict = (self.version, _check(self.mission))
-            return self._verdict[1]
+            return self.version, self.mission, self._verdict[1]
 
     def problem(self) -> Problem:
         """The mission held as a problem (its check's one-line error if it fails), one at a time."""
@@ -739,11 +743,7 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
     @app.get("/api/mission")
     async def get_mission():
-        mission, version = planner.mission, planner.version
-        verdict = await run_in_threadpool(planner.verdict)  # once per version (cached)
-        if planner.version != version:  # written meanwhile: this mission's check, never another's
-            mission, version = planner.mission, planner.version
-            verdict = await run_in_threadpool(planner.verdict)
+        version, mission, verdict = await run_in_threadpool(planner.held)  # checked once per version
         check = {"ok": True, "summary": verdict["summary"]} if verdict["ok"] else {
             "ok": False, "error": _error(verdict["error"])}  # fmt: skip
         return {"mission": mission, "version": version, "check": check, "origin": planner.origin,
