@@ -27,7 +27,7 @@ from benchmark.planner import mission as missions
 from benchmark.planner.app import MAX_BODY, MAX_CONNECTIONS, Planner
 from benchmark.planner.mission import from_instance
 
-pytestmark = pytest.mark.xdist_group("planner")
+pytestmark = pytest.mark.xdist_group("planner-guard")  # its own `uavbench plan`: beside the planner group
 FD_LIMIT = 256
 SECURITY = {"x-frame-options": "DENY", "x-content-type-options": "nosniff", "referrer-policy": "no-referrer"}
 

@@ -670,9 +670,9 @@ def _scored_runs(path: Path, specs: list[dict], results: list[dict]) -> list[dic
 
 
 def _number(body: dict, key: str, default, kind=float, low=None, high=None):
-    value = body.get(key, default)
-    if value is None:
-        return None
+    value = body.get(key)
+    if value is None:  # left out, or null: the default
+        return None if default is None else kind(default)
     if (
         isinstance(value, bool)
         or not isinstance(value, int | float)
