@@ -251,8 +251,9 @@ def dynamic_figures(repeats: int) -> None:
 
 def colony_in_time(repeats: int) -> None:
     """The paper's colony on a dynamic mission against the same map without its dynamic obstacles:
-    `gates-n10-s1`, aco, N_v = 3, 200 iterations, after compilation. Cold: the first solve of the mission
-    in the process (its legs' tables and SIPP memo built); warm: later solves (the memo kept)."""
+    `gates-n10-s1`, aco, N_v = 3, 200 iterations, after compilation. First: the first solve of a freshly
+    loaded mission (its legs built with it, their memo read from the cache); later: later solves of the
+    same loaded mission (what this process's solves added kept too)."""
     from dataclasses import replace
 
     inst = read_instance(GATES)
@@ -264,16 +265,57 @@ def colony_in_time(repeats: int) -> None:
     cold = []
     for _ in range(repeats):
         dynamic = Problem.from_instance(inst)
-        _ = dynamic.timed  # built as loading the mission builds them (reachability checked), untimed
         cold.append(_median_time(lambda p=dynamic: aco.solve(p, 3, "max", budget), 1)[0])
     t_warm, _ = _median_time(lambda: aco.solve(dynamic, 3, "max", budget), repeats)
     t_cold = statistics.median(cold)
     _row("colony", instance=GATES.stem, static_ms=t_static * 1e3, cold_ms=t_cold * 1e3, warm_ms=t_warm * 1e3)
     print(f"Colony in time: {GATES.stem}, aco, N_v = 3, 200 iterations, one core, after compilation")
     print(f"  static map (no dynamic obstacles) {t_static * 1e3:8.1f} ms")
-    print(f"  dynamic, first solve (cold memo)  {t_cold * 1e3:8.1f} ms   {t_cold / t_static:5.1f} x static")
-    print(f"  dynamic, later solves (warm memo) {t_warm * 1e3:8.1f} ms   {t_warm / t_static:5.1f} x static")
-    print("  target: <= 3 x static\n")
+    print(f"  dynamic, first solve after loading {t_cold * 1e3:7.1f} ms   {t_cold / t_static:5.1f} x static")
+    print(f"  dynamic, later solves             {t_warm * 1e3:8.1f} ms   {t_warm / t_static:5.1f} x static")
+    print("  target: <= 3 x static")
+    fresh_processes(repeats)
+
+
+def fresh_processes(repeats: int) -> None:
+    """The same comparison as users and the runner make it, one process per run (`uavbench solve --json`,
+    its wall time; the process's setup is reported apart): gates-n10-s1 against the same file without its
+    dynamic obstacles, aco, N_v = 2, 200 iterations, seeds 1..repeats. A first run of each (seed 0, not
+    timed) fills the cache as any earlier process would: the static matrix, the dynamic legs' memo."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        static = Path(tmp) / "gates-static.toml"  # the obstacles with windows (`active`, `track`) left out
+        lines = GATES.read_text().splitlines()
+        static.write_text("\n".join(x for x in lines if "active =" not in x and "track =" not in x) + "\n")
+        times = {}
+        for label, file in (("static", static), ("dynamic", GATES)):
+            runs = []
+            for seed in range(repeats + 1):
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "benchmark",
+                    "solve",
+                    str(file),
+                    "--solver",
+                    "aco",
+                    "--uavs",
+                    "2",
+                ]
+                cmd += ["--iterations", "200", "--seed", str(seed), "--json"]
+                out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+                runs.append(json.loads(out)["wall_time"])
+            times[label] = statistics.median(runs[1:])
+    ratio = times["dynamic"] / times["static"]
+    static_ms, dynamic_ms = times["static"] * 1e3, times["dynamic"] * 1e3
+    _row("colony", figure="fresh processes", static_ms=static_ms, dynamic_ms=dynamic_ms, ratio=ratio)
+    print(f"  a process per run (uavbench solve, N_v = 2, {repeats} seeds): static {static_ms:.1f} ms,"
+          f" dynamic {dynamic_ms:.1f} ms   {ratio:4.1f} x static   target: <= 3 x\n")  # fmt: skip
 
 
 def candidate_figures() -> None:

@@ -8,6 +8,7 @@ once per solver class and process, on a tiny problem, and reported apart as `set
 
 from __future__ import annotations
 
+import itertools
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -92,6 +93,8 @@ class Solver(ABC):
             result = self._solve(problem, n_uavs, objective, budget, rng)
         result.wall_time = time.perf_counter() - t0
         result.setup_time = setup_time
+        if problem.dynamic:  # the SIPP answers found, for the next process (`TimedLegs.save_memo`)
+            problem.timed.save_memo()
         if unreachable is None and not free:
             _earned_status(self, result)
         _honest_status(problem, n_uavs, result)
@@ -144,6 +147,9 @@ class Solver(ABC):
                 )
             except InputError:  # a parameter made for the user's mission (warm_start routes): compiled anyway
                 pass
+            if kind == "dynamic":  # a search from Python too (the flights of the results): the box is on
+                for a, b in itertools.permutations(range(problem.n), 2):  # some leg when it blinks
+                    problem.timed.leg(a, b, 1.0)
         return time.perf_counter() - t0 if kinds else 0.0
 
     @abstractmethod

@@ -65,7 +65,10 @@ class Problem:
     def from_instance(
         cls, instance: Instance, model: str | None = None, balance: bool = False, **params
     ) -> Problem:
-        return cls(instance, load_costs(instance, model, **params), balance)
+        problem = cls(instance, load_costs(instance, model, **params), balance)
+        if problem.dynamic:  # the legs in time belong to the cost model: built (or loaded) with it
+            _ = problem.timed
+        return problem
 
     @property
     def matrix(self) -> np.ndarray:

@@ -148,7 +148,7 @@ def test_compiled_leg_memo_equals_a_fresh_search(seed):
     """`leg_time` answers a departure between two kept SIPP answers with equal arrivals from its memo
     (FIFO): over dense departure times in random order, on random schedules, every answer equals a fresh
     search, and the memo saves searches."""
-    from solvers.costs.sipp import leg_time
+    from solvers.costs.sipp import MEMO_N, leg_time
 
     rng = np.random.default_rng(300 + seed)
     inst = None
@@ -157,7 +157,9 @@ def test_compiled_leg_memo_equals_a_fresh_search(seed):
     p = Problem.from_instance(inst, cache=False)
     legs, scratch = p.timed.compiled
     fl, ix, n, _, offsets = legs[0]
-    no_memo = ((fl.copy(), ix.copy(), n, 0, offsets), *legs[1:])  # room for no answer
+    empty = ix.copy()
+    empty[offsets[MEMO_N] : offsets[MEMO_N] + n * n] = 0  # the reachability check's answers forgotten
+    no_memo = ((fl.copy(), empty, n, 0, offsets), *legs[1:])  # and room for no answer
     own = tuple(x.copy() for x in scratch)
     queries = [(a, b, t) for a in range(p.n) for b in range(p.n) if a != b for t in np.arange(0, 12, 0.05)]
     for k in rng.permutation(len(queries)):
@@ -673,3 +675,37 @@ def test_the_memory_check_honours_the_process_limit(write_toml):
         "obstacles: the time-dependent grid of 11,566,801 nodes" in r.stderr and "Traceback" not in r.stderr
     )
     assert "GiB available" in r.stderr
+
+
+GATES = ROOT / "instances/dynamic/gates-n10-s1.toml"
+
+
+def _runs(problem):
+    out = []
+    for name, seed in (("greedy", 1), ("aco", 2), ("aco-ls", 3), ("dp", 0)):
+        r = get_solver(name).solve(problem, 2, "max", Budget(iterations=40), seed)
+        out.append((name, r.status, r.routes, r.archive, [h[1:] for h in r.history]))
+    return out
+
+
+def test_the_legs_memo_is_kept_with_the_cost_matrix_and_changes_no_result(tmp_path, monkeypatch):
+    """A loaded dynamic mission has its legs built; the SIPP answers and flights its solves found are
+    written beside the cost matrix (the same key), and the next load starts with them: every solver's
+    result is the same from an empty cache and from a full one, and a damaged file is ignored."""
+    monkeypatch.setenv("UAVBENCH_CACHE", str(tmp_path))
+    inst = read_instance(GATES)
+    cold = Problem.from_instance(inst)
+    assert "compiled" in cold.timed.__dict__  # built with the mission, not by the first solve
+    before = _runs(cold)
+    (matrix,) = (tmp_path / "costs").glob("*[0-9a-f].npz")
+    memo = matrix.with_name(matrix.stem + ".legs.npz")
+    with np.load(memo) as data:
+        kept, flights = len(data["leg"]), len(data["flights"])
+    assert kept > 0 and flights > 0
+    warm = Problem.from_instance(inst)
+    known = warm.timed.compiled[0][0]
+    assert warm.timed._memo_size(known) == kept and len(warm.timed._cache) >= flights
+    assert _runs(warm) == before
+    memo.write_bytes(b"not a zip file")
+    assert _runs(Problem.from_instance(inst)) == before
+    assert Problem.from_instance(inst, cache=False).timed._memo_file is None  # nothing kept uncached

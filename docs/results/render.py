@@ -317,10 +317,24 @@ def perf_colony(data: Data, root: Path) -> str:
     r = found[0]
     base = r["static_ms"]
     out = [["static map (no dynamic obstacles)", num(base, 1), "1.0"]]
-    for label, key in (("first solve (cold memo)", "cold_ms"), ("later solves (warm memo)", "warm_ms")):
+    for label, key in (("first solve after loading", "cold_ms"), ("later solves", "warm_ms")):
         out.append([f"dynamic, {label}", num(r[key], 1), num(r[key] / base, 1)])
-    head = [f"`{r['instance']}`, `aco`, N_v = 3, 200 iterations", "ms", "× static"]
-    return table(head, out) + source(data, used)
+    head = [f"`{r['instance']}`, `aco`, N_v = 3, 200 iterations, one process", "ms", "× static"]
+    text = table(head, out)
+    fresh = [x for x in found if x.get("figure") == "fresh processes"]
+    if fresh:
+        f = fresh[0]
+        out = [["static map (no dynamic obstacles)", num(f["static_ms"], 1), "1.0"],
+               ["dynamic", num(f["dynamic_ms"], 1), num(f["ratio"], 1)]]  # fmt: skip
+        text += "\n" + table([f"`{r['instance']}`, `aco`, N_v = 2, a process per run", "ms", "× static"], out)
+    return text + source(data, used)
+
+
+def perf_kernel(data: Data, root: Path) -> str:
+    found, used = perf_rows(data, "kernel")
+    r = found[0]
+    out = [[num(r["aco_ms"], 1), num(r["plain_ms"], 1), num(r["ratio"]), str(r["runs"])]]
+    return table(["`aco` ms (median)", "plain kernel ms (median)", "ratio", "runs"], out, "rrrr") + source(data, used)
 
 
 def perf_candidates(data: Data, root: Path) -> str:
@@ -416,6 +430,7 @@ GENERATORS: dict[str, Callable[[Data, Path], str]] = {
     "perf-dp": perf_dp,
     "perf-dynamic": perf_dynamic,
     "perf-colony": perf_colony,
+    "perf-kernel": perf_kernel,
     "perf-candidates": perf_candidates,
     "perf-grid": perf_grid,
     "glance": glance,

@@ -40,6 +40,8 @@ class CostModel:
     name = ""
     grazing = False  # paths may touch obstacles (see solvers.costs.geometry)
 
+    cache_file: Path | None = None  # where `load_costs` keeps the state (None: not cached)
+
     def __init__(self, instance: Instance, state: dict, params: dict):
         self.instance, self.state, self.params = instance, state, params
         self.matrix = np.asarray(state["matrix"], dtype=float)
@@ -108,6 +110,7 @@ def load_costs(instance: Instance, model: str | None = None, cache: bool = True,
             np.savez_compressed(tmp, **state)
             os.replace(tmp, file)
     costs = cls(instance, state, params)
+    costs.cache_file = file if cache else None
     check_reachable(instance, costs.matrix)
     return costs
 

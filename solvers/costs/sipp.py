@@ -19,7 +19,9 @@ leaving at once is optimal on every leg of a route.
 from __future__ import annotations
 
 import math
+import os
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -284,11 +286,20 @@ def leg_time(a, b, t, legs, scratch):
     work = (g, stamp, shut, parent, pdep, hf, hg, hn, gen[0])
     arrival, _ = sipp(*graph, nodes[a], t1, nodes[b], *work)
     arrival += fl[b]
-    if count < per_leg:
-        fl[base + i + 1 : base + count + 1] = fl[base + i : base + count].copy()
-        fl[arrivals + i + 1 : arrivals + count + 1] = fl[arrivals + i : arrivals + count].copy()
-        fl[base + i], fl[arrivals + i], ix[o[MEMO_N] + q] = t, arrival, count + 1
+    memo_keep(fl, ix, per_leg, o, q, t, arrival)
     return arrival
+
+
+@njit(cache=True)
+def memo_keep(fl, ix, per_leg, o, q, t, arrival):
+    """Keep A_q(t) = arrival in leg q's memo, in departure order, while it has room."""
+    base, arrivals, count = o[MEMO_T] + q * per_leg, o[MEMO_A] + q * per_leg, ix[o[MEMO_N] + q]
+    i = _memo_find(fl, base, count, t)
+    if count >= per_leg or (i > 0 and fl[base + i - 1] == t):
+        return
+    fl[base + i + 1 : base + count + 1] = fl[base + i : base + count].copy()
+    fl[arrivals + i + 1 : arrivals + count + 1] = fl[arrivals + i : arrivals + count].copy()
+    fl[base + i], fl[arrivals + i], ix[o[MEMO_N] + q] = t, arrival, count + 1
 
 
 def intervals(grid, mv: Moving):
@@ -416,10 +427,15 @@ def _csr(chunks: dict, size: int, empty: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 class TimedLegs:
-    """A_ij(t) and the timed path of each leg on a dynamic grid instance, memoised per (i, j, t)."""
+    """A_ij(t) and the timed path of each leg on a dynamic grid instance. The compiled legs (`compiled`)
+    are built with the mission; their memo of SIPP answers is kept beside the cost matrix in the cache
+    (`save_memo`, at the end of every solve), so a later process starts with the answers of the earlier
+    ones: exact answers, so they change how many searches run, never a result. `leg` (distance flown and
+    hover too, for the validator) is memoised per (i, j, t) in this process."""
 
     def __init__(self, instance, costs):
-        self.instance, self.grid, self.speed = instance, costs.grid, float(instance.fleet.speed)
+        self.instance, self.costs, self.grid = instance, costs, costs.grid
+        self.speed = float(instance.fleet.speed)
         grid = self.grid
         self.moving = Moving(instance.dynamic, instance.clearance)
         self.nodes = np.asarray(costs.state["nodes"], dtype=np.int64)
@@ -438,7 +454,9 @@ class TimedLegs:
         self._cache: dict = {}
         self._free_paths: dict = {}
         self._free_moves: dict = {}
+        _ = self.compiled  # with the mission: no solve builds them (their memo loaded from the cache)
         self._check_reachable()
+        self.save_memo()
 
     def _check_reachable(self) -> None:
         """Every task can be flown start -> task -> end at some time (waiting at waypoints is always
@@ -451,16 +469,16 @@ class TimedLegs:
         for k in range(inst.n):
             if k in (s, e):
                 continue
-            there = self.leg(s, k, 0.0)[0]
+            there = self.arrive(s, k, 0.0)
             if not there < INF:
                 raise InputError(
                     inst.path, f"waypoints[id={ids[k]}]", f"unreachable from start depot {ids[s]} {closed}"
                 )
-            if not self.leg(k, e, there)[0] < INF:
+            if not self.arrive(k, e, there) < INF:
                 raise InputError(
                     inst.path, f"waypoints[id={ids[k]}]", f"end depot {ids[e]} unreachable from it {closed}"
                 )
-        if s != e and inst.n == 2 and not self.leg(s, e, 0.0)[0] < INF:
+        if s != e and inst.n == 2 and not self.arrive(s, e, 0.0) < INF:
             raise InputError(inst.path, "depots.end", f"unreachable from start depot {ids[s]} {closed}")
 
     def free_path(self, a: int, b: int) -> np.ndarray:
@@ -517,11 +535,89 @@ class TimedLegs:
         o = (int(starts[1]), 0, int(starts[2]), n * n + 1, int(starts[3]), 2 * (n * n + 1), memo_t,
              memo_t + n * n * per_leg)  # fmt: skip
         known = (fl, ix, n, per_leg, o)
+        self._load_memo(known)
         grid = self.grid
         graph = (grid.free, grid.ny, grid.r, self.speed, self.node_ptr, self.node_iv)
         legs = (known, *graph, self.nodes, fp_ptr, fp_cm, fp_end, *mv)
         scratch = tuple(np.zeros_like(x) for x in (*self._scratch, *self._heap))  # its own: no shared stamps
         return legs, (*scratch, np.zeros(1, dtype=np.int64))
+
+    @property
+    def _memo_file(self) -> Path | None:
+        """The SIPP answers of this mission, kept beside its cost matrix (same key, same folder)."""
+        file = self.costs.cache_file
+        return None if file is None else file.with_name(file.stem + ".legs.npz")
+
+    def _memo_entries(self, known) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(leg, departure, arrival) of every kept SIPP answer."""
+        fl, ix, n, per_leg, o = known
+        count = ix[o[MEMO_N] : o[MEMO_N] + n * n]
+        q = np.repeat(np.arange(n * n), count)
+        at = q * per_leg + (np.arange(len(q)) - np.repeat(np.cumsum(count) - count, count))
+        return q, fl[o[MEMO_T] + at], fl[o[MEMO_A] + at]
+
+    def _load_memo(self, known) -> None:
+        """Add the kept answers of earlier processes (exact, so they change no result, only how many
+        searches run): the compiled memo's, and the flights `leg` gives; a damaged file adds nothing."""
+        file = self._memo_file
+        if file is not None and file.exists():
+            try:
+                with np.load(file) as data:
+                    q, t, arrival, flights = (data[k] for k in ("leg", "departure", "arrival", "flights"))
+            except (OSError, ValueError, KeyError, EOFError):
+                q = t = arrival = flights = np.empty(0)
+            n = known[2]
+            kinds = q.dtype.kind == "i" and t.dtype == arrival.dtype == flights.dtype == np.float64
+            if kinds and q.ndim == 1 and q.shape == t.shape == arrival.shape and len(q):
+                if 0 <= q.min() <= q.max() < n * n:
+                    self._set_memo(
+                        known, *(np.concatenate(x) for x in zip(self._memo_entries(known), (q, t, arrival)))
+                    )
+            if kinds and flights.ndim == 2 and flights.shape[1] == 6:
+                ends = flights[:, :2]
+                if np.all((ends >= 0) & (ends < n) & (ends == np.round(ends))):
+                    for a, b, t0, *out in flights.tolist():
+                        self._cache.setdefault((int(a), int(b), t0), tuple(out))
+        self._kept = (self._memo_size(known), len(self._cache))
+
+    @staticmethod
+    def _memo_size(known) -> int:
+        fl, ix, n, per_leg, o = known
+        return int(ix[o[MEMO_N] : o[MEMO_N] + n * n].sum())
+
+    @staticmethod
+    def _set_memo(known, q, t, arrival) -> None:
+        """The memo holds these answers: per leg by departure, one per departure, at most per_leg."""
+        fl, ix, n, per_leg, o = known
+        order = np.lexsort((t, q))
+        q, t, arrival = q[order], t[order], arrival[order]
+        fresh = np.r_[True, (q[1:] != q[:-1]) | (t[1:] != t[:-1])]
+        q, t, arrival = q[fresh], t[fresh], arrival[fresh]
+        rank = np.arange(len(q)) - np.searchsorted(q, q)  # the place of each answer among its leg's
+        keep = rank < per_leg
+        q, t, arrival, rank = q[keep], t[keep], arrival[keep], rank[keep]
+        fl[o[MEMO_T] + q * per_leg + rank], fl[o[MEMO_A] + q * per_leg + rank] = t, arrival
+        ix[o[MEMO_N] : o[MEMO_N] + n * n] = np.bincount(q, minlength=n * n)
+
+    def save_memo(self) -> None:
+        """Write the SIPP answers kept so far beside the cost matrix when this process added some, merged
+        with what another process may have written meanwhile; atomically (a reader sees the old or the new
+        file). The mission's load and every solve call it at their end."""
+        file = self._memo_file
+        if file is None or "compiled" not in self.__dict__:
+            return
+        known = self.compiled[0][0]
+        if (self._memo_size(known), len(self._cache)) == getattr(self, "_kept", None):
+            return
+        self._load_memo(known)
+        q, t, arrival = self._memo_entries(known)
+        flights = np.array([(*key, *out) for key, out in self._cache.items()], dtype=float).reshape(-1, 6)
+        tmp = file.with_name(f"{file.stem}.{os.getpid()}.tmp.npz")
+        try:
+            np.savez(tmp, leg=q, departure=t, arrival=arrival, flights=flights)
+            os.replace(tmp, file)
+        except OSError:  # a read-only or full cache: the answers stay in this process
+            tmp.unlink(missing_ok=True)
 
     def _search(self, s: int, t0: float, goal: int):
         self._gen += 1
@@ -548,7 +644,8 @@ class TimedLegs:
         return out
 
     def arrive(self, a: int, b: int, t: float) -> float:
-        return self.leg(a, b, t)[0]
+        """A_ab(t) alone, by the compiled legs and their memo (the arrival `leg` gives, to the bit)."""
+        return float(leg_time(a, b, t, *self.compiled))
 
     def _timed(self, a, b, t):
         v, ca, cb = self.speed, self.connector[a], self.connector[b]
