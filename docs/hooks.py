@@ -187,7 +187,7 @@ MEANINGS = {
     "map.bounds": "xmin, ymin, xmax, ymax in metres; required by `grid`; waypoints lie inside",
     "map.resolution": "grid step in metres",
     "map.clearance": "distance kept from every obstacle, metres",
-    "map.metric": "`euclidean` model only: TSPLIB's distance conventions",
+    "map.metric": "`exact`, `nint`, `att` or `geo`; other than `exact`, `euclidean` model only",
     "depots": "the depots, by waypoint id",
     "depots.start": "start depot (a waypoint id)",
     "depots.end": "end depot; equal to `start` for closed tours",

@@ -2,9 +2,10 @@
 
 Trusts nothing a solver says. Checks: N_v routes; each from the start to the end depot (eqs. 6, 7);
 every other waypoint visited exactly once (eqs. 4, 5, 8); every leg finite and its path clear of the
-obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost; f1 (eq. 2),
-f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the flight-time limit; and the
-solver's claimed f1, f2 against the recomputed ones.
+obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost (in a TSPLIB
+metric: costing the metric's formula on its two waypoints, `solvers.costs.metrics`), an idle UAV's stay
+costing 0; f1 (eq. 2), f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the
+flight-time limit; and the solver's claimed f1, f2 against the recomputed ones.
 
 On a dynamic mission it flies every UAV instead: each leg's timed path (`Problem.timed.path`, leaving on
 arrival) must join its waypoints, take distance / speed on every move (a hover: no distance), keep clear
@@ -23,6 +24,7 @@ import numpy as np
 import shapely
 
 from .costs.geometry import Obstacles, polyline_segments
+from .costs.metrics import METRICS
 from .costs.moving import sweep
 from .problem import Problem
 
@@ -96,6 +98,9 @@ def validate(
     for a, b in sorted(legs):
         if not np.isfinite(c[a, b]):
             rep.violations.append(f"leg {ids[a]}->{ids[b]}: unreachable")
+    for a in sorted({a for r in routes for a, b in zip(r, r[1:]) if a == b}):  # an idle UAV's [s, s]
+        if c[a, a] != 0:
+            rep.violations.append(f"leg {ids[a]}->{ids[a]}: staying at a waypoint costs {c[a, a]:.9g}, not 0")
     if check_paths:
         _check_paths(problem, sorted(legs), rep)
     if problem.balance and rep.f1 < n_uavs / 2 * rep.f2 * (1 - REL_TOL):  # eq. 9
@@ -198,8 +203,20 @@ def dynamic_hit(inst, path: np.ndarray) -> int | None:
 
 
 def _check_paths(problem: Problem, legs, rep: Report) -> None:
+    """Each leg's path joins its waypoints and keeps clear of the obstacles; its cost is its path's length
+    (metric `exact`), or the metric's formula on its two waypoints (`solvers.costs.metrics`: TSPLIB's
+    rounded and spherical metrics, whose legs are straight lines that cost what the formula says)."""
     inst, costs = problem.instance, problem.costs
     obstacles = Obstacles(inst.obstacles, inst.clearance) if inst.obstacles else None
+    if inst.metric != "exact" and legs:
+        a, b = np.array(legs).T
+        expected = METRICS[inst.metric](inst.xy[a], inst.xy[b])
+        for i, j, want in zip(a, b, expected):
+            if not _close(want, problem.matrix[i, j]):
+                rep.violations.append(
+                    f"leg {inst.ids[i]}->{inst.ids[j]}: cost {problem.matrix[i, j]:.9g} differs from "
+                    f"{want:.9g}, its {inst.metric} distance"
+                )
     for a, b in legs:
         p = costs.path(a, b)
         if len(p) == 1:  # two waypoints at one place: a path of one point
@@ -208,7 +225,7 @@ def _check_paths(problem: Problem, legs, rep: Report) -> None:
             rep.violations.append(f"leg {inst.ids[a]}->{inst.ids[b]}: path does not join its waypoints")
             continue
         seg = polyline_segments(p)
-        if costs.lengths:
+        if inst.metric == "exact":
             length = float(np.hypot(*(seg[:, 1] - seg[:, 0]).T).sum())
             if not _close(length, problem.matrix[a, b]):
                 rep.violations.append(

@@ -217,7 +217,7 @@ solvers = [{{ name = "greedy" }}]
         (lambda t: t.replace("grace = 60.0", "grace = inf"), "grace: input should be a finite number"),
         (  # a dynamic mission under another model: refused at load, not recorded as an error per job
             lambda t: t.replace("instances/seed/aguiar16.toml", "instances/dynamic/dyn-n9-s1.toml"),
-            "group[0].models: instances/dynamic/dyn-n9-s1.toml has dynamic obstacles: grid only",
+            "group[0].models: instances/dynamic/dyn-n9-s1.toml: map.model: dynamic obstacles need the grid",
         ),
         (  # a grid of 10^6 points: refused before a solver is built per point
             lambda t: t.replace(

@@ -11,13 +11,11 @@ from pathlib import Path
 import numpy as np
 from vrplib.parse import parse_vrplib
 
+from solvers.costs.metrics import TSPLIB_METRICS
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, Fleet, Instance
 
 from .schema import _fail, check_file, read_toml
-
-TSPLIB_METRICS = {"EUC_2D": "exact", "ATT": "att", "GEO": "geo"}
-
 
 MTSPLIB_FLEETS = (2, 3, 5, 7)  # the MTSPLib convention, for a bare .tsp file
 
@@ -77,8 +75,10 @@ def read_tsplib(path: Path) -> Instance:
     except Exception as e:  # vrplib raises assorted errors on malformed files
         raise InputError(src, "", f"malformed TSPLIB file: {e}") from None
     kind = data.get("edge_weight_type")
+    if kind is None:
+        _fail(src, "EDGE_WEIGHT_TYPE", f"missing (supported: {', '.join(TSPLIB_METRICS)})")
     if kind not in TSPLIB_METRICS:
-        _fail(src, "EDGE_WEIGHT_TYPE", f"{kind!r} not supported (known: {', '.join(TSPLIB_METRICS)})")
+        _fail(src, "EDGE_WEIGHT_TYPE", f"{kind!r} not supported (supported: {', '.join(TSPLIB_METRICS)})")
     sections = _tsplib_sections(text)
     if "NODE_COORD_SECTION" not in sections:
         _fail(src, "NODE_COORD_SECTION", "missing")
@@ -178,8 +178,10 @@ def read_mtsp_txt(path: Path) -> Instance:
     if not lines:
         _fail(src, "header", "empty file")
     head = lines[0][1]
-    if len(head) < 3 or head[1] not in TSPLIB_METRICS or not all(re.fullmatch(r"\d+", t) for t in head[2:]):
+    if len(head) < 3 or not all(re.fullmatch(r"\d+", t) for t in head[2:]):
         _fail(src, "header", f"expected `name DIST [n] m`, got {' '.join(head)!r}")
+    if head[1] not in TSPLIB_METRICS:
+        _fail(src, "header", f"DIST {head[1]!r} not supported (supported: {', '.join(TSPLIB_METRICS)})")
     m = int(head[-1])
     if not 1 <= m <= MAX_UAVS:
         _fail(src, "header", f"fleet size must lie in [1, {MAX_UAVS}], got {m}")

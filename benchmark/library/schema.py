@@ -15,6 +15,7 @@ import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from solvers.costs.geometry import Obstacles
+from solvers.costs.metrics import METRICS
 from solvers.costs.moving import swept
 from solvers.energy import Airframe
 from solvers.errors import InputError
@@ -40,7 +41,7 @@ class _Map(Strict):
     bounds: Annotated[list[Coordinate], Field(min_length=4, max_length=4)] | None = None
     resolution: float = 1.0
     clearance: float = 0.0
-    metric: Literal["exact", "nint", "att", "geo"] = "exact"
+    metric: Literal[tuple(METRICS)] = "exact"  # solvers.costs.metrics
 
 
 class _Depots(Strict):
@@ -277,6 +278,9 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
         if getattr(spec.depots, key) not in seen:
             _fail(src, f"depots.{key}", f"waypoint {getattr(spec.depots, key)} is not among the waypoints")
     _check_ranges(src, spec)
+    if m.metric != "exact" and m.model != "euclidean":
+        why = f"{m.metric!r} is a metric of the euclidean model; {m.model} measures real lengths"
+        _fail(src, "map.metric", why)
     if m.model == "grid" and m.bounds is None:
         _fail(src, "map.bounds", "required by the grid model")
     if m.bounds is not None and not (m.bounds[0] < m.bounds[2] and m.bounds[1] < m.bounds[3]):

@@ -21,6 +21,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
+from solvers.costs import model_conflict
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
 from solvers.interface import MAX_SECONDS
@@ -212,8 +213,9 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
             for model in group.models or [inst.model]:
                 if model not in MODELS:
                     raise InputError(src, f"group[{g}].models", f"unknown model {model!r}")
-                if inst.is_dynamic and model != "grid":
-                    raise InputError(src, f"group[{g}].models", f"{rel} has dynamic obstacles: grid only")
+                conflict = model_conflict(inst, model)
+                if conflict:
+                    raise InputError(src, f"group[{g}].models", f"{rel}: {conflict[0]}: {conflict[1]}")
                 fleets = group.fleet or inst.fleet.sizes
                 for m, (s, sol) in itertools.product(fleets, enumerate(group.solvers)):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:

@@ -44,11 +44,6 @@ class CostModel:
         self.instance, self.state, self.params = instance, state, params
         self.matrix = np.asarray(state["matrix"], dtype=float)
 
-    @property
-    def lengths(self) -> bool:
-        """True when every matrix entry is the length of its path (not a rounded convention)."""
-        return True
-
     @classmethod
     def memory(cls, instance: Instance, **params) -> int:
         """Bytes needed to build the matrix, estimated before anything is allocated: here the n x n
@@ -70,6 +65,18 @@ def model_class(name: str, source: str = "--model") -> type[CostModel]:
     return getattr(importlib.import_module(module), cls)
 
 
+def model_conflict(instance: Instance, model: str) -> tuple[str, str] | None:
+    """(field, reason) when the cost model cannot answer the instance as its file means it, else None:
+    dynamic obstacles need `grid`; a metric other than `exact` is the `euclidean` model's (grid and
+    visibility measure real path lengths, which would silently replace the file's metric)."""
+    if instance.is_dynamic and model != "grid":
+        return "map.model", f"dynamic obstacles need the grid model, not {model}"
+    if instance.metric != "exact" and model != "euclidean":
+        why = f"the {instance.metric} metric is the euclidean model's; {model} measures real lengths"
+        return "map.metric", why
+    return None
+
+
 def cache_dir() -> Path:
     return Path(os.environ.get("UAVBENCH_CACHE", Path.home() / ".cache" / "uavbench")) / "costs"
 
@@ -77,8 +84,9 @@ def cache_dir() -> Path:
 def load_costs(instance: Instance, model: str | None = None, cache: bool = True, **params) -> CostModel:
     """The cost model `model` (default: the instance's own) for `instance`, cached on disk."""
     cls = model_class(model or instance.model)
-    if instance.is_dynamic and cls.name != "grid":  # the reader's rule, whichever way the model is chosen
-        raise InputError(instance.path, "map.model", f"dynamic obstacles need the grid model, not {cls.name}")
+    conflict = model_conflict(instance, cls.name)
+    if conflict:  # the reader's rules, whichever way the model is chosen
+        raise InputError(instance.path, *conflict)
     need = cls.memory(instance, **params)
     if instance.is_dynamic:  # the legs in time: SIPP's states, checked before the grid is built
         from .sipp import check_state_space
