@@ -50,6 +50,8 @@ from .errors import InputError
 from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
 
+# numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
+
 MAX_TASKS = 20
 MAX_TASKS_DYNAMIC = 20
 MAX_TASKS_BATTERY = 12  # dynamic mission with a battery: the labels are kept in Python

@@ -179,20 +179,40 @@ def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> Non
 def dynamic_hit(inst, path: np.ndarray) -> int | None:
     """The index of a dynamic obstacle some piece of the timed path meets, or None. Each piece is tested
     against the obstacle swept over the piece's time (shrunk by 1e-7 s at both ends: contact at the
-    instant a window opens or closes is allowed, README) inside each of its windows."""
+    instant a window opens or closes is allowed, README) inside each of its windows. Only the pieces
+    whose box comes within the clearance of everything the obstacle ever covers (its shape's box widened
+    by its track's offsets), and only the windows and track times that overlap a piece's time (binary
+    searches on the sorted times), are tested: the work follows the path, not the obstacles' windows."""
     c = inst.clearance
+    lo_xy = np.minimum(path[:-1, :2], path[1:, :2]) - c
+    hi_xy = np.maximum(path[:-1, :2], path[1:, :2]) + c
     for k, d in enumerate(inst.dynamic):
-        wins = d.active or ((-np.inf, np.inf),)
-        marks = [tt for tt, _, _ in d.track]
-        for (x0, y0, t0), (x1, y1, t1) in zip(path[:-1], path[1:]):
+        offsets = np.array([(dx, dy) for _, dx, dy in d.track] or [(0.0, 0.0)])
+        gx0, gy0, gx1, gy1 = d.geometry.bounds
+        box_lo = np.array([gx0, gy0]) + offsets.min(axis=0) - 1e-6
+        box_hi = np.array([gx1, gy1]) + offsets.max(axis=0) + 1e-6
+        near = np.flatnonzero(((lo_xy <= box_hi) & (hi_xy >= box_lo)).all(axis=1))
+        if not len(near):
+            continue
+        wins = np.array(d.active or [(-np.inf, np.inf)], dtype=float).reshape(-1, 2)
+        wins = wins[np.argsort(wins[:, 0], kind="stable")]
+        ends = np.maximum.accumulate(wins[:, 1])  # sorted even if windows were to overlap
+        marks = np.sort([tt for tt, _, _ in d.track])
+        for i in near:
+            (x0, y0, t0), (x1, y1, t1) = path[i], path[i + 1]
+            first = int(np.searchsorted(ends, t0, side="right"))  # windows still open after t0
+            last = int(np.searchsorted(wins[:, 0], t1, side="left"))  # windows opened before t1
+            if first >= last:
+                continue
             piece = (
                 shapely.LineString([(x0, y0), (x1, y1)]) if (x0, y0) != (x1, y1) else shapely.Point(x0, y0)
             )
-            for on, off in wins:
+            for on, off in wins[first:last]:
                 lo, hi = max(t0, on) + 1e-7, min(t1, off) - 1e-7
                 if hi <= lo:
                     continue
-                times = [lo, *[m for m in marks if lo < m < hi], hi]
+                a, b = np.searchsorted(marks, lo, side="right"), np.searchsorted(marks, hi, side="left")
+                times = [lo, *marks[a:b].tolist(), hi]
                 region = shapely.union_all(
                     [sweep(d.geometry, d.offset(a), d.offset(b)) for a, b in zip(times, times[1:])]
                 )

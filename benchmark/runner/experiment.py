@@ -216,6 +216,10 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                 conflict = model_conflict(inst, model)
                 if conflict:
                     raise InputError(src, f"group[{g}].models", f"{rel}: {conflict[0]}: {conflict[1]}")
+                if inst.is_dynamic:  # SIPP's work, estimated from the file: refused here, not per job
+                    from solvers.costs.sipp import check_state_space
+
+                    check_state_space(inst, memory=False)
                 fleets = group.fleet or inst.fleet.sizes
                 for m, (s, sol) in itertools.product(fleets, enumerate(group.solvers)):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:

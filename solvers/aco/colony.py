@@ -11,6 +11,8 @@ from .hooks import _clock, _descend, _report
 from .kernels import _fly, _fly_one, _random, _seed_state, _weight
 from .local_search import _archive_insert, _kick, _local_search, _node, _route_len
 
+# numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
+
 ARCHIVE_LS = 4  # aco-ls: archive members improved per iteration
 PROGRESS_EVERY = 0.1  # seconds between progress reports, when someone listens (`progress`)
 

@@ -9,6 +9,8 @@ from numba import njit
 from ..costs.sipp import known_leg, leg_time
 from .kernels import _power, _random, _weight
 
+# numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
+
 
 @njit(cache=True, inline="always")  # a call per group would cost more than its work
 def _construct(c, tasks, s, t, m, ph, prm, rt, cnt, length, work, cand, rs, legs, scratch, v, beta):

@@ -9,6 +9,8 @@ from numba import njit, objmode
 from ..costs.sipp import known_leg, leg_time
 from .hooks import _flown
 
+# numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
+
 # xoshiro256+ (Blackman and Vigna): four uint64 words of state, a double in [0, 1) per call; cheaper than
 # numba's np.random in the construction loop, where two draws a step are a large part of the work.
 _U = np.uint64

@@ -39,26 +39,93 @@ def _h(u, gi, gj, ny, r, speed):
     return r * ((dx + dy) + (SQRT2 - 2.0) * min(dx, dy)) / speed
 
 
+@njit(cache=True, inline="always")
+def _first_ending(iv, lo, hi, t):
+    """The first k in [lo, hi) whose interval iv[k] ends at or after t (hi if none): the intervals are
+    sorted and disjoint, so their ends increase."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if iv[mid, 1] < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, inline="always")
+def _clear_departure(mv_ptr, mv_iv, cm, t, d):
+    """The earliest departure >= t whose move cm, flown for d, meets none of its conflicts: from the first
+    conflict that has not ended by t (a binary search), pushed past each conflict it meets."""
+    for k in range(_first_ending(mv_iv, mv_ptr[cm], mv_ptr[cm + 1], t), mv_ptr[cm + 1]):
+        if t + d <= mv_iv[k, 0]:
+            break
+        if t < mv_iv[k, 1]:
+            t = mv_iv[k, 1]
+    return t
+
+
 @njit(cache=True)
 def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, stamp, shut, parent, pdep,
          hf, hg, hn, gen):  # fmt: skip
-    """Earliest arrival at node `goal` from node `s` at time t0, and the goal's state (-1: none)."""
+    """Earliest arrival at node `goal` from node `s` at time t0, and the goal's state (-1: none).
+
+    Successors are generated lazily: expanding (u, i) over a move into v pushes one *candidate* per move,
+    v's first safe interval the move can reach, keyed by a lower bound of its f (arrival >= max(g + d,
+    interval start)); popping a candidate pushes that state if the move reaches it, and the candidate of
+    the next interval of v that the move can still reach (the first one ending after the earliest clear
+    departure + d: every departure before that one is blocked, so the scan of the move's conflicts goes
+    on from it and never repeats). A state whose interval is long (a node no obstacle comes near) thus
+    never pushes all of v's intervals at once, and intervals and conflicts are found by binary searches:
+    a search does work for the states it pops, not for every window of the obstacles (candidates are
+    heap entries -1 - c, c indexing cand_su / cand_m / cand_sv / cand_t)."""
     nx = free.shape[1]
     n = nx * ny
     if not (0 <= s < n and 0 <= goal < n):  # never index with a node the caller did not check
         return INF, -1
     gi, gj = goal // ny, goal % ny
-    start = -1
-    for k in range(node_ptr[s], node_ptr[s + 1]):
-        if node_iv[k, 0] <= t0 <= node_iv[k, 1]:
-            start = k
-    if start < 0:
+    start = _first_ending(node_iv, node_ptr[s], node_ptr[s + 1], t0)
+    while start + 1 < node_ptr[s + 1] and node_iv[start + 1, 0] <= t0:  # the later of two that touch
+        start += 1
+    if start == node_ptr[s + 1] or node_iv[start, 0] > t0:
         return INF, -1
+    cand_su, cand_m, cand_sv = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.int64)
+    cand_t = np.empty(64)  # the earliest departure not yet known to be blocked
+    n_cand = 0
     g[start], stamp[start], parent[start], pdep[start] = t0, gen, -1, t0
     size = heap_push(hf, hg, hn, 0, t0 + _h(s, gi, gj, ny, r, speed), t0, start)
     while size > 0:
         gu, su = hg[0], hn[0]
         size = heap_pop(hf, hg, hn, size)
+        if su < 0:  # a candidate: (v, sv) over move m from the shut state cand_su
+            c = -1 - su
+            su, m, sv, t = cand_su[c], cand_m[c], cand_sv[c], cand_t[c]
+            gu, u = g[su], _node_of(node_ptr, su, n)
+            ui, uj = u // ny, u % ny
+            vi, vj = ui + DI[m], uj + DJ[m]
+            v = vi * ny + vj
+            cm = m * n + u if m < 4 else (m - 4) * n + v
+            d = (r * SQRT2 if (m & 3) >= 2 else r) / speed
+            eu, hv = node_iv[su, 1], _h(v, gi, gj, ny, r, speed)
+            t = _clear_departure(mv_ptr, mv_iv, cm, max(t, node_iv[sv, 0] - d), d)
+            if t > eu:  # u is no longer safe: no later interval either
+                continue
+            if t + d <= node_iv[sv, 1]:
+                arr = t + d
+                if shut[sv] != gen and (stamp[sv] != gen or arr < g[sv]):
+                    g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
+                    if size == len(hf):  # the heap is full: twice as large (a copy for this search)
+                        hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
+                    size = heap_push(hf, hg, hn, size, arr + hv, arr, sv)
+                sv += 1
+            else:  # blocked until t: the next interval that t + d still reaches
+                sv = _first_ending(node_iv, sv + 1, node_ptr[v + 1], t + d)
+            if sv < node_ptr[v + 1] and node_iv[sv, 0] <= eu + d:  # the same candidate, further on
+                cand_sv[c], cand_t[c] = sv, t
+                key = max(t + d, node_iv[sv, 0])
+                if size == len(hf):
+                    hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
+                size = heap_push(hf, hg, hn, size, key + hv, key, -1 - c)
+            continue
         if shut[su] == gen:
             continue
         shut[su] = gen
@@ -74,28 +141,19 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
             if (free[m, ui, uj] if m < 4 else free[m - 4, vi, vj]) == 0:
                 continue
             v = vi * ny + vj
-            cm = m * n + u if m < 4 else (m - 4) * n + v
             d = (r * SQRT2 if (m & 3) >= 2 else r) / speed
-            for sv in range(node_ptr[v], node_ptr[v + 1]):
-                lo, hi = node_iv[sv, 0], node_iv[sv, 1]
-                if lo > eu + d:
-                    break
-                if hi < gu + d or shut[sv] == gen:
-                    continue
-                t = max(gu, lo - d)
-                for k in range(mv_ptr[cm], mv_ptr[cm + 1]):  # conflicts sorted and disjoint
-                    if t + d <= mv_iv[k, 0]:
-                        break
-                    if t < mv_iv[k, 1]:
-                        t = mv_iv[k, 1]
-                if t > eu or t + d > hi:
-                    continue
-                arr = t + d
-                if stamp[sv] != gen or arr < g[sv]:
-                    g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
-                    if size == len(hf):  # the heap is full: twice as large (a copy for this search)
-                        hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
-                    size = heap_push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
+            sv = _first_ending(node_iv, node_ptr[v], node_ptr[v + 1], gu + d)
+            if sv == node_ptr[v + 1] or node_iv[sv, 0] > eu + d:
+                continue
+            if n_cand == len(cand_su):
+                cand_su, cand_m = _grown(cand_su, n_cand), _grown(cand_m, n_cand)
+                cand_sv, cand_t = _grown(cand_sv, n_cand), _grown(cand_t, n_cand)
+            cand_su[n_cand], cand_m[n_cand], cand_sv[n_cand], cand_t[n_cand] = su, m, sv, gu
+            key = max(gu + d, node_iv[sv, 0])
+            if size == len(hf):
+                hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
+            size = heap_push(hf, hg, hn, size, key + _h(v, gi, gj, ny, r, speed), key, -1 - n_cand)
+            n_cand += 1
     return INF, -1
 
 
@@ -163,7 +221,8 @@ def free_flight(cm, end, p0, p1, t, mv_ptr, mv_iv):
     start = t
     for q in range(p0, p1):
         finish = t + end[q]
-        for k in range(mv_ptr[cm[q]], mv_ptr[cm[q] + 1]):  # conflicts sorted and disjoint
+        first = _first_ending(mv_iv, mv_ptr[cm[q]], mv_ptr[cm[q] + 1], start)  # sorted and disjoint
+        for k in range(first, mv_ptr[cm[q] + 1]):
             if finish <= mv_iv[k, 0]:
                 break
             if start < mv_iv[k, 1]:
@@ -217,6 +276,10 @@ def _inside(fl, lo, hi, base, t):
 
 
 MEMO = 1 << 22  # SIPP answers `leg_time` keeps (64 MiB), shared evenly among the legs; the rest are not kept
+# Conflicts along the legs' free paths tabled as departure intervals (`blocked_departures`): at most
+# LEG_TABLE for one leg and TABLE in all (2 x 32 MiB); a leg beyond them is answered by `free_flight`'s
+# binary searches, the memo and SIPP, so the tables never grow with the obstacles' windows
+LEG_TABLE, TABLE = 256, 1 << 21
 
 
 @njit(cache=True, inline="always")
@@ -366,9 +429,10 @@ def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
     return work, (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
 
 
-# Bytes a SIPP state costs: its safe interval (16), the search labels g, stamp, shut, parent, pdep (32) and
-# 8 heap entries of 24; per grid node also its 4 moves' conflict pointers (32) and its own pointer (8).
-BYTES_PER_STATE, BYTES_PER_NODE = 16 + 32 + 8 * 24, 40
+# Bytes a SIPP state costs: its safe interval (16), the search labels g, stamp, shut, parent, pdep (32),
+# 8 heap entries of 24 and 8 successor candidates of 24; per grid node also its 4 moves' conflict
+# pointers (32) and its own pointer (8).
+BYTES_PER_STATE, BYTES_PER_NODE = 16 + 32 + 8 * 24 + 8 * 24, 40
 MAX_PASSES = 20_000_000  # (node, window) pairs near the obstacles: each costs conflict tests (~1 s per 1M)
 
 
@@ -387,9 +451,12 @@ def state_estimate(instance) -> tuple[int, int]:
     return nx * ny, passes
 
 
-def check_state_space(instance) -> int:
-    """Refuse, before the grid is built, a dynamic mission whose SIPP state space would not fit in memory
-    or would take minutes to build; its bytes otherwise."""
+def check_state_space(instance, memory: bool = True) -> int:
+    """Refuse, before the grid is built, a dynamic mission whose SIPP state space would take minutes to
+    build or (with `memory`) would not fit in memory; its bytes otherwise. The passes are the work that
+    grows with the obstacles' windows: building every near node's and move's conflict intervals; the
+    searches, the leg tables and the validator find windows by binary search (`sipp`, `TimedLegs.compiled`,
+    `solvers.validator.dynamic_hit`), so their work does not grow with the windows' count."""
     nodes, passes = state_estimate(instance)
     what = (f"the time-dependent grid of {nodes:,} nodes with {len(instance.dynamic):,} dynamic obstacles "
             f"(~{nodes + passes:,} node-interval states)")  # fmt: skip
@@ -398,10 +465,11 @@ def check_state_space(instance) -> int:
         raise InputError(
             instance.path, "obstacles", f"{what}: {why}; fewer windows or a coarser map.resolution"
         )
-    need = (nodes + passes) * BYTES_PER_STATE + nodes * BYTES_PER_NODE + MEMO * 24
-    check_memory(
-        need, instance.path, "obstacles", what, "a coarser map.resolution or a smaller map would fit"
-    )
+    need = (nodes + passes) * BYTES_PER_STATE + nodes * BYTES_PER_NODE + MEMO * 24 + TABLE * 32
+    if memory:
+        check_memory(
+            need, instance.path, "obstacles", what, "a coarser map.resolution or a smaller map would fit"
+        )
     return need
 
 
@@ -500,11 +568,17 @@ class TimedLegs:
         for q, (_, end) in moves.items():
             span[q] = end[-1]
         mv = (self.mv_ptr, self.mv_iv)
-        may_ptr, may = _csr(
-            {q: blocked_departures(*m, *mv, 1) for q, m in moves.items()}, n * n, np.empty((0, 2))
-        )
-        sure_ptr, sure = _csr({q: blocked_departures(*m, *mv, -1) for q, m in moves.items()}, n * n,
-                              np.empty((0, 2)))  # fmt: skip
+        counts = {q: int((self.mv_ptr[cm + 1] - self.mv_ptr[cm]).sum()) for q, (cm, _) in moves.items()}
+        kept, tabled = 0, set()
+        for q in sorted(moves, key=counts.get):  # the legs with fewest conflicts first, within TABLE
+            if counts[q] <= LEG_TABLE and kept + counts[q] <= TABLE:
+                tabled.add(q)
+                kept += counts[q]
+        always = np.array([[-INF, INF]])  # a leg left out: every departure "may" and "surely" meets one
+        may_ptr, may = _csr({q: blocked_departures(*m, *mv, 1) if q in tabled else always
+                             for q, m in moves.items()}, n * n, np.empty((0, 2)))  # fmt: skip
+        sure_ptr, sure = _csr({q: blocked_departures(*m, *mv, -1) if q in tabled else always
+                               for q, m in moves.items()}, n * n, np.empty((0, 2)))  # fmt: skip
         per_leg = max(64, MEMO // n**2)
         parts = (self.connector / self.speed, span, may.ravel(), sure.ravel())
         starts = np.cumsum([0, *(len(x) for x in parts)])
