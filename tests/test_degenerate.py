@@ -29,12 +29,8 @@ def mission(tmp_path):
     return path
 
 
-@pytest.mark.parametrize(  # one answer in Solver.solve for all: three here, every solver in test-slow
-    "solver",
-    [
-        s if s in ("aco", "dp", "ortools") else pytest.param(s, marks=pytest.mark.slow)
-        for s in sorted(SOLVERS)
-    ],
+@pytest.mark.parametrize(  # one answer in Solver.solve for all; bnp's warm-up compiles its pricing: test-slow
+    "solver", [s if s != "bnp" else pytest.param(s, marks=pytest.mark.slow) for s in sorted(SOLVERS)]
 )
 @pytest.mark.parametrize("objective", ["max", "sum"])
 def test_every_solver_answers_the_free_solution(mission, solver, objective):
