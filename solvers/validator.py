@@ -2,11 +2,12 @@
 
 Trusts nothing a solver says. Checks: N_v routes; each from the start to the end depot (eqs. 6, 7);
 every other waypoint visited exactly once (eqs. 4, 5, 8); every leg finite and its path clear of the
-obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost; f1 (eq. 2),
-f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the flight-time limit; and the
-solver's claimed f1, f2 against the recomputed ones. A route keeps a flight limit iff its length (its
-flight time, its energy) is <= limit (1 + LIMIT_TOL): the one reading of `solvers.problem`, which every
-solver and the certificate checker share.
+obstacles under the cost model's reading (`solvers.costs.geometry`) and as long as its cost (in a TSPLIB
+metric: costing the metric's formula on its two waypoints, `solvers.costs.metrics`), an idle UAV's stay
+costing 0; f1 (eq. 2), f2 (eq. 3), T_max = f2 / speed; eq. 9 when the problem switches it on; the
+flight-time limit; and the solver's claimed f1, f2 against the recomputed ones. A route keeps a flight
+limit iff its length (its flight time, its energy) is <= limit (1 + LIMIT_TOL): the one reading of
+`solvers.problem`, which every solver and the certificate checker share.
 
 On a dynamic mission it flies every UAV instead: each leg's timed path (`Problem.timed.path`, leaving on
 arrival) must join its waypoints, take distance / speed on every move (a hover: no distance), keep clear
@@ -25,6 +26,7 @@ import numpy as np
 import shapely
 
 from .costs.geometry import Obstacles, polyline_segments
+from .costs.metrics import METRICS
 from .costs.moving import sweep
 from .problem import Problem
 
@@ -98,6 +100,9 @@ def validate(
     for a, b in sorted(legs):
         if not np.isfinite(c[a, b]):
             rep.violations.append(f"leg {ids[a]}->{ids[b]}: unreachable")
+    for a in sorted({a for r in routes for a, b in zip(r, r[1:]) if a == b}):  # an idle UAV's [s, s]
+        if c[a, a] != 0:
+            rep.violations.append(f"leg {ids[a]}->{ids[a]}: staying at a waypoint costs {c[a, a]:.9g}, not 0")
     if check_paths:
         _check_paths(problem, sorted(legs), rep)
     if problem.balance and rep.f1 < n_uavs / 2 * rep.f2 * (1 - REL_TOL):  # eq. 9
@@ -172,20 +177,40 @@ def _fly(problem: Problem, routes, rep: Report, check_paths: bool = True) -> Non
 def dynamic_hit(inst, path: np.ndarray) -> int | None:
     """The index of a dynamic obstacle some piece of the timed path meets, or None. Each piece is tested
     against the obstacle swept over the piece's time (shrunk by 1e-7 s at both ends: contact at the
-    instant a window opens or closes is allowed, README) inside each of its windows."""
+    instant a window opens or closes is allowed, README) inside each of its windows. Only the pieces
+    whose box comes within the clearance of everything the obstacle ever covers (its shape's box widened
+    by its track's offsets), and only the windows and track times that overlap a piece's time (binary
+    searches on the sorted times), are tested: the work follows the path, not the obstacles' windows."""
     c = inst.clearance
+    lo_xy = np.minimum(path[:-1, :2], path[1:, :2]) - c
+    hi_xy = np.maximum(path[:-1, :2], path[1:, :2]) + c
     for k, d in enumerate(inst.dynamic):
-        wins = d.active or ((-np.inf, np.inf),)
-        marks = [tt for tt, _, _ in d.track]
-        for (x0, y0, t0), (x1, y1, t1) in zip(path[:-1], path[1:]):
+        offsets = np.array([(dx, dy) for _, dx, dy in d.track] or [(0.0, 0.0)])
+        gx0, gy0, gx1, gy1 = d.geometry.bounds
+        box_lo = np.array([gx0, gy0]) + offsets.min(axis=0) - 1e-6
+        box_hi = np.array([gx1, gy1]) + offsets.max(axis=0) + 1e-6
+        near = np.flatnonzero(((lo_xy <= box_hi) & (hi_xy >= box_lo)).all(axis=1))
+        if not len(near):
+            continue
+        wins = np.array(d.active or [(-np.inf, np.inf)], dtype=float).reshape(-1, 2)
+        wins = wins[np.argsort(wins[:, 0], kind="stable")]
+        ends = np.maximum.accumulate(wins[:, 1])  # sorted even if windows were to overlap
+        marks = np.sort([tt for tt, _, _ in d.track])
+        for i in near:
+            (x0, y0, t0), (x1, y1, t1) = path[i], path[i + 1]
+            first = int(np.searchsorted(ends, t0, side="right"))  # windows still open after t0
+            last = int(np.searchsorted(wins[:, 0], t1, side="left"))  # windows opened before t1
+            if first >= last:
+                continue
             piece = (
                 shapely.LineString([(x0, y0), (x1, y1)]) if (x0, y0) != (x1, y1) else shapely.Point(x0, y0)
             )
-            for on, off in wins:
+            for on, off in wins[first:last]:
                 lo, hi = max(t0, on) + 1e-7, min(t1, off) - 1e-7
                 if hi <= lo:
                     continue
-                times = [lo, *[m for m in marks if lo < m < hi], hi]
+                a, b = np.searchsorted(marks, lo, side="right"), np.searchsorted(marks, hi, side="left")
+                times = [lo, *marks[a:b].tolist(), hi]
                 region = shapely.union_all(
                     [sweep(d.geometry, d.offset(a), d.offset(b)) for a, b in zip(times, times[1:])]
                 )
@@ -196,8 +221,20 @@ def dynamic_hit(inst, path: np.ndarray) -> int | None:
 
 
 def _check_paths(problem: Problem, legs, rep: Report) -> None:
+    """Each leg's path joins its waypoints and keeps clear of the obstacles; its cost is its path's length
+    (metric `exact`), or the metric's formula on its two waypoints (`solvers.costs.metrics`: TSPLIB's
+    rounded and spherical metrics, whose legs are straight lines that cost what the formula says)."""
     inst, costs = problem.instance, problem.costs
     obstacles = Obstacles(inst.obstacles, inst.clearance) if inst.obstacles else None
+    if inst.metric != "exact" and legs:
+        a, b = np.array(legs).T
+        expected = METRICS[inst.metric](inst.xy[a], inst.xy[b])
+        for i, j, want in zip(a, b, expected):
+            if not _close(want, problem.matrix[i, j]):
+                rep.violations.append(
+                    f"leg {inst.ids[i]}->{inst.ids[j]}: cost {problem.matrix[i, j]:.9g} differs from "
+                    f"{want:.9g}, its {inst.metric} distance"
+                )
     for a, b in legs:
         p = costs.path(a, b)
         if len(p) == 1:  # two waypoints at one place: a path of one point
@@ -206,7 +243,7 @@ def _check_paths(problem: Problem, legs, rep: Report) -> None:
             rep.violations.append(f"leg {inst.ids[a]}->{inst.ids[b]}: path does not join its waypoints")
             continue
         seg = polyline_segments(p)
-        if costs.lengths:
+        if inst.metric == "exact":
             length = float(np.hypot(*(seg[:, 1] - seg[:, 0]).T).sum())
             if not _close(length, problem.matrix[a, b]):
                 rep.violations.append(

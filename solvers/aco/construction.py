@@ -9,6 +9,8 @@ from numba import njit
 from ..costs.sipp import known_leg, leg_time
 from .kernels import _power, _random, _weight
 
+# numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
+
 
 @njit(cache=True)
 def _construct(
