@@ -14,7 +14,7 @@ from conftest import run_cli
 from fastapi.testclient import TestClient
 
 from benchmark.library.readers import read_instance
-from benchmark.planner.app import Planner, create_app
+from benchmark.planner.app import Planner, cookie_name, create_app
 from benchmark.planner.mission import from_instance
 from solvers.costs.sipp import MAX_PASSES, state_estimate
 
@@ -105,12 +105,17 @@ def test_bench_stores_valid_runs_of_a_mission_of_many_windows(tmp_path):
 def test_the_planner_solves_a_mission_of_many_windows(tmp_path):
     planner = Planner(from_instance(read_instance(_write(tmp_path, MISSIONS["waits"]()))), folder=tmp_path)
     app = create_app(planner)
-    with TestClient(app, base_url="http://127.0.0.1", headers={"X-Uavbench-Token": planner.token}) as client:
+    with TestClient(app, base_url="http://127.0.0.1", headers=_page(planner)) as client:
         assert client.get("/api/mission").json()["check"]["ok"]
         job = client.post("/api/solve", json={"solver": "greedy", "n_uavs": 2}).json()["job"]
         j = _wait(client, job)
         run = j["result"]["runs"][0]
         assert run["valid"] and len(run["routes"]) == 2, j
+
+
+def _page(planner) -> dict:
+    """What the planner's page sends: its header token and the cookie."""
+    return {"X-Uavbench-Token": planner.token, "Cookie": f"{cookie_name(None)}={planner.cookie}"}
 
 
 def _wait(client, job):
@@ -141,7 +146,7 @@ def test_every_command_refuses_too_much_work_before_it(kind, tmp_path):
     assert not (tmp_path / "r" / "e.sqlite").exists()
     planner = Planner(from_instance(read_instance(path)), folder=tmp_path)
     app = create_app(planner)
-    with TestClient(app, base_url="http://127.0.0.1", headers={"X-Uavbench-Token": planner.token}) as client:
+    with TestClient(app, base_url="http://127.0.0.1", headers=_page(planner)) as client:
         check = client.get("/api/mission").json()["check"]
         assert not check["ok"] and check["error"]["field"] == "obstacles", check
         assert "fewer windows" in check["error"]["reason"]
