@@ -100,6 +100,19 @@ class Instance:
     # geographic mission's start depot (`benchmark.geo.projection`); None for a metric-only mission
     defaults: tuple[str, ...] = ()  # what the reader assumed where the file is silent ("fleet.altitude =
     # 30 m"), for `check` and the exports to show
+    names: tuple[str, ...] = ()  # per waypoint, in file order ("" for none); () when no waypoint has one
+    altitudes: tuple[float | None, ...] = ()  # per waypoint, metres above home flown there by the flight
+    # plans (None: fleet.altitude); () when none has its own. Legs and costs stay 2-D: no cost, route or
+    # content hash depends on them
+
+    def name_of(self, k: int) -> str:
+        """Waypoint k's name (index into ids), "" for none."""
+        return self.names[k] if self.names else ""
+
+    def altitude_of(self, k: int) -> float:
+        """The altitude above home that the flight plans fly at waypoint k (index into ids)."""
+        alt = self.altitudes[k] if self.altitudes else None
+        return self.fleet.altitude if alt is None else alt
 
     @property
     def n(self) -> int:

@@ -1,8 +1,10 @@
 """Geographic missions: GeoJSON (RFC 7946) and KML 2.2 files in WGS84 longitude/latitude.
 
 Both carry the same things (README, "Geographic missions"):
-- Point features / Placemarks: waypoints, with properties `id` (an integer, unique) and an optional `role`:
-  `start`, `end` or `depot` (both); one start is required, no end means closed tours.
+- Point features / Placemarks: waypoints, with properties `id` (an integer, unique), an optional `role`:
+  `start`, `end` or `depot` (both); one start is required, no end means closed tours; an optional `name`
+  (a KML Placemark's name when it is not the id) and `alt` (metres above home flown there by the flight
+  plans; fleet.altitude without it).
 - Polygon features: no-fly zones (one outer ring, closed); LineString features: walls. Either may carry
   the properties `active` (time windows, seconds from mission start: a temporary restriction) and `track`
   ([t, dx, dy] offsets in metres east and north), as a TOML obstacle does (grid model only).
@@ -10,6 +12,10 @@ Both carry the same things (README, "Geographic missions"):
   `map` {model (visibility by default), resolution, clearance}. In GeoJSON the FeatureCollection's
   `properties` or the properties of one Feature without geometry; in KML the Document's ExtendedData,
   with dotted names (`fleet.sizes` = `[2, 3]`, values read as JSON where they parse).
+
+A QGroundControl `.plan` (`read_plan`) becomes the same features: its planned home position is the start
+depot (and the end, unless the mission lands elsewhere), every mission item with a position a waypoint
+with its altitude above home, the exclusion fences no-fly zones, the cruise speed the fleet's speed.
 
 Everything is projected to the local plane of `benchmark.geo.projection` centred on the start depot,
 then checked and built exactly like a TOML instance (`benchmark.library.readers`); the instance keeps
@@ -116,11 +122,108 @@ def read_kml(path: Path) -> Instance:
         props = _extended(placemark.extended_data)
         if "id" not in props and placemark.name and re.fullmatch(r"-?[0-9]+", placemark.name.strip()):
             props["id"] = int(placemark.name)  # ASCII digits: what int() reads (not "²", not "--3")
+        elif placemark.name and "name" not in props:
+            props["name"] = placemark.name.strip()  # "pylon 7": the waypoint's name
         if placemark.geometry is None:
             raise InputError(src, f"Placemark {label!r}", "has no geometry")
         geometry = placemark.geometry.__geo_interface__
         features.append(_Feature(f"Placemark {label!r}", _plain(geometry), props))
     return _mission(src, path.stem, features, _nested(block))
+
+
+PLAN_POSITIONS = {
+    16,
+    17,
+    18,
+    19,
+    21,
+    22,
+    31,
+}  # MAV_CMD items with a position: waypoint, loiters, land, takeoff
+PLAN_FRAMES = {0: "AMSL", 3: "relative", 6: "AMSL", 5: "relative"}  # MAV_FRAME: global (int), relative (int)
+AT_HOME = 0.5  # metres: a takeoff or land this close to home is the depot itself, not a waypoint
+
+
+def read_plan(path: Path) -> Instance:
+    """A QGroundControl plan (the JSON `.plan` of its Plan View) as a geographic mission."""
+    src = str(path)
+    raw = _json(path)
+    if not isinstance(raw, dict) or raw.get("fileType") != "Plan" or not isinstance(raw.get("mission"), dict):
+        raise InputError(src, "fileType", 'a QGroundControl plan is a JSON object with "fileType": "Plan"')
+    mission = raw["mission"]
+    home = mission.get("plannedHomePosition")
+    if not (isinstance(home, list) and len(home) == 3 and all(_finite(v) for v in home)):
+        raise InputError(src, "mission.plannedHomePosition", "expected [latitude, longitude, altitude AMSL]")
+    lat0, lon0, alt0 = (float(v) for v in home)
+    items = mission.get("items")
+    if not isinstance(items, list):
+        raise InputError(src, "mission.items", "missing or not a list")
+    proj, points, land = Projection(lat0, lon0, alt0), [], None
+    for k, it in enumerate(items):
+        where = f"mission.items[{k}]"
+        if not isinstance(it, dict):
+            raise InputError(src, where, "expected an object")
+        if it.get("type") == "ComplexItem":
+            kind = it.get("complexItemType", "complex item")
+            raise InputError(src, where, f"a {kind} is not read: plan its waypoints as simple items")
+        params, command, frame = it.get("params"), it.get("command"), it.get("frame")
+        if command not in PLAN_POSITIONS:
+            continue  # speed changes, camera triggers, return to launch: no place to visit
+        if not (isinstance(params, list) and len(params) == 7 and all(_finite(v) for v in params[4:])):
+            raise InputError(src, f"{where}.params", "expected 7 params with latitude, longitude, altitude")
+        if frame not in PLAN_FRAMES:
+            raise InputError(src, f"{where}.frame", f"frame {frame!r} is not read (relative to home or AMSL)")
+        lat, lon, alt = (float(v) for v in params[4:])
+        alt = alt - alt0 if PLAN_FRAMES[frame] == "AMSL" else alt
+        at_home = float(np.hypot(*proj.to_local([[lon, lat]])[0])) <= AT_HOME
+        if command == 21:  # land: the end depot (home itself when it lands there)
+            land = None if at_home else (lon, lat)
+            continue
+        if at_home:  # a takeoff (or a waypoint) over home: the depot
+            continue
+        points.append((lon, lat, alt, f"item {it.get('doJumpId', k + 1)}"))
+    feats = [_Feature("mission.plannedHomePosition", {"type": "Point", "coordinates": [lon0, lat0]},
+                      {"id": 1, "role": "start" if land else "depot"})]  # fmt: skip
+    for n, (lon, lat, alt, name) in enumerate(points, 2):
+        feats.append(_Feature(f"mission.{name}", {"type": "Point", "coordinates": [lon, lat]},
+                              {"id": n, "alt": alt, "name": name}))  # fmt: skip
+    if land:
+        feats.append(_Feature("mission.land", {"type": "Point", "coordinates": list(land)},
+                              {"id": len(points) + 2, "role": "end", "name": "land"}))  # fmt: skip
+    fence = raw.get("geoFence") or {}
+    for k, poly in enumerate(fence.get("polygons") or []):
+        where = f"geoFence.polygons[{k}]"
+        ring = poly.get("polygon") if isinstance(poly, dict) else None
+        if not isinstance(ring, list) or not all(isinstance(p, list) and len(p) == 2 for p in ring):
+            raise InputError(src, where, "expected a polygon of [latitude, longitude] pairs")
+        if poly.get("inclusion", True):
+            continue  # an inclusion fence: the map's bounds are the planning area here
+        coords = [[p[1], p[0]] for p in ring]
+        feats.append(_Feature(where, {"type": "Polygon", "coordinates": [coords + coords[:1]]}, {}))
+    for k, circle in enumerate(fence.get("circles") or []):
+        where = f"geoFence.circles[{k}]"
+        c = circle.get("circle") if isinstance(circle, dict) else None
+        center, radius = (c or {}).get("center"), (c or {}).get("radius")
+        if not (isinstance(center, list) and len(center) == 2 and all(_finite(v) for v in [*center, radius])):
+            raise InputError(src, where, "expected a circle with a center [latitude, longitude] and a radius")
+        if circle.get("inclusion", True):
+            continue
+        around = Projection(float(center[0]), float(center[1]))  # a 32-gon that covers the circle
+        r = float(radius) / math.cos(math.pi / 32)
+        ring = around.to_geo([[r * math.cos(a), r * math.sin(a)] for a in np.linspace(0, 2 * math.pi, 33)])
+        coords = ring.tolist()
+        coords[-1] = coords[0]
+        feats.append(_Feature(where, {"type": "Polygon", "coordinates": [coords]}, {}))
+    speed = mission.get("cruiseSpeed")
+    fleet = {"speed": float(speed) if _finite(speed) and speed > 0 else FLEET_DEFAULTS["speed"]}
+    if points:  # the altitude flown between items, and at the depots: the first item's
+        fleet["altitude"] = points[0][2]
+    block = {"name": path.stem, "source": f"QGroundControl plan {path.name}", "fleet": fleet}
+    return _mission(src, path.stem, feats, block)
+
+
+def _finite(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _all_features(node):
@@ -227,13 +330,24 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
         raise InputError(src, "features", "no start depot: give one waypoint the role start (or depot)")
     start = points[ids.index(roles["start"])][1]
     home = start[2] if len(start) > 2 else 0.0
-    for f, c in points:  # one altitude is flown (fleet.altitude above home): a third coordinate must agree
+    for f, c in points:  # a third coordinate is the ground's (home's) height; a waypoint's own is `alt`
         if len(c) > 2 and c[2] != home:
-            why = (
-                "waypoints are flown at fleet.altitude above home, so per-waypoint altitudes would be dropped"
-            )
+            why = "a waypoint's own altitude is its property `alt` (metres above home)"
             differs = f"altitude {c[2]:g} m differs from the start's {home:g} m"
             raise InputError(src, f"{f.where}.geometry.coordinates", f"{differs}: {why}; remove it")
+    extras = []  # per waypoint, its name and altitude as the TOML waypoint keys
+    for f, _ in points:
+        extra = {}
+        name, alt = f.properties.get("name"), f.properties.get("alt")
+        if name is not None:
+            if not isinstance(name, str | int) or isinstance(name, bool):
+                raise InputError(src, f"{f.where}.name", f"a waypoint's name is text, got {name!r}")
+            extra["name"] = str(name)
+        if alt is not None:
+            if isinstance(alt, bool) or not isinstance(alt, int | float) or not math.isfinite(alt):
+                raise InputError(src, f"{f.where}.alt", f"metres above home (a number), got {alt!r}")
+            extra["alt"] = float(alt)
+        extras.append(extra)
     proj = Projection(lat=start[1], lon=start[0], alt=home)
     xy = proj.to_local(np.array([c[:2] for _, c in points]))
     geoms = [proj.geometry_to_local(_shape(kind, coords)) for _, kind, coords in obstacles]
@@ -263,7 +377,7 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
         "source": mission.source,
         "map": _map(mission.map, xy, geoms),
         "depots": {"start": roles["start"], "end": roles.get("end", roles["start"])},
-        "waypoints": [{"id": i, "x": float(x), "y": float(y)} for i, (x, y) in zip(ids, xy)],
+        "waypoints": [{"id": i, "x": float(x), "y": float(y), **e} for i, (x, y), e in zip(ids, xy, extras)],
         "obstacles": specs,
         "fleet": fleet,
     }
@@ -272,10 +386,12 @@ def _mission(src: str, stem: str, features: list[_Feature], block: dict) -> Inst
     except InputError as e:  # name the feature and lon/lat, not the projected lists and local metres
         if where := re.match(r"obstacles\[(\d+)\](.*)", e.field):
             raise InputError(src, owners[int(where[1])] + where[2], e.reason) from None
-        if where := re.fullmatch(r"waypoints\[id=(-?\d+)\]", e.field):
+        if where := re.fullmatch(r"waypoints\[id=(-?\d+)\](\.\w+)?", e.field):
             f, c = points[ids.index(int(where[1]))]
             reason = re.sub(r"^\([^)]*\) ", f"(lon {c[0]:.7f}, lat {c[1]:.7f}) ", e.reason)
-            raise InputError(src, f"{f.where} (id {where[1]})", reason) from None
+            raise InputError(src, f"{f.where} (id {where[1]}){where[2] or ''}", reason) from None
+        if where := re.fullmatch(r"waypoints\[(\d+)\]\.(\w+)", e.field):  # a schema error: by position
+            raise InputError(src, f"{points[int(where[1])][0].where}.{where[2]}", e.reason) from None
         raise
     return dataclasses.replace(inst, origin=proj.origin, defaults=tuple(defaults))
 

@@ -6,7 +6,13 @@ Into one folder (README, "Flight plans"):
   depot, a waypoint (16) at every point of the flown path, land (21) at the end depot, altitudes relative
   to home (frame 3), the no-fly zones as exclusion fences (`geoFence` version 2);
 - `uav<k>.waypoints`: the same mission as `QGC WPL 110` text (ArduPilot, Mission Planner), home first;
-- `routes.geojson`, `routes.kml`: every route, waypoint and no-fly zone, for any GIS.
+- `routes.geojson`, `routes.kml`: every route (named `UAV k`, with the names of its plan files), waypoint
+  (with its name and own altitude) and no-fly zone, for any GIS.
+
+Altitudes: every item flies at its waypoint's altitude above home (`alt`, else fleet.altitude), and a
+via-point between two waypoints at the straight climb or descent from one to the other along the path;
+legs, costs and the validator stay 2-D (a climb adds no distance). Waypoint names have no place in a
+`.plan` or `.waypoints` item; the GeoJSON and KML keep them.
 
 The flown path, not the visit order: each leg is the cost model's obstacle-avoiding path (visibility:
 its graph vertices; grid: the A* path reduced to the nodes where it turns; Euclidean: the straight leg),
@@ -139,6 +145,15 @@ def export_plans(
     if inst.fleet.altitude < MIN_ALTITUDE:  # takeoff to ground level: no plan a pilot should get
         raise InputError(inst.path, "fleet.altitude", f"{inst.fleet.altitude:g} m above home: plans fly at "
                          f"this altitude, so give one of at least {MIN_ALTITUDE:g} m")  # fmt: skip
+    low = [k for k in range(inst.n) if inst.altitude_of(k) < MIN_ALTITUDE]
+    if low:
+        k = low[0]
+        raise InputError(
+            inst.path,
+            f"waypoints[id={inst.ids[k]}].alt",
+            f"{inst.altitude_of(k):g} m above home: plans fly there at this altitude, so give one of at "
+            f"least {MIN_ALTITUDE:g} m",
+        )
     proj = Projection(*origin)
     folder = Path(folder)
     try:
@@ -158,12 +173,13 @@ def export_plans(
         raise InputError(folder, "", f"cannot write: {e.strerror}") from None
     try:
         written = []
-        for k, (path, s) in enumerate(zip(paths, stops), 1):
-            items = _items(problem, proj.to_geo(path), s[:, 2])
+        alts = [_altitudes(problem, route, path) for route, path in zip(routes, paths)]
+        for k, (path, s, z) in enumerate(zip(paths, stops, alts), 1):
+            items = _items(proj.to_geo(path), s[:, 2], z)
             plan = json.dumps(_plan(problem, items, proj, fences), indent=2)
             written.append(_write(staging / f"AutoLoad{k}.plan", plan))
             written.append(_write(staging / f"uav{k}.waypoints", _waypoints(items, proj)))
-        features = _features(problem, routes, paths, proj, fences)
+        features = _features(problem, routes, paths, alts, proj, fences)
         cut = {
             **features,
             "features": [{**f, "geometry": antimeridian_cut(f["geometry"])} for f in features["features"]],
@@ -190,16 +206,35 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
+def _altitudes(problem: Problem, route: Route, path: np.ndarray) -> np.ndarray:
+    """The altitude above home at each point of a flown path: a waypoint's own (`Instance.altitude_of`),
+    and between two waypoints the straight climb or descent from one to the next along the path (a
+    via-point's altitude by its share of the path's length)."""
+    inst = problem.instance
+    if not inst.altitudes:
+        return np.full(len(path), inst.fleet.altitude)
+    marks, j = {0: inst.altitude_of(route[0])}, 1  # path index -> the altitude of the waypoint it is
+    for i in range(1, len(path)):
+        if j < len(route) and np.hypot(*(path[i] - inst.xy[route[j]])) <= MATCH:
+            marks[i], j = inst.altitude_of(route[j]), j + 1
+    marks[len(path) - 1] = inst.altitude_of(route[-1])
+    along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T))]
+    at = sorted(marks)
+    return np.interp(along, along[at], [marks[i] for i in at]) if len(path) > 1 else np.array([marks[0]])
+
+
 def _items(
-    problem: Problem, geo: np.ndarray, hold: np.ndarray
+    geo: np.ndarray, hold: np.ndarray, alt: np.ndarray
 ) -> list[tuple[int, float, float, float, float]]:
-    """(command, hold s, lat, lon, relative altitude): takeoff at the start (then a waypoint there if the
-    UAV first hovers), the path's points with their holds, land at the end."""
-    alt = problem.instance.fleet.altitude
-    items = [(TAKEOFF, 0.0, geo[0, 1], geo[0, 0], alt)]
+    """(command, hold s, lat, lon, relative altitude): takeoff at the start to its altitude (then a
+    waypoint there if the UAV first hovers), the path's points with their holds and altitudes, land at
+    the end."""
+    items = [(TAKEOFF, 0.0, geo[0, 1], geo[0, 0], float(alt[0]))]
     if hold[0] > 0:
-        items.append((WAYPOINT, float(hold[0]), geo[0, 1], geo[0, 0], alt))
-    items += [(WAYPOINT, float(h), lat, lon, alt) for (lon, lat), h in zip(geo[1:-1], hold[1:-1])]
+        items.append((WAYPOINT, float(hold[0]), geo[0, 1], geo[0, 0], float(alt[0])))
+    items += [
+        (WAYPOINT, float(h), lat, lon, float(z)) for (lon, lat), h, z in zip(geo[1:-1], hold[1:-1], alt[1:-1])
+    ]
     items.append((LAND, 0.0, geo[-1, 1], geo[-1, 0], 0.0))
     return items
 
@@ -295,11 +330,13 @@ def antimeridian_cut(geometry: dict) -> dict:
     return json.loads(shapely.to_geojson(multi))
 
 
-def _features(problem, routes, paths, proj: Projection, fences) -> dict:
+def _features(problem, routes, paths, alts, proj: Projection, fences) -> dict:
     inst, feats = problem.instance, []
-    for k, (route, path) in enumerate(zip(routes, paths), 1):
+    for k, (route, path, z) in enumerate(zip(routes, paths, alts), 1):
         coords = [[float(lon), float(lat)] for lon, lat in proj.to_geo(path)]
-        props = {"uav": k, "waypoints": [inst.ids[w] for w in route], "length_m": problem.route_length(route)}
+        props = {"uav": k, "name": f"UAV {k}", "plan": f"AutoLoad{k}.plan",
+                 "waypoints_file": f"uav{k}.waypoints", "waypoints": [inst.ids[w] for w in route],
+                 "length_m": problem.route_length(route), "altitudes_m": [float(a) for a in z]}  # fmt: skip
         feats.append(
             {
                 "type": "Feature",
@@ -318,6 +355,10 @@ def _features(problem, routes, paths, proj: Projection, fences) -> dict:
             else None
         )
         props = {"id": inst.ids[w], **({"role": role} if role else {})}
+        if inst.name_of(w):
+            props["name"] = inst.name_of(w)
+        if inst.altitudes and inst.altitudes[w] is not None:
+            props["alt"] = float(inst.altitudes[w])
         feats.append(
             {
                 "type": "Feature",
@@ -348,21 +389,24 @@ def _kml(problem: Problem, features: dict) -> str:
     root = ET.Element(q("kml"))
     doc = ET.SubElement(root, q("Document"))
     ET.SubElement(doc, q("name")).text = problem.instance.name
-    alt = problem.instance.fleet.altitude
     for f in features["features"]:
         g, props = f["geometry"], f["properties"]
         mark = ET.SubElement(doc, q("Placemark"))
-        name = f"UAV {props['uav']}" if "uav" in props else str(props.get("id", "no-fly zone"))
+        # a route by its UAV, a waypoint by its name (its id without one): KML's name is what tools show
+        name = props.get("name") or str(props.get("id", "no-fly zone"))
         ET.SubElement(mark, q("name")).text = name
         data = ET.SubElement(mark, q("ExtendedData"))
         for key, value in props.items():
+            if key in ("name", "altitudes_m"):
+                continue
             item = ET.SubElement(data, q("Data"), name=key)
             ET.SubElement(item, q("value")).text = json.dumps(value) if not isinstance(value, str) else value
         if g["type"] == "LineString":
             line = ET.SubElement(mark, q("LineString"))
             ET.SubElement(line, q("altitudeMode")).text = "relativeToGround"
             ET.SubElement(line, q("coordinates")).text = " ".join(
-                f"{lon!r},{lat!r},{alt!r}" for lon, lat in g["coordinates"]
+                f"{lon!r},{lat!r},{float(alt)!r}"
+                for (lon, lat), alt in zip(g["coordinates"], props["altitudes_m"])
             )
         elif g["type"] == "Point":
             point = ET.SubElement(mark, q("Point"))

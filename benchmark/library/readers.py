@@ -1,6 +1,7 @@
 """Instance files by suffix: uavbench TOML (`.toml`, through `schema`), TSPLIB (`.tsp`), min-max mTSP text
-(`.txt`), and geographic missions (`.geojson`, `.kml`: `benchmark.geo.missions`). Every reader returns a
-validated `solvers.instance.Instance` or raises `InputError` naming the file, the field and the reason."""
+(`.txt`), and geographic missions (`.geojson`, `.kml`, QGroundControl's `.plan`: `benchmark.geo.missions`).
+Every reader returns a validated `solvers.instance.Instance` or raises `InputError` naming the file, the
+field and the reason."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ MTSPLIB_FLEETS = (2, 3, 5, 7)  # the MTSPLib convention, for a bare .tsp file
 
 def read_instance(path: str | Path) -> Instance:
     """Read any supported instance file, by its suffix."""
-    from ..geo.missions import read_geojson, read_kml
+    from ..geo.missions import read_geojson, read_kml, read_plan
 
     path = Path(path)
     readers = {
@@ -33,6 +34,7 @@ def read_instance(path: str | Path) -> Instance:
         ".txt": read_mtsp_txt,
         ".geojson": read_geojson,
         ".kml": read_kml,
+        ".plan": read_plan,
     }
     if path.suffix not in readers:
         known = ", ".join(readers)

@@ -48,10 +48,22 @@ class _Depots(Strict):
     end: int
 
 
+MAX_NAME = 200  # characters of a waypoint's name
+
+
+def _plain_name(value):
+    """A waypoint's name: text of at most MAX_NAME characters, without control characters."""
+    if isinstance(value, str) and any(ord(c) < 32 or 0x7F <= ord(c) < 0xA0 for c in value):
+        raise ValueError("a name has no control characters (newlines, tabs, NUL)")
+    return value
+
+
 class _Waypoint(Strict):
     id: int
     x: Coordinate
     y: Coordinate
+    name: Annotated[str | None, Field(max_length=MAX_NAME), BeforeValidator(_plain_name)] = None
+    alt: float | None = None  # metres above home; None: fleet.altitude
 
 
 Seconds = Annotated[float, Field(ge=0, le=1e9)]
@@ -255,6 +267,14 @@ RANGES = {
 
 def _check_ranges(src: str, spec: _InstanceFile) -> None:
     """Every physical number of the file within its range, named with its unit."""
+    lo, hi, unit = RANGES["fleet.altitude"]
+    for w in spec.waypoints:  # a waypoint's own altitude: the fleet altitude's range
+        if w.alt is not None and not lo <= w.alt <= hi:
+            _fail(
+                src,
+                f"waypoints[id={w.id}].alt",
+                f"{w.alt:g} is outside the physical range [{lo:g}, {hi:g}] {unit}",
+            )
     for field, (lo, hi, unit) in RANGES.items():
         value = spec
         for part in field.split("."):
@@ -333,6 +353,10 @@ def _build(spec: _InstanceFile, src: str) -> Instance:
             for r in spec.reference
         ),
         path=src,
+        names=tuple(w.name or "" for w in spec.waypoints) if any(w.name for w in spec.waypoints) else (),
+        altitudes=tuple(w.alt for w in spec.waypoints)
+        if any(w.alt is not None for w in spec.waypoints)
+        else (),
     )
 
 

@@ -76,10 +76,20 @@ def from_instance(inst: Instance) -> dict:
             "metric": inst.metric,
         },  # fmt: skip
         "depots": {"start": inst.ids[inst.start], "end": inst.ids[inst.end]},
-        "waypoints": [{"id": int(i), "x": float(x), "y": float(y)} for i, (x, y) in zip(inst.ids, inst.xy)],
+        "waypoints": [_waypoint(inst, k) for k in range(inst.n)],
         "obstacles": obstacles,
         "fleet": fleet,
     }
+
+
+def _waypoint(inst: Instance, k: int) -> dict:
+    """Waypoint k as the file's waypoint table: id, x, y, and its name and altitude where it has them."""
+    w = {"id": int(inst.ids[k]), "x": float(inst.xy[k, 0]), "y": float(inst.xy[k, 1])}
+    if inst.name_of(k):
+        w["name"] = inst.name_of(k)
+    if inst.altitudes and inst.altitudes[k] is not None:
+        w["alt"] = float(inst.altitudes[k])
+    return w
 
 
 def _obstacle(g) -> list[dict]:
@@ -96,7 +106,11 @@ def to_toml(mission: dict) -> str:
     """TOML text that `uavbench check` accepts and reads back as the same instance."""
     to_instance(mission)  # only valid missions are written
     required = ("name", "map", "depots", "waypoints", "fleet")  # empty optional fields are left out
-    return tomli_w.dumps({k: v for k, v in mission.items() if k in required or v not in (None, [], "")})
+    out = {k: v for k, v in mission.items() if k in required or v not in (None, [], "")}
+    # a waypoint's name and altitude are left out when it has none (TOML has no null)
+    out["waypoints"] = [{k: v for k, v in w.items() if v is not None and (k, v) != ("name", "")}
+                        for w in mission["waypoints"]]  # fmt: skip
+    return tomli_w.dumps(out)
 
 
 def save(mission: dict, path: str | Path) -> Path:
