@@ -10,15 +10,18 @@ The mission is versioned: a write (PUT /api/mission with the version it was made
 replaces the one held), which bumps the version; a write made from an older version is refused (409), so
 two tabs never overwrite each other. The check of the mission held runs once per version. Each page polls
 GET /api/state (the version and the current job), reloads what another tab changed, reattaches to a
-running job after a reload, and marks results solved for an older version stale. A cancelled or killed
+running job after a reload, and marks results solved for another mission stale: each version has a content
+key (a digest of the mission), so routes solved for version 3 are current again at version 5 when an undo
+made it the same mission, and can be exported. A cancelled or killed
 worker is replaced by the warm spare; there is one worker and at most one spare process. Every number a
 result carries is the validator's (`solvers.validator`) for the routes drawn, in the mission's unit (m,
 or s on a dynamic one).
 
-API (JSON): GET /api/state, GET/PUT /api/mission, POST /api/solve -> {job}, GET /api/jobs/{id}, POST
-/api/jobs/{id}/cancel, POST /api/front, POST /api/fleet, POST /api/save, POST /api/export, POST
-/api/experiment, POST /api/project. Errors are {"error": {"field", "reason"}} with status 422 (409 for a
-stale mission write), the CLI's one-line errors.
+API (JSON): GET /api/state, GET/PUT /api/mission, POST /api/open (a mission file's text, read as the CLI
+reads the file), POST /api/solve -> {job}, GET /api/jobs/{id}, POST /api/jobs/{id}/cancel, POST /api/front,
+POST /api/fleet, POST /api/score (routes edited on the page, scored by the validator), POST /api/save, POST
+/api/export, POST /api/experiment, POST /api/project. Errors are {"error": {"field", "reason"}} with status
+422 (409 for a stale mission write), the CLI's one-line errors.
 
 Threat model: any page the user visits can send requests to 127.0.0.1, and any other local user can
 connect to the port. `Guard` answers only the planner's own page, in its user's browser:
@@ -42,6 +45,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import json
 import re
 import secrets
@@ -69,12 +73,14 @@ from solvers.validator import validate
 
 from ..geo.plans import export_plans
 from ..library.readers import read_instance
+from ..library.schema import check_file
 from ..runner.worker import WorkerProcess
 from . import mission as missions
 
 STATIC = Path(__file__).parent / "static"
 FRONT_TASKS = 16  # the exact dp front up to this many tasks (well under a second), else the aco-ls archive
 MAX_BUDGET = 600.0
+MAX_KEYS = 1000  # mission versions whose content keys are kept (routes of older ones count as stale)
 GRACE = 10.0  # seconds past a job's budget before its worker is killed
 MAX_BODY = 8 * 2**20  # bytes of one request body (a 100,000-waypoint mission is ~5 MB)
 MAX_CONNECTIONS = 64  # open connections at once (a browser opens ~6 per server)
@@ -365,6 +371,7 @@ class _Job:
     def __init__(self, kind: str, version: int):
         self.id, self.kind, self.state, self.started = uuid.uuid4().hex[:12], kind, "running", time.time()
         self.version = version  # the mission version it solves
+        self.key: str | None = None  # that version's content key
         self.result: dict | None = None
         self.error: dict | None = None
         self.progress: dict = {}
@@ -401,6 +408,7 @@ class Planner:
         self.login_lock = threading.Lock()
         self.check_lock = threading.Lock()  # one mission check at a time; writes swap under it
         self._verdict: tuple[int, dict] | None = None  # (version, the check of that version)
+        self.keys = {self.version: mission_key(self.mission)}  # version -> content key (the last MAX_KEYS)
 
     def redeem(self, token: str) -> bool:
         """Use up the one-time token (True if it was the current one) and make the next one."""
@@ -444,8 +452,50 @@ class Planner:
             verdict = _check(mission)
             if not verdict["ok"]:
                 raise verdict["error"]
-            self.mission, self.version = mission, self.version + 1
-            self._verdict = (self.version, verdict)
+            self._swap(mission, verdict)
+            return self.version, verdict
+
+    def _swap(self, mission: dict, verdict: dict, origin=False) -> None:
+        self.mission, self.version = mission, self.version + 1
+        if origin is not False:
+            self.origin = origin
+        self._verdict = (self.version, verdict)
+        self.keys[self.version] = mission_key(mission)
+        for old in [v for v in self.keys if v <= self.version - MAX_KEYS]:
+            del self.keys[old]
+
+    def key(self, version=None) -> str | None:
+        """The content key of `version` (the one held by default), None if unknown."""
+        return self.keys.get(self.version if version is None else version)
+
+    def same_mission(self, version) -> bool:
+        """Whether `version` was the same mission as the one held now (an undo makes it so)."""
+        return isinstance(version, int) and self.key(version) == self.key()
+
+    def open(self, version, name: str, text: str) -> tuple[int, dict]:
+        """A mission file's text, read as `uavbench plan FILE` reads the file (its reader, then the
+        check), replaces the mission and its origin if made from the current version (validate, then
+        swap); errors name the file."""
+        suffix = Path(name).suffix.lower()
+        path = Path(self.tmp.name) / f"open-{uuid.uuid4().hex[:8]}{suffix}"
+        path.write_text(text, encoding="utf-8")
+        try:
+            check_file(path)
+            inst = read_instance(path)
+            mission = missions.from_instance(inst)
+        except InputError as e:
+            raise InputError(name, e.field, e.reason) from None
+        finally:
+            path.unlink(missing_ok=True)
+        with self.check_lock:
+            if version != self.version:
+                raise Stale("request", "version", f"the mission was changed elsewhere (now version "
+                            f"{self.version}): the page reloads it; open the file again")  # fmt: skip
+            verdict = _check(mission)
+            if not verdict["ok"]:
+                e = verdict["error"]
+                raise InputError(name, e.field, e.reason)
+            self._swap(mission, verdict, inst.origin)
             return self.version, verdict
 
     # ------------------------------------------------------------ jobs in the worker
@@ -462,6 +512,7 @@ class Planner:
             raise verdict["error"]  # a one-line error before anything starts
         self.cancel(reason=f"replaced by a new {kind} (from this or another tab)")
         job = _Job(kind, self.version)
+        job.key = self.key()
         self.jobs[job.id], self.current = job, job
         path = self._instance_file()
         threading.Thread(target=self._run, args=(job, path, jobs), daemon=True).start()
@@ -497,7 +548,8 @@ class Planner:
                     return
                 results.append(out)
         try:
-            job.result = {"runs": _scored_runs(path, specs, results), "version": job.version}
+            job.result = {"runs": _scored_runs(path, specs, results), "version": job.version,
+                          "key": job.key}  # fmt: skip
             job.state = "done"
         except InputError as e:
             job.error, job.state = {"field": e.field, "reason": e.reason}, "error"
@@ -591,12 +643,13 @@ def _check(mission: dict) -> dict:
     return {"ok": True, "summary": _summary(problem), "tasks": len(problem.tasks)}
 
 
-def _timeline(problem: Problem, route) -> tuple[list[list[float]], list[float]]:
-    """The route as flown from t = 0: (x, y, t) rows (a hover repeats its point) and the arrival time at
-    each of its waypoints. A dynamic mission's rows are its timed path; on a static one the time along
-    each leg's path is its share of the leg's cost over the speed, so arrivals are the validator's."""
+def _timeline(problem: Problem, route) -> tuple[list[list[float]], list[float], list[int]]:
+    """The route as flown from t = 0: (x, y, t) rows (a hover repeats its point), the arrival time at
+    each of its waypoints and the row of each arrival. A dynamic mission's rows are its timed path; on a
+    static one the time along each leg's path is its share of the leg's cost over the speed, so arrivals
+    are the validator's."""
     xy = problem.instance.xy
-    rows, arrivals, t = [[*map(float, xy[route[0]]), 0.0]], [0.0], 0.0
+    rows, arrivals, t, marks = [[*map(float, xy[route[0]]), 0.0]], [0.0], 0.0, [0]
     for a, b in zip(route, route[1:]):
         if problem.dynamic:
             leg = problem.timed.path(a, b, t)
@@ -611,7 +664,13 @@ def _timeline(problem: Problem, route) -> tuple[list[list[float]], list[float]]:
             rows += [[float(x), float(y), t + leg_time * float(c)] for (x, y), c in zip(pts[1:], cum)]
             t += leg_time
         arrivals.append(t)
-    return rows, arrivals
+        marks.append(len(rows) - 1)
+    return rows, arrivals, marks
+
+
+def _dedup(rows) -> list[list[float]]:
+    """The (x, y) of timed rows, a hover's repeats dropped."""
+    return [[x, y] for j, (x, y, _) in enumerate(rows) if j == 0 or rows[j - 1][:2] != [x, y]]
 
 
 def _holds(rows) -> list[list[float]]:
@@ -629,17 +688,24 @@ def _holds(rows) -> list[list[float]]:
 def scored(problem: Problem, routes, n_uavs: int, check_paths: bool = True) -> dict:
     """One solution as the page shows it, every number from the validator for exactly these routes: f1,
     f2 (m, or s on a dynamic mission), T_max, validity, and per UAV its length (m), time (s), hover (s),
-    energy (Wh), the flown polyline, the timed path, its holds and its waypoint arrival times."""
+    energy (Wh), the flown polyline, the timed path, its holds, its waypoint arrival times and its legs
+    (from, to, the length flown in m, the time in s with any hover, the polyline)."""
     rep = validate(problem, routes, n_uavs, check_paths=check_paths)
-    uavs, paths = [], []
+    uavs, paths, ids = [], [], problem.instance.ids
     for k, route in enumerate(routes):
-        rows, arrivals = _timeline(problem, route) if len(route) else ([], [])
+        rows, arrivals, marks = _timeline(problem, route) if len(route) else ([], [], [])
         # the polyline drawn: the timed path's points, a hover's repeats dropped
-        paths.append([[x, y] for j, (x, y, _) in enumerate(rows) if j == 0 or rows[j - 1][:2] != [x, y]])
+        paths.append(_dedup(rows))
+        legs = []
+        for j in range(len(route) - 1):
+            pts = _dedup(rows[marks[j] : marks[j + 1] + 1])
+            length = float(np.hypot(*np.diff(np.asarray(pts), axis=0).T).sum()) if len(pts) > 1 else 0.0
+            legs.append({"from": int(ids[route[j]]), "to": int(ids[route[j + 1]]), "length": length,
+                         "time": arrivals[j + 1] - arrivals[j], "path": pts})  # fmt: skip
         uavs.append({
             "length": rep.route_lengths[k], "time": rep.arrivals[k], "hover": rep.hovers[k],
             "energy": rep.energies[k] / 3600, "timed": rows, "holds": _holds(rows),
-            "stops": [[int(problem.instance.ids[w]), t] for w, t in zip(route, arrivals)],
+            "stops": [[int(ids[w]), t] for w, t in zip(route, arrivals)], "legs": legs,
         })  # fmt: skip
     return {
         "f1": rep.f1, "f2": rep.f2, "t_max": rep.t_max, "valid": rep.valid, "violations": rep.violations,
@@ -746,7 +812,8 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         version, mission, verdict = await run_in_threadpool(planner.held)  # checked once per version
         check = {"ok": True, "summary": verdict["summary"]} if verdict["ok"] else {
             "ok": False, "error": _error(verdict["error"])}  # fmt: skip
-        return {"mission": mission, "version": version, "check": check, "origin": planner.origin,
+        return {"mission": mission, "version": version, "key": planner.key(version), "check": check,
+                "origin": planner.origin,
                 "solvers": solver_names(), "tiles": planner.tiles,
                 "attribution": OSM_ATTRIBUTION if planner.tiles == OSM_TILES else ""}  # fmt: skip
 
@@ -754,7 +821,7 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     def state():
         """What a page polls: the mission's version and the current job (to reattach to it)."""
         j = planner.current
-        return {"version": planner.version, "job": None if j is None else {
+        return {"version": planner.version, "key": planner.key(), "job": None if j is None else {
             "job": j.id, "kind": j.kind, "state": j.state, "version": j.version}}  # fmt: skip
 
     @app.put("/api/mission")
@@ -768,7 +835,49 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
             return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
         except InputError as e:  # refused: the mission held stays
             return JSONResponse({"error": _error(e), "version": planner.version}, status_code=422)
-        return {"ok": True, "version": version, "summary": verdict["summary"]}
+        return {"ok": True, "version": version, "key": planner.key(version), "summary": verdict["summary"]}
+
+    @app.post("/api/open")
+    async def open_file(request: Request):
+        """A mission file opened on the page: {"version", "name", "text"}, read by the reader of its
+        suffix and checked as `uavbench plan FILE` does; the mission and its origin are replaced."""
+        try:
+            body = await _json(request)
+            name, text = body.get("name"), body.get("text")
+            if not isinstance(name, str) or not isinstance(text, str):
+                raise InputError("request", "name", 'expected {"version": N, "name": "FILE", "text": "..."}')
+            if any(unicodedata.category(c) in ("Cc", "Cf") for c in name) or len(name) > 255:
+                raise InputError("request", "name", "a file name without control characters")
+            name = Path(name.replace("\\", "/")).name
+            if Path(name).suffix.lower() not in OPENED:
+                raise InputError(name, "", f"the planner opens {', '.join(OPENED)} files")
+            version, verdict = await run_in_threadpool(planner.open, body.get("version"), name, text)
+        except Stale as e:
+            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
+        except InputError as e:  # refused: the mission held stays
+            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=422)
+        return {"ok": True, "version": version, "key": planner.key(version), "summary": verdict["summary"]}
+
+    @app.post("/api/score")
+    async def score(request: Request):
+        """Routes edited on the page (a waypoint inserted on a leg) for the mission held: the validator's
+        numbers for exactly these routes, as a solve's run."""
+        body = await _json(request)
+        if not planner.same_mission(body.get("version")):
+            raise InputError("request", "version", "the mission changed since these routes were made")
+        problem = await run_in_threadpool(planner.problem)
+        routes = body.get("routes")
+        try:
+            if not isinstance(routes, list) or not routes:
+                raise TypeError
+            routes = problem.from_ids(routes)
+        except (KeyError, TypeError, ValueError):
+            raise InputError("request", "routes", "routes of the mission's waypoint ids expected") from None
+        unit = "s" if problem.dynamic else "m"
+        run = await run_in_threadpool(scored, problem, routes, len(routes))
+        return {"run": {"status": "edited", "message": "", "unit": unit, "n_uavs": len(routes),
+                        "wall_time": None, "archive": [], **run}, "version": planner.version,
+                "key": planner.key()}  # fmt: skip
 
     @app.post("/api/solve")
     async def solve(request: Request):
@@ -842,13 +951,15 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
     @app.post("/api/export")
     async def export(request: Request):
         body = await _json(request)
-        if body.get("version") != planner.version:  # routes solved before an edit fly another mission
+        if not planner.same_mission(body.get("version")):  # routes solved before an edit fly another mission
             raise InputError(
                 "request",
                 "version",
                 f"these routes were solved for mission version {body.get('version')!r}, the mission is "
-                f"now version {planner.version}: solve again before exporting",
+                f"now version {planner.version} and not the same: solve again before exporting",
             )
+        if not body.get("routes"):
+            raise InputError("request", "routes", "nothing to export yet: solve the mission first")
         problem = await run_in_threadpool(planner.problem)
         try:
             routes = problem.from_ids(body.get("routes") or [])
@@ -861,8 +972,18 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         ):
             raise InputError("request", "origin", "expected [latitude, longitude] or [lat, lon, altitude]")
         origin = tuple(origin) if origin else None
+        if origin is None:
+            raise InputError(
+                "request",
+                "origin",
+                "this mission is in local metres: give the latitude and longitude of its (0, 0) in the "
+                "origin field to export flight plans",
+            )
         files = await run_in_threadpool(export_plans, problem, routes, folder, origin)
-        return {"files": [str(f) for f in files]}
+        uavs = [{"uav": k, "sysid": k, "plan": str(folder / f"AutoLoad{k}.plan"),
+                 "waypoints": str(folder / f"uav{k}.waypoints")}
+                for k in range(1, len(routes) + 1)]  # fmt: skip
+        return {"files": [str(f) for f in files], "folder": str(folder), "uavs": uavs}
 
     @app.post("/api/experiment")
     async def experiment(request: Request):
@@ -880,6 +1001,15 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         return {"instance": str(inst), "experiment": str(exp), "run": f"uavbench bench {exp}"}
 
     return app
+
+
+def mission_key(mission: dict) -> str:
+    """The mission's content key: equal for equal missions, whatever their versions."""
+    text = json.dumps(mission, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+OPENED = (".toml", ".geojson", ".kml", ".plan", ".tsp", ".txt")  # what the page may open
 
 
 def _is_number(v) -> bool:

@@ -3,21 +3,24 @@
 // is versioned on the server: every edit is sent with the version it was made from, a page polls the
 // version and the current job, reloads what another tab changed and reattaches to a job after a reload.
 // Every number shown is the server's validator's for the routes drawn; what an edit invalidates is greyed
-// and labelled stale.
+// and labelled stale: a result belongs to the mission's content (its key), so an undo back to the solved
+// mission makes it current again. Refused input is never kept: a field the page cannot read is refused
+// here, an edit the server refuses is taken back, each with a message.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 const color = (k) => COLORS[k % COLORS.length];
 let map = null, layers = null, origin = null;
-let mission = null, version = 0, lastJSON = null, draft = [];
+let mission = null, version = 0, key = null, lastJSON = null, accepted = null, draft = [];
 const undo = [];  // missions before each edit, newest last
-let shown = null;  // the solution drawn: {run, version}
-let charted = null;  // the front or fleet chart: {version}
+let shown = null;  // the solution drawn: {run, version, key}
+let charted = null;  // the front or fleet chart: {version, key}
 let attached = null, followed = null;  // the job this page follows now, and the last one it took up
 let saving = Promise.resolve(), pending = 0, saves = 0;  // mission writes, one at a time
 let playing = null;
 const geoOf = new Map();  // "x,y" -> L.latLng, for a geographic mission
+const renderers = {};  // the SVG renderers of the panes above the routes
 
 const ll = (x, y) => (origin ? geoOf.get(`${x},${y}`) : L.latLng(y, x));
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
@@ -39,7 +42,15 @@ async function api(method, path, body) {
   if (!res.ok) throw { ...(data.error || { message: res.statusText }), status: res.status, version: data.version };
   return data;
 }
-const say = (id, err) => { $(id).textContent = (err.field ? err.field + ": " : "") + (err.reason || err.message); };
+// the server's errors in the page's words: a field named as the page names it
+const WORDS = { "map.bounds": "bounds", "fleet.sizes": "fleet sizes", "fleet.speed": "speed", "fleet.altitude": "altitude",
+                "map.resolution": "resolution", "map.clearance": "clearance", "depots.start": "start depot", "depots.end": "end depot" };
+const words = (err) => {
+  const f = err.field || "", w = /^waypoints\[id=(-?\d+)\](\.alt)?$/.exec(f);
+  const where = w ? `waypoint ${w[1]}${w[2] ? " altitude" : ""}` : WORDS[f] || f;
+  return (where ? where + ": " : "") + (err.reason || err.message);
+};
+const say = (id, err) => { $(id).textContent = words(err); };
 
 async function prepare(points) {
   // fetch the lon/lat of every local point not seen yet (one request), so that ll() can stay synchronous
@@ -75,6 +86,32 @@ const tool = () => document.querySelector("input[name=tool]:checked").value;
 
 const FIELDS = ["name", "sizes", "speed", "altitude", "model", "resolution", "clearance"];
 
+// what each field must hold before anything is sent: a typo is refused here, with a message
+const NUMBER = (v) => v.trim() !== "" && Number.isFinite(Number(v));
+const CHECKS = {
+  name: [(v) => v.trim() !== "", "a name is needed"],
+  sizes: [(v) => /^\s*\d+(\s*,\s*\d+)*\s*$/.test(v) && v.split(",").every((s) => Number(s) >= 1),
+          "fleet sizes are whole numbers of UAVs, at least 1, separated by commas (2 or 2,4,6)"],
+  speed: [(v) => NUMBER(v) && Number(v) > 0, "speed is a number of m/s above 0"],
+  altitude: [NUMBER, "altitude is a number of metres above home"],
+  resolution: [(v) => NUMBER(v) && Number(v) > 0, "resolution is a number of metres above 0"],
+  clearance: [(v) => NUMBER(v) && Number(v) >= 0, "clearance is a number of metres, 0 or more"],
+};
+
+function refuse(field, why) {
+  // a field the page cannot take: the message says what it needs, the field shows the mission again
+  const typed = $(field).value;
+  missionToForm();
+  $("mission-ok").textContent = "";
+  $("mission-error").textContent = `${why}; "${typed}" was not kept`;
+  return false;
+}
+
+function readable(field) {
+  const [ok, why] = CHECKS[field] || [() => true, ""];
+  return ok($(field).value) || refuse(field, why);
+}
+
 function formToMission() {
   mission.name = $("name").value;
   mission.fleet.sizes = $("sizes").value.split(",").map((s) => Number(s.trim()));
@@ -93,9 +130,21 @@ function missionToForm() {
   $("model").value = mission.map.model;
   $("resolution").value = mission.map.resolution ?? 1;
   $("clearance").value = mission.map.clearance ?? 0;
-  // shown to the centimetre; the mission keeps its exact bounds until this field is edited
-  $("bounds").value = (mission.map.bounds || [0, 0, 100, 100]).map((v) => +v.toFixed(2)).join(", ");
+  showBounds();
   $("uavs").value = $("uavs").value || mission.fleet.sizes[0] || 2;
+}
+
+async function showBounds() {
+  // to the centimetre: x, y in metres, or on a geographic mission the lon, lat of the south-west and
+  // north-east corners (7 decimals); the mission keeps its exact bounds until this field is edited
+  const b = mission.map.bounds || [0, 0, 100, 100];
+  $("bounds-label").textContent = origin ? "bounds lon, lat" : "bounds m";
+  $("bounds").title = origin ? "west longitude, south latitude, east longitude, north latitude"
+                             : "xmin, ymin, xmax, ymax in metres";
+  if (!origin) { $("bounds").value = b.map((v) => +v.toFixed(2)).join(", "); return; }
+  await prepare([[b[0], b[1]], [b[2], b[3]]]);
+  const sw = ll(b[0], b[1]), ne = ll(b[2], b[3]);
+  $("bounds").value = [sw.lng, sw.lat, ne.lng, ne.lat].map((v) => +v.toFixed(7)).join(", ");
 }
 
 function grow(x, y) {
@@ -112,7 +161,7 @@ function grow(x, y) {
 
 function edited() {
   // an edit made here: keep the one before it for Undo, then send it (writes go one at a time, each
-  // with the version the previous one returned)
+  // with the version the previous one returned); resolves to whether the server kept it
   formToMission();
   const now = JSON.stringify(mission);
   if (lastJSON !== null && now !== lastJSON) undo.push(lastJSON);
@@ -124,25 +173,34 @@ function edited() {
 function send() {
   $("undo").disabled = !undo.length;
   for (const id of ["mission-error", "mission-ok", "solve-error", "keep-error", "keep"]) $(id).textContent = "";
-  const body = { mission: JSON.parse(lastJSON) };
+  const sent = lastJSON, body = { mission: JSON.parse(sent) };
   pending++;
   saving = saving.then(async () => {
-    let bad = null;
+    let bad = null, kept = true;
     try {
       const r = await api("PUT", "/api/mission", { ...body, version });
-      version = r.version;
+      version = r.version; key = r.key; accepted = sent;
       $("mission-ok").textContent = "valid: " + r.summary;
     } catch (err) {
-      if (err.status === 409) { pending--; saves++; await reload("this mission was changed in another tab: reloaded it; the edit made here was not kept"); return; }
+      if (err.status === 409) { pending--; saves++; await reload("this mission was changed in another tab: reloaded it; the edit made here was not kept"); return false; }
       if (err.version !== undefined) version = err.version;
-      say("mission-error", err);
-      const byId = /waypoints\[id=(\d+)\]/.exec(err.field || ""), byIndex = /waypoints\[(\d+)\]/.exec(err.field || "");
+      kept = false;
+      const byId = /waypoints\[id=(-?\d+)\]/.exec(err.field || ""), byIndex = /waypoints\[(\d+)\]/.exec(err.field || "");
       if (byId) bad = Number(byId[1]);
       else if (byIndex && mission.waypoints[Number(byIndex[1])]) bad = mission.waypoints[Number(byIndex[1])].id;
+      // refused, so not kept: the page goes back to the mission the server holds
+      if (accepted !== null && lastJSON === sent) {
+        if (undo.length && undo[undo.length - 1] === accepted) undo.pop();
+        mission = JSON.parse(accepted); lastJSON = accepted; missionToForm();
+      }
+      $("mission-ok").textContent = "";
+      $("mission-error").textContent = words(err) + " (not kept: the mission is as it was)";
     }
     pending--; saves++;
+    $("undo").disabled = !undo.length;
     markStale();
     await drawMission(bad);
+    return kept;
   });
   return saving;
 }
@@ -156,7 +214,8 @@ function showCheck(check) {
 
 async function reload(note) {
   const r = await api("GET", "/api/mission");
-  mission = r.mission; version = r.version; lastJSON = JSON.stringify(mission);
+  if (JSON.stringify(r.origin) !== JSON.stringify(origin)) { location.reload(); return; }  // another map
+  mission = r.mission; version = r.version; key = r.key; lastJSON = accepted = JSON.stringify(mission);
   missionToForm();
   showCheck(r.check);
   $("sync").textContent = note || "";
@@ -217,15 +276,19 @@ async function drawMission(badId) {
   });
   for (const w of mission.waypoints) {
     const depot = w.id === mission.depots.start ? (w.id === mission.depots.end ? "S/E" : "S") : w.id === mission.depots.end ? "E" : "";
-    const m = L.circleMarker(ll(w.x, w.y), { radius: depot ? 8 : 6, color: depot ? "#000" : "#555",
-      fillColor: depot ? "#ffd700" : "#fff", fillOpacity: 1, className: "waypoint" + (w.id === badId ? " bad-marker" : "") });
-    m.bindTooltip(text(`${w.id}${depot ? " " + depot : ""}`), { permanent: true, direction: "right", className: "wp-label" });
+    // in their own pane, above the routes: a waypoint stays clickable and draggable after a solve
+    const m = L.circleMarker(ll(w.x, w.y), { radius: depot ? 8 : 6, color: depot ? "#000" : "#555", pane: "waypoints",
+      renderer: renderers.waypoints, fillColor: depot ? "#ffd700" : "#fff", fillOpacity: 1,
+      className: "waypoint" + (w.id === badId ? " bad-marker" : "") });
+    m.bindTooltip(text(`${w.id}${depot ? " " + depot : ""}${w.name ? " " + w.name : ""}`),
+                  { permanent: true, direction: "right", className: "wp-label" });
     m.on("click", (e) => { L.DomEvent.stop(e); clickWaypoint(w); });
     m.on("mousedown", (e) => { if (tool() === "waypoint") startDrag(w, m, e); });
     m.addTo(layers.waypoints);
   }
   await drawTime();
   items();
+  stats();
 }
 
 async function items() {
@@ -234,28 +297,46 @@ async function items() {
   await prepare(rows.map((w) => [w.x, w.y]));
   const alt = mission.fleet.altitude ?? 0, body = $("items").tBodies[0];
   body.replaceChildren();
-  $("items-head").replaceChildren(...(origin ? ["id", "lon", "lat", "alt m", ""] : ["id", "x m", "y m", "alt m", ""])
+  $("items-head").replaceChildren(...(origin ? ["id", "name", "lon", "lat", "alt m", ""] : ["id", "name", "x m", "y m", "alt m", ""])
     .map((h) => { const th = document.createElement("th"); th.textContent = h; return th; }));
   for (const w of rows) {
     const tr = body.insertRow();
     tr.className = "item";
     const role = w.id === mission.depots.start ? "S" : "", end = w.id === mission.depots.end ? "E" : "";
     tr.insertCell().textContent = w.id;
+    const name = document.createElement("input");
+    name.value = w.name || ""; name.className = "item-name"; name.placeholder = "name"; name.maxLength = 200;
+    name.onchange = () => {
+      if (name.value.trim()) w.name = name.value.trim(); else delete w.name;
+      edited();
+    };
+    tr.insertCell().appendChild(name);
     const [a, b] = origin ? [ll(w.x, w.y).lng, ll(w.x, w.y).lat] : [w.x, w.y];
     for (const [k, v] of [[0, a], [1, b]]) {
       const input = document.createElement("input");
       input.type = "number"; input.step = "any"; input.value = origin ? v.toFixed(7) : +v.toFixed(3);
       input.className = k ? "item-b" : "item-a";
       input.onchange = async () => {
-        const [p, q] = [...tr.querySelectorAll("input")].map((i) => Number(i.value));
+        const [p, q] = [...tr.querySelectorAll("input.item-a, input.item-b")].map((i) => Number(i.value));
+        if (![p, q].every(Number.isFinite) || tr.querySelector("input.item-a").value.trim() === "" || tr.querySelector("input.item-b").value.trim() === "") {
+          items(); $("mission-error").textContent = `waypoint ${w.id}: ${origin ? "longitude and latitude are numbers of degrees" : "x and y are numbers of metres"}; not kept`;
+          return;
+        }
         const [x, y] = (await toLocal([[p, q]]))[0];
         [w.x, w.y] = snap(x, y); grow(w.x, w.y); missionToForm(); edited();
       };
       tr.insertCell().appendChild(input);
     }
+    // its own altitude above home, or empty: the fleet's (shown as the placeholder)
     const z = document.createElement("input");
-    z.type = "number"; z.step = "any"; z.value = alt; z.className = "item-alt"; z.title = "the fleet's altitude (one for every item)";
-    z.onchange = () => { $("altitude").value = z.value; edited(); };
+    z.type = "number"; z.step = "any"; z.value = w.alt ?? ""; z.placeholder = alt; z.className = "item-alt";
+    z.title = "metres above home; empty: the fleet's altitude";
+    z.onchange = () => {
+      if (z.value.trim() === "") delete w.alt;
+      else if (Number.isFinite(Number(z.value))) w.alt = Number(z.value);
+      else { items(); $("mission-error").textContent = `waypoint ${w.id}: an altitude is a number of metres above home; not kept`; return; }
+      edited();
+    };
     tr.insertCell().appendChild(z);
     tr.insertCell().textContent = role + (role && end ? "/" : "") + end;
   }
@@ -280,8 +361,18 @@ function clickWaypoint(w) {
   const t = tool();
   if (t === "start") mission.depots.start = w.id;
   else if (t === "end") mission.depots.end = w.id;
-  else if (t === "delete") mission.waypoints = mission.waypoints.filter((v) => v !== w);
-  else return;
+  else if (t === "delete") {
+    const rest = mission.waypoints.filter((v) => v !== w);
+    if (!rest.length) { $("mission-error").textContent = "the last waypoint stays: a mission needs one (move it, or add another first)"; return; }
+    // a depot deleted moves to the first other waypoint, as the hint says
+    const moved = [];
+    for (const d of ["start", "end"]) if (mission.depots[d] === w.id) { mission.depots[d] = rest[0].id; moved.push(d); }
+    mission.waypoints = rest;
+    edited().then((kept) => {
+      if (kept && moved.length) $("sync").textContent = `waypoint ${w.id} deleted: the ${moved.join(" and ")} depot is now waypoint ${rest[0].id}`;
+    });
+    return;
+  } else return;
   edited();
 }
 
@@ -329,13 +420,31 @@ function solveBody() {
   return body;
 }
 
+const KINDS = { solve: "solve", front: "Pareto front", fleet: "fleet advice" };
+
 async function startJob(path, body) {
   $("solve-error").textContent = "";
   await saving;  // the job solves the mission as last written
+  if (!mission.waypoints.length) { $("solve-error").textContent = "nothing to solve yet: add waypoints on the map first"; return; }
   try {
     const { job } = await api("POST", path, body);
     follow(job);
   } catch (err) { say("solve-error", err); }
+}
+
+function finalWords(j) {
+  // the run's own result once it ends (the validator's numbers of what is drawn), not a progress sample
+  const run = j.result.runs[0], u = run.unit || "m";
+  if (j.kind === "fleet") {
+    const ok = j.result.runs.filter((r) => r.f2 !== null);
+    return `fleet advice done: ${ok.length} fleet sizes solved`;
+  }
+  if (j.kind === "front") {
+    const n = run.archive.length || (run.routes.length ? 1 : 0);
+    return `Pareto front done: ${n} point${n === 1 ? "" : "s"} (drawn in the chart below)`;
+  }
+  if (!run.routes.length) return `solve ended: ${run.status}${run.message ? ", " + run.message : ""}; no routes`;
+  return `solve done: ${run.status}, ${run.valid ? "valid" : "INVALID"} · f1 = ${fmt(run.f1, 1)} ${u}, f2 = ${fmt(run.f2, 1)} ${u}`;
 }
 
 async function follow(id) {
@@ -348,13 +457,15 @@ async function follow(id) {
       if (attached !== id) return;
       const g = j.progress || {}, u = missionUnit();
       let p = g.steps > 1 ? ` (N_v ${g.n_uavs}, ${g.step}/${g.steps})` : "";
-      if (g.iterations) p += ` · iteration ${g.iterations}, best f1 ${fmt(g.f1)} ${u}, f2 ${fmt(g.f2)} ${u}`;
-      $("job").textContent = `${j.kind}: ${j.state}${p}, ${j.elapsed.toFixed(1)} s` + (j.reason ? ` · ${j.reason}` : "");
+      // a sample of the search: its lowest f1 and lowest f2 so far may belong to different solutions
+      if (g.iterations) p += ` · iteration ${g.iterations}: lowest f1 so far ${fmt(g.f1, 1)} ${u}, lowest f2 so far ${fmt(g.f2, 1)} ${u}`;
+      const what = KINDS[j.kind] || j.kind;
+      $("job").textContent = `${what}: ${j.state}${p}, ${j.elapsed.toFixed(1)} s` + (j.reason ? ` · ${j.reason}` : "");
       if (j.state === "running") { await sleep(40); continue; }
-      if (j.state === "error") say("solve-error", j.error);
+      if (j.state === "error") { $("job").textContent = `${what}: failed`; say("solve-error", j.error); }
       if (j.state === "done") {
         await show(j);
-        $("job").textContent += ` · shown after ${((performance.now() - t0) / 1000).toFixed(2)} s`;
+        $("job").textContent = `${finalWords(j)} · ${fmt(j.elapsed, 1)} s · shown after ${((performance.now() - t0) / 1000).toFixed(2)} s`;
       }
       break;
     }
@@ -363,22 +474,25 @@ async function follow(id) {
 }
 
 async function show(j) {
-  const res = j.result, run = res.runs[0];
-  if (j.kind === "solve") return drawRun(run, res.version);
+  const res = j.result, run = res.runs[0], at = { version: res.version, key: res.key };
+  if (j.kind === "solve") return drawRun(run, at);
   if (j.kind === "front") {
     const pts = run.archive.length ? run.archive : run.routes.length ? [run] : [];
-    charted = { version: res.version };
+    charted = at;
+    $("chart-title").textContent = `Pareto front, N_v = ${run.n_uavs}`;
     const base = { status: run.status, message: run.message, unit: run.unit, n_uavs: run.n_uavs, wall_time: run.wall_time };
-    scatter(pts, "f1", "f2", `f1 (${run.unit})`, `f2 (${run.unit})`, (p) => drawRun({ ...base, ...p }, res.version),
-      `${pts.length} points: f1 (x) against f2 (y); click one for its routes`);
-    if (!pts.length) drawRun(run, res.version);
+    scatter(pts, "f1", "f2", `f1 (${run.unit})`, `f2 (${run.unit})`, (p) => drawRun({ ...base, ...p }, at),
+      `${pts.length} points: f1 (x) against f2 (y); click one for its routes` +
+      (pts.length === 1 ? " · one point: on this mission the shortest total and the shortest longest route are the same solution" : ""));
+    if (!pts.length) drawRun(run, at);
     return;
   }
   const runs = res.runs.filter((r) => r.f2 !== null), u = run.unit;  // fleet advice
   let knee = null;  // the first fleet size after which one more UAV shortens the longest route by < 5 %
   for (let k = 0; k + 1 < runs.length && knee === null; k++) if (runs[k + 1].f2 > 0.95 * runs[k].f2) knee = k;
-  charted = { version: res.version };
-  scatter(runs.map((r, k) => ({ ...r, mark: k === knee })), "n_uavs", "f2", "N_v", `f2 (${u})`, (p) => drawRun(p, res.version),
+  charted = at;
+  $("chart-title").textContent = "Fleet advice";
+  scatter(runs.map((r, k) => ({ ...r, mark: k === knee })), "n_uavs", "f2", "N_v", `f2 (${u})`, (p) => drawRun(p, at),
     `f2 (longest ${u === "s" ? "flight" : "route"}) against N_v; f1: ` + runs.map((r) => `${r.n_uavs}: ${fmt(r.f1, 1)} ${u}`).join(", ") +
     (knee !== null ? ` · beyond N_v = ${runs[knee].n_uavs} another UAV gains < 5 % on f2 (red)` : ""));
 }
@@ -393,6 +507,7 @@ async function poll() {
       const s = await api("GET", "/api/state");
       if (pending || saves !== before) continue;
       if (s.version !== version) await reload(`reloaded version ${s.version}: the mission was changed in another tab`);
+      else key = s.key;
       // the server's current job, once, even when it ended between two polls (its result is shown)
       if (s.job && s.job.job !== followed) follow(s.job.job);
     } catch (err) { $("sync").textContent = "server unreachable: " + (err.reason || err.message); }
@@ -406,9 +521,9 @@ $("fleet").onclick = () => startJob("/api/fleet", { ...solveBody(), max_uavs: Ma
 
 // ------------------------------------------------------------------ results: routes, legend, time
 
-async function drawRun(run, ver) {
+async function drawRun(run, at) {
   await prepare([...run.paths.flat(), ...run.uavs.flatMap((v) => v.holds.map((h) => [h[0], h[1]]))]);
-  shown = { run, version: ver };
+  shown = { run, version: at.version, key: at.key };
   layers.routes.clearLayers();
   const u = run.unit || "m";
   run.paths.forEach((path, k) => {
@@ -416,6 +531,16 @@ async function drawRun(run, ver) {
     const stops = run.uavs[k].stops.map(([id, t]) => `${id} at ${fmt(t, 1)} s`).join(", ");
     L.polyline(path.map((p) => ll(p[0], p[1])), { color: color(k), weight: 3, className: "route" })
       .bindTooltip(text(`UAV ${k + 1}: ${stops}`), { sticky: true }).addTo(layers.routes);
+    // each leg: a wide invisible line over the route, for its stats on hover and an insert on click
+    (run.uavs[k].legs || []).forEach((leg, j) => {
+      if (leg.path.length < 2) return;
+      const line = L.polyline(leg.path.map((p) => ll(p[0], p[1])), { color: color(k), weight: 14, opacity: 0, className: "leg" });
+      const about = `UAV ${k + 1}, leg ${j + 1}: ${leg.from} → ${leg.to} · ${fmt(leg.length, 1)} m · ${fmt(leg.time, 1)} s`;
+      line.on("mouseover", () => { $("stats-leg").textContent = about; });
+      line.on("mouseout", () => { $("stats-leg").textContent = ""; });
+      line.on("click", (e) => { L.DomEvent.stop(e); insertOnLeg(k, j, e); });
+      line.addTo(layers.routes);
+    });
     for (const [x, y, t, s] of run.uavs[k].holds) {
       L.circleMarker(ll(x, y), { radius: 4, color: color(k), fillColor: "#fff", fillOpacity: 1, className: "hold" })
         .bindTooltip(text(`UAV ${k + 1} holds ${fmt(s, 1)} s from t = ${fmt(t, 1)} s`)).addTo(layers.routes);
@@ -424,6 +549,7 @@ async function drawRun(run, ver) {
   const out = $("result");
   out.replaceChildren();
   const pre = document.createElement("pre");
+  if (run.status === "edited") run.message = run.message || "routes edited on the page, scored by the validator";
   if (!run.routes.length) {
     pre.className = run.status === "timeout" ? "timed-out" : "";
     pre.textContent = run.status === "timeout"
@@ -432,8 +558,9 @@ async function drawRun(run, ver) {
   } else {
     const routes = run.routes.map((r, k) => `UAV ${k + 1}: ${r.join(" ")}`).join("\n");
     pre.textContent = `status ${run.status}${run.status === "timeout" ? " (stopped at its time limit: the best found so far)" : ""}` +
+      (run.status === "edited" ? ` (${run.message})` : "") +
       ` · ${run.valid ? "valid" : "INVALID"}\nf1 = ${fmt(run.f1, 4)} ${u}  f2 = ${fmt(run.f2, 4)} ${u}\n` +
-      `T_max = ${fmt(run.t_max)} s · ${fmt(1000 * run.wall_time, 1)} ms\n${routes}` +
+      `T_max = ${fmt(run.t_max)} s` + (run.wall_time === null || run.wall_time === undefined ? "" : ` · ${fmt(1000 * run.wall_time, 1)} ms`) + `\n${routes}` +
       (run.violations && run.violations.length ? "\n" + run.violations.join("\n") : "");
   }
   out.appendChild(pre);
@@ -443,6 +570,38 @@ async function drawRun(run, ver) {
   $("time").max = horizon; $("time").value = 0;
   await drawTime();
   markStale();
+  stats();
+}
+
+function stats() {
+  // the mission stats bar: the mission, and once solved the distance and time in all and per UAV
+  const n = mission.waypoints.length, bits = [`${n} waypoint${n === 1 ? "" : "s"}`];
+  if (shown && shown.run.uavs.length) {
+    const uavs = shown.run.uavs, dist = uavs.reduce((a, v) => a + v.length, 0), legs = uavs.reduce((a, v) => a + (v.legs || []).length, 0);
+    bits.push(`${uavs.length} UAVs`, `distance ${fmt(dist, 0)} m in all, longest ${fmt(Math.max(...uavs.map((v) => v.length)), 0)} m`,
+              `flight time ${fmt(Math.max(...uavs.map((v) => v.time)), 1)} s (longest), ${fmt(uavs.reduce((a, v) => a + v.time, 0), 1)} s in all`,
+              `${legs} legs (hover one for its distance and time)`);
+    if (isStale()) bits.push("stale: solve again");
+  } else bits.push("no routes yet: Solve");
+  $("stats-mission").textContent = bits.join(" · ");
+}
+
+async function insertOnLeg(k, j, e) {
+  // a waypoint inserted on UAV k's leg j: added to the mission and to that route between the leg's ends,
+  // then the edited routes are scored by the server's validator for the mission as it now stands
+  if (tool() !== "waypoint" || !shown || isStale()) return mapClick(e);
+  const routes = shown.run.routes.map((r) => [...r]);
+  const [px, py] = await fromView(e.latlng);
+  const [x, y] = snap(px, py), id = mission.waypoints.reduce((a, w) => Math.max(a, w.id), 0) + 1;
+  grow(x, y); missionToForm();
+  mission.waypoints.push({ id, x, y });
+  if (!(await edited())) return;
+  routes[k].splice(j + 1, 0, id);
+  try {
+    const r = await api("POST", "/api/score", { routes, version });
+    await drawRun(r.run, { version: r.version, key: r.key });
+    $("job").textContent = `waypoint ${id} inserted on UAV ${k + 1}'s leg ${routes[k][j]} → ${routes[k][j + 2]}: f1 = ${fmt(r.run.f1, 1)}, f2 = ${fmt(r.run.f2, 1)} ${r.run.unit} (solve again for the best routes)`;
+  } catch (err) { say("solve-error", err); }
 }
 
 function legend(run) {
@@ -488,34 +647,42 @@ async function drawTime() {
   }
   layers.uavs.clearLayers();
   uavs.forEach((p, k) => {
-    if (p) L.circleMarker(ll(p[0], p[1]), { radius: 6, color: "#000", weight: 1, fillColor: color(k), fillOpacity: 1, className: "uav" })
+    if (p) L.circleMarker(ll(p[0], p[1]), { radius: 6, color: "#000", weight: 1, fillColor: color(k), fillOpacity: 1, className: "uav",
+                                            pane: "uavs", renderer: renderers.uavs })
       .bindTooltip(text(`UAV ${k + 1} at t = ${t.toFixed(1)} s`)).addTo(layers.uavs);
   });
 }
 $("time").oninput = () => drawTime();
 $("play").onclick = () => {
   if (playing) { cancelAnimationFrame(playing); playing = null; $("play").textContent = "Play"; return; }
-  const slider = $("time"), horizon = Number(slider.max), t0 = performance.now(), from = Number(slider.value) >= horizon ? 0 : Number(slider.value);
+  const slider = $("time"), horizon = Number(slider.max), t0 = performance.now();
+  const from = Number(slider.value) >= horizon * (1 - 1e-9) ? 0 : Number(slider.value);
   $("play").textContent = "Pause";
   const step = async (now) => {
-    slider.value = Math.min(horizon, from + ((now - t0) / 10000) * horizon);  // the whole mission in 10 s
+    // the time is kept here, not read back from the slider (which rounds it): the last frame is the end
+    const t = Math.min(horizon, from + ((now - t0) / 10000) * horizon);  // the whole mission in 10 s
+    slider.value = t >= horizon ? slider.max : t;
     await drawTime();
-    if (Number(slider.value) < horizon && playing) playing = requestAnimationFrame(step);
+    if (t < horizon && playing) playing = requestAnimationFrame(step);
     else { playing = null; $("play").textContent = "Play"; }
   };
   playing = requestAnimationFrame(step);
 };
 
+const isStale = () => !!shown && shown.key !== key;
+
 function markStale() {
-  // results solved for an older version of the mission are greyed and say so; they cannot be exported
-  const old = shown && shown.version !== version, chartOld = charted && charted.version !== version;
+  // results solved for another mission than the one held are greyed and say so and cannot be exported;
+  // an undo back to the solved mission makes them current again (the same content key)
+  const old = isStale(), chartOld = charted && charted.key !== key;
   layers.routes.eachLayer((l) => l.getElement() && l.getElement().classList.toggle("stale", !!old));
   $("result").classList.toggle("stale", !!old);
   $("legend").classList.toggle("stale", !!old);
-  $("stale-note").textContent = old ? `stale: the mission was edited after this solve (version ${shown.version}, now ${version}); solve again` : "";
+  $("stale-note").textContent = old ? `stale: the mission was edited after this solve (version ${shown.version}, now ${version}); solve again, or undo the edits` : "";
   $("chart").classList.toggle("stale", !!chartOld);
   $("chart-stale").textContent = chartOld ? "stale: solved for an earlier version of the mission" : "";
   $("export").disabled = !!old;
+  stats();
 }
 
 function scatter(points, xKey, yKey, xLabel, yLabel, onClick, caption) {
@@ -548,6 +715,9 @@ function scatter(points, xKey, yKey, xLabel, yLabel, onClick, caption) {
     c.appendChild(title);
   });
   $("chart-caption").textContent = caption;
+  // visibly new: the chart is outlined for a moment and brought into view
+  svg.classList.add("fresh"); setTimeout(() => svg.classList.remove("fresh"), 1500);
+  svg.scrollIntoView({ block: "nearest" });
   markStale();
 }
 
@@ -557,7 +727,8 @@ async function keep(path, body) {
   $("keep").textContent = ""; $("keep-error").textContent = "";
   try {
     const r = await api("POST", path, body);
-    $("keep").textContent = r.path ? `saved ${r.path}` : r.files ? `exported ${r.files.length} files` : `wrote ${r.instance}; run: ${r.run}`;
+    if (r.uavs) return exported(r);
+    $("keep").textContent = r.path ? `saved ${r.path}` : `wrote ${r.instance}; run: ${r.run}`;
   } catch (err) {
     // the server replaces nothing unless asked: ask the user, then send the same request with overwrite
     if (err.field === "overwrite" && !body.overwrite && window.confirm(err.reason)) return keep(path, { ...body, overwrite: true });
@@ -565,18 +736,74 @@ async function keep(path, body) {
   }
 }
 $("save").onclick = async () => { await saving; keep("/api/save", { path: $("save-path").value || undefined }); };
+function exported(r) {
+  // which plan goes to which vehicle: one line per UAV, in its route's colour, with its MAVLink system id
+  // (QGroundControl loads AutoLoad<sysid>.plan by itself when that vehicle connects)
+  const base = (f) => f.split(/[\\/]/).pop();
+  const lines = r.uavs.map((v) => {
+    const row = document.createElement("div"), sw = document.createElement("span");
+    sw.className = "swatch"; sw.style.background = color(v.uav - 1);
+    row.className = "export-row";
+    row.append(sw, ` UAV ${v.uav} (system id ${v.sysid}): ${base(v.plan)}, ${base(v.waypoints)}`);
+    return row;
+  });
+  const head = document.createElement("div");
+  head.textContent = `exported ${r.files.length} files into ${r.folder}:`;
+  const tail = document.createElement("div");
+  tail.textContent = "every route: routes.geojson, routes.kml";
+  $("keep").replaceChildren(head, ...lines, tail);
+}
+
 $("export").onclick = async () => {
   await saving;
-  const o = $("origin").value ? $("origin").value.split(",").map(Number) : null;
-  keep("/api/export", { routes: shown ? shown.run.routes : [], origin: o, version: shown ? shown.version : version });
+  $("keep").textContent = ""; $("keep-error").textContent = "";
+  if (!shown || !shown.run.routes.length) { $("keep-error").textContent = "nothing to export yet: solve the mission first"; return; }
+  if (isStale()) { $("keep-error").textContent = "these routes were solved before the last edits: solve again (or undo the edits) to export"; return; }
+  let o = null;
+  if (!origin) {
+    const v = $("origin").value.trim(), parts = v.split(",").map((t) => (t.trim() === "" ? NaN : Number(t)));
+    if (!v || !(parts.length === 2 || parts.length === 3) || !parts.every(Number.isFinite) || Math.abs(parts[0]) > 90 || Math.abs(parts[1]) > 180) {
+      $("keep-error").textContent = "this mission is in local metres: give the latitude and longitude of its (0, 0) in the origin field (lat, lon, or lat, lon, altitude AMSL) to export flight plans";
+      return;
+    }
+    o = parts;
+  }
+  keep("/api/export", { routes: shown.run.routes, origin: o, version: shown.version });
+};
+
+$("open-file").onchange = async () => {
+  // a mission file from this computer: its text is read by the server as `uavbench plan FILE` reads the
+  // file, and replaces the mission (its origin too) only if it checks
+  const f = $("open-file").files[0];
+  if (!f) return;
+  $("mission-error").textContent = ""; $("sync").textContent = `opening ${f.name}…`;
+  await saving;
+  try {
+    await api("POST", "/api/open", { version, name: f.name, text: await f.text() });
+    location.reload();  // a new mission, perhaps on another map (metric or lon/lat): the page starts afresh
+  } catch (err) {
+    $("sync").textContent = "";
+    $("mission-error").textContent = `${f.name} was not opened: ${words(err)}`;
+    if (err.status === 409) await reload("this mission was changed in another tab: reloaded it");
+  }
+  $("open-file").value = "";
 };
 $("experiment").onclick = async () => { await saving; keep("/api/experiment", { name: mission.name }); };
-for (const id of FIELDS) $(id).onchange = () => { edited(); fit(); };
-$("bounds").onchange = () => {
-  const b = $("bounds").value.split(",").map(Number);
-  if (b.length === 4 && b.every(Number.isFinite)) mission.map.bounds = b;
-  else mission.map.bounds = $("bounds").value;  // sent as typed: the server names what is wrong
-  edited(); fit();
+for (const id of FIELDS) $(id).onchange = () => { if (readable(id)) { edited(); fit(); } };
+$("bounds").onchange = async () => {
+  // four numbers, the lower corner first: metres, or lon, lat on a geographic mission (its corners
+  // projected to the mission's plane); anything else is refused here and never sent
+  const typed = $("bounds").value, b = typed.split(",").map((v) => (v.trim() === "" ? NaN : Number(v)));
+  const need = origin ? "bounds are four numbers: west longitude, south latitude, east longitude, north latitude"
+                      : "bounds are four numbers of metres: xmin, ymin, xmax, ymax";
+  if (b.length !== 4 || !b.every(Number.isFinite)) return refuse("bounds", need);
+  if (!(b[0] < b[2] && b[1] < b[3])) return refuse("bounds", need + ", with the first two below the last two");
+  if (origin && !(b[0] >= -180 && b[2] <= 180 && b[1] >= -90 && b[3] <= 90)) return refuse("bounds", need + " (within ±180°, ±90°)");
+  if (origin) {
+    const [sw, ne] = await toLocal([[b[0], b[1]], [b[2], b[3]]]);
+    mission.map.bounds = [sw[0], sw[1], ne[0], ne[1]];
+  } else mission.map.bounds = b;
+  await edited(); fit();
 };
 
 // ------------------------------------------------------------------ the map
@@ -606,8 +833,13 @@ function baseMap(tiles, attribution) {
 
 (async () => {
   const r = await api("GET", "/api/mission");
-  mission = r.mission; version = r.version; origin = r.origin; lastJSON = JSON.stringify(mission);
+  mission = r.mission; version = r.version; key = r.key; origin = r.origin; lastJSON = accepted = JSON.stringify(mission);
   map = L.map("map", origin ? { minZoom: 1, maxZoom: 22 } : { crs: L.CRS.Simple, minZoom: -6, maxZoom: 6, zoomSnap: 0.25 });
+  // panes over the routes (overlayPane, 400): the UAVs, then the waypoints on top, so
+  // that a waypoint is always what a click or a drag on it reaches
+  for (const [name, z] of [["uavs", 420], ["waypoints", 450]]) map.createPane(name).style.zIndex = z;
+  renderers.waypoints = L.svg({ pane: "waypoints" });
+  renderers.uavs = L.svg({ pane: "uavs" });
   layers = { obstacles: L.layerGroup().addTo(map), dynamic: L.layerGroup().addTo(map), routes: L.layerGroup().addTo(map),
              waypoints: L.layerGroup().addTo(map), uavs: L.layerGroup().addTo(map), draft: L.layerGroup().addTo(map) };
   baseMap(r.tiles, r.attribution);
