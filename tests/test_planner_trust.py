@@ -526,10 +526,8 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                         assert "OpenStreetMap" in shown or "unreachable" in page.inner_text("#tiles-note")
                         browser.close()
                         continue
-                    bounds = page.input_value("#bounds")
-                    assert all(
-                        len(v.strip().split(".")[-1]) <= 2 for v in bounds.split(",")
-                    )  # cm, not 17 digits
+                    bounds = page.input_value("#bounds")  # lon, lat to 7 decimals (~1 cm), not 17 digits
+                    assert all(len(v.strip().split(".")[-1]) <= 7 for v in bounds.split(","))
                     assert _structure(page)["items"] == 27
                     # the cursor's lon/lat is the map's
                     box = page.locator("#map").bounding_box()

@@ -182,7 +182,7 @@ def read_plan(path: Path) -> Instance:
         if at_home:  # a takeoff (or a waypoint) over home: the depot
             continue
         points.append((lon, lat, alt, f"item {it.get('doJumpId', k + 1)}"))
-    feats = [_Feature("mission.plannedHomePosition", {"type": "Point", "coordinates": [lon0, lat0]},
+    feats = [_Feature("mission.plannedHomePosition", {"type": "Point", "coordinates": [lon0, lat0, alt0]},
                       {"id": 1, "role": "start" if land else "depot"})]  # fmt: skip
     for n, (lon, lat, alt, name) in enumerate(points, 2):
         feats.append(_Feature(f"mission.{name}", {"type": "Point", "coordinates": [lon, lat]},

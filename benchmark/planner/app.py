@@ -476,8 +476,9 @@ class Planner:
         """A mission file's text, read as `uavbench plan FILE` reads the file (its reader, then the
         check), replaces the mission and its origin if made from the current version (validate, then
         swap); errors name the file."""
-        suffix = Path(name).suffix.lower()
-        path = Path(self.tmp.name) / f"open-{uuid.uuid4().hex[:8]}{suffix}"
+        folder = Path(self.tmp.name) / f"open-{uuid.uuid4().hex[:8]}"  # the file under its own name: a
+        folder.mkdir()  # reader names the mission after it
+        path = folder / (Path(name).stem + Path(name).suffix.lower())
         path.write_text(text, encoding="utf-8")
         try:
             check_file(path)
@@ -487,6 +488,7 @@ class Planner:
             raise InputError(name, e.field, e.reason) from None
         finally:
             path.unlink(missing_ok=True)
+            folder.rmdir()
         with self.check_lock:
             if version != self.version:
                 raise Stale("request", "version", f"the mission was changed elsewhere (now version "
@@ -1004,8 +1006,17 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
 
 
 def mission_key(mission: dict) -> str:
-    """The mission's content key: equal for equal missions, whatever their versions."""
-    text = json.dumps(mission, sort_keys=True, separators=(",", ":"))
+    """The mission's content key: equal for equal missions, whatever their versions (and whether a number
+    came as 3 or 3.0: JSON from the page writes 3.0 as 3)."""
+
+    def plain(v):
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [plain(x) for x in v]
+        return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+    text = json.dumps(plain(mission), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 

@@ -343,10 +343,14 @@ async function items() {
 }
 
 function startDrag(w, marker, e) {
+  // a press that moves the mouse by 3 px or more is a drag; a press without is a click (no edit)
   map.dragging.disable();
-  const move = (ev) => marker.setLatLng(ev.latlng);
+  const from = e.containerPoint;
+  let moved = false;
+  const move = (ev) => { moved = moved || ev.containerPoint.distanceTo(from) >= 3; if (moved) marker.setLatLng(ev.latlng); };
   const up = async (ev) => {
     map.off("mousemove", move); map.off("mouseup", up); map.dragging.enable();
+    if (!moved) return;
     const [px, py] = await fromView(ev.latlng);
     const [x, y] = snap(px, py);
     if (x !== w.x || y !== w.y) { w.x = x; w.y = y; grow(x, y); missionToForm(); edited(); }
