@@ -195,6 +195,10 @@ MEANINGS = {
     "waypoints[].id": "integer, unique; the id every output uses",
     "waypoints[].x": "metres",
     "waypoints[].y": "metres",
+    "waypoints[].name": "optional text (at most 200 characters, no control characters): kept into the "
+    "GeoJSON and KML flight plans",
+    "waypoints[].alt": "optional metres above home flown at this waypoint by the flight plans (default: "
+    "`fleet.altitude`); legs, costs and the validator stay 2-D",
     "obstacles": "walls, polygons and bars, any mix (below)",
     "fleet": "the fleet",
     "fleet.sizes": "the fleet sizes N_v to study, each at least 1",

@@ -174,7 +174,7 @@ def test_export_and_add_to_an_experiment(seed_client, tmp_path):
     result = _wait(client, job)["result"]
     routes, v = result["runs"][0]["routes"], result["version"]
     r = client.post("/api/export", json={"routes": routes, "version": v})
-    assert r.status_code == 422 and "--origin" in r.json()["error"]["message"]
+    assert r.status_code == 422 and "origin field" in r.json()["error"]["reason"]  # the page's words
     body = {"routes": routes, "origin": [47.0, 8.0, 400.0], "folder": "p", "version": v}
     r = client.post("/api/export", json=body)
     assert r.status_code == 200 and (tmp_path / "p" / "AutoLoad2.plan").is_file()
