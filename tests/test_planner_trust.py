@@ -538,7 +538,11 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     assert shown == f"lon {lonlat[0]:.6f}, lat {lonlat[1]:.6f}"
                     # a click outside the waypoints' extent adds a waypoint and grows the bounds
                     before = list(planner.mission["map"]["bounds"])
-                    page.mouse.click(box["x"] + 100, box["y"] + 120)  # left of the bounds, below the zoom
+                    west = page.evaluate(
+                        "(() => { const b = mission.map.bounds; "
+                        "return map.latLngToContainerPoint(ll(b[0], b[1])).x })()"
+                    )
+                    page.mouse.click(box["x"] + west - 25, box["y"] + 150)  # left of the bounds
                     page.wait_for_function(
                         "() => document.getElementById('mission-ok').textContent.includes('28 waypoints')"
                     )

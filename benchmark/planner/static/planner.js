@@ -188,7 +188,10 @@ function send() {
       const byId = /waypoints\[id=(-?\d+)\]/.exec(err.field || ""), byIndex = /waypoints\[(\d+)\]/.exec(err.field || "");
       if (byId) bad = Number(byId[1]);
       else if (byIndex && mission.waypoints[Number(byIndex[1])]) bad = mission.waypoints[Number(byIndex[1])].id;
-      // refused, so not kept: the page goes back to the mission the server holds
+      // refused, so not kept: the page goes back to the mission the server holds; but a mission without
+      // waypoints yet has nothing to check: its fields are kept here until the first waypoint goes with them
+      const empty = err.field === "waypoints" && !body.mission.waypoints.length;
+      if (empty) { pending--; saves++; $("mission-error").textContent = ""; $("mission-ok").textContent = "add waypoints on the map: the mission is checked with the first one"; return true; }
       if (accepted !== null && lastJSON === sent) {
         if (undo.length && undo[undo.length - 1] === accepted) undo.pop();
         mission = JSON.parse(accepted); lastJSON = accepted; missionToForm();
