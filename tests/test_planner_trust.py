@@ -526,10 +526,8 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                         assert "OpenStreetMap" in shown or "unreachable" in page.inner_text("#tiles-note")
                         browser.close()
                         continue
-                    bounds = page.input_value("#bounds")
-                    assert all(
-                        len(v.strip().split(".")[-1]) <= 2 for v in bounds.split(",")
-                    )  # cm, not 17 digits
+                    bounds = page.input_value("#bounds")  # lon, lat to 7 decimals (~1 cm), not 17 digits
+                    assert all(len(v.strip().split(".")[-1]) <= 7 for v in bounds.split(","))
                     assert _structure(page)["items"] == 27
                     # the cursor's lon/lat is the map's
                     box = page.locator("#map").bounding_box()
@@ -540,7 +538,11 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
                     assert shown == f"lon {lonlat[0]:.6f}, lat {lonlat[1]:.6f}"
                     # a click outside the waypoints' extent adds a waypoint and grows the bounds
                     before = list(planner.mission["map"]["bounds"])
-                    page.mouse.click(box["x"] + 100, box["y"] + 120)  # left of the bounds, below the zoom
+                    west = page.evaluate(
+                        "(() => { const b = mission.map.bounds; "
+                        "return map.latLngToContainerPoint(ll(b[0], b[1])).x })()"
+                    )
+                    page.mouse.click(box["x"] + west - 25, box["y"] + 150)  # left of the bounds
                     page.wait_for_function(
                         "() => document.getElementById('mission-ok').textContent.includes('28 waypoints')"
                     )
