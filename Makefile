@@ -35,7 +35,7 @@ test: setup
 test-slow: setup
 	$(PYTEST) -m "slow and not proofs"
 
-# the re-checks of shipped proofs that take over ten minutes each (not in CI; run it when a certificate changes)
+# the heaviest re-checks of shipped proofs (eil76 m = 3's: 20 million labels; not in CI; run it when a certificate changes)
 test-proofs: setup
 	$(PYTEST) -m proofs
 

@@ -596,10 +596,15 @@ def checker_limits() -> str:
               ("MAX_TASKS", "tasks"), ("MAX_CUTS", "cuts"), ("MAX_HOOD", "tasks in one ng neighbourhood"),
               ("MAX_DIGITS", "digits of a numerator, denominator or dual"),
               ("MAX_NODES", "nodes of a proof tree")]  # fmt: skip
-    rows = [
-        [_code(name), f"{getattr(checker, name):,}", what] for name, what in limits if hasattr(checker, name)
-    ]
-    return _table(["limit", "value", "of"], rows) + "\n"
+    from solvers.bounds import fast_checker
+
+    def value(module, name):
+        return f"{getattr(module, name):,}" if hasattr(module, name) else "(the fields' reader's)"
+
+    rows = [[_code(name), value(checker, name), value(fast_checker, name) if name[4:] not in
+             ("TASKS", "CUTS", "HOOD", "DIGITS", "NODES") else "the same", what]
+            for name, what in limits if hasattr(checker, name)]  # fmt: skip
+    return _table(["limit", "plain", "compiled", "of"], rows) + "\n"
 
 
 def include(path: str) -> str:

@@ -1,8 +1,9 @@
 """No traceback from any certificate: `uavbench bound --check` answers a forged certificate of any size
 with one line naming the file, the field and the reason (exit 2), decided from its fields before any
-table is allocated or any label made; what it takes, it judges (exit 0 or 1). The forgeries are the
-referee's classes: integers of 309 and 5,000 digits in every integer field, resources beyond int64,
-oversized completion tables (one leaf, and summed over a proof tree), and wide ng neighbourhoods."""
+table is allocated or any label made; what it takes, it judges (exit 0 or 1); the compiled checker and
+the plain one (`--reference`) alike. The forgeries are the referee's classes: integers of 309 and 5,000
+digits in every integer field, resources beyond int64, oversized completion tables (one leaf, and summed
+over a proof tree), and wide ng neighbourhoods."""
 
 import json
 
@@ -27,11 +28,18 @@ def mission(tmp_path_factory):
 
 
 def _check(tmp_path, capsys, path, text: str) -> tuple[int, str]:
+    """`--check` (the compiled checker) and `--check --reference` (the plain one): the same exit code and,
+    for a refusal, the same line; the compiled checker's output."""
     cert = tmp_path / "cert.json"
     cert.write_text(text)
-    code = main(["bound", path, "--uavs", "2", "--check", str(cert)])
-    captured = capsys.readouterr()
-    return code, captured.err if code == 2 else captured.out
+    answers = []
+    for flags in ([], ["--reference"]):
+        code = main(["bound", path, "--uavs", "2", "--check", str(cert), *flags])
+        captured = capsys.readouterr()
+        answers.append((code, captured.err if code == 2 else captured.out))
+    (code, fast), (again, plain) = answers
+    assert code == again and (code != 2 or fast == plain), (fast, plain)
+    return code, fast
 
 
 def _refused(tmp_path, capsys, path, text: str, field: str) -> str:

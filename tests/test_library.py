@@ -153,29 +153,38 @@ def test_every_case_beyond_the_round_trip_bound_ships_a_lower_bound():
     assert len(_bounded_references()) >= 11  # the 16 MTSPLib cases but the 5 with the round-trip bound alone
 
 
-LONG_CHECKS = {"bounds/mtsplib/eil76-m3.json"}  # over 10 minutes and 1.5 GB each: `make test-proofs`
+LONG_CHECKS = {"bounds/mtsplib/eil76-m3.json"}  # 20 million labels, 2.5 GB: `make test-proofs`
 
 
 def _certificate_case(r: dict):
-    marks = (
-        [pytest.mark.proofs, pytest.mark.timeout(3600)] if r["lower_bound_certificate"] in LONG_CHECKS else []
-    )
+    marks = [pytest.mark.proofs] if r["lower_bound_certificate"] in LONG_CHECKS else []
     return pytest.param(r, marks=[pytest.mark.slow, *marks], id=r["lower_bound_certificate"])
 
 
-@pytest.mark.parametrize("r", [_certificate_case(r) for r in _bounded_references()])
-def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic(r):
-    """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
-    file (recomputed here from the matrix in integer and rational arithmetic), below the best known (one
-    test a certificate, so that the proof trees, minutes each, spread over the workers)."""
+def _recheck(r: dict, reference: bool = False) -> None:
     from fractions import Fraction
 
     from solvers.bounds import Certificate, check
 
     cert = Certificate.load(INSTANCES / r["lower_bound_certificate"])
     p = Problem.from_instance(read_instance(INSTANCES / r["file"]), cert.model or None)
-    assert cert.n_uavs == int(r["m"]) and check(p, cert), r["lower_bound_certificate"]
+    assert cert.n_uavs == int(r["m"]) and check(p, cert, reference), r["lower_bound_certificate"]
     assert Fraction(r["lower_bound"]) == Fraction(cert.bound)  # printed exactly
     assert float(r["lower_bound"]) <= float(r["value"])
     if float(r["lower_bound"]) >= float(r["value"]) * (1 - 1e-9):
         assert r["proven_optimal"] == "true"
+
+
+@pytest.mark.parametrize("r", [_certificate_case(r) for r in _bounded_references()])
+def test_shipped_lower_bounds_are_rechecked_from_their_certificates_in_exact_arithmetic(r):
+    """Every lower bound in references.csv comes with a certificate that proves f2 > bound on the shipped
+    file (recomputed here from the matrix in exact integer arithmetic by the compiled checker), below the
+    best known (one test a certificate, so that they spread over the workers)."""
+    _recheck(r)
+
+
+def test_a_shipped_lower_bound_is_rechecked_by_the_reference_checker_too():
+    """The plain checker on the shipped certificate it takes quickest (eil76 m = 2: ng-routes of 8 tasks,
+    no cuts)."""
+    (r,) = [r for r in _bounded_references() if r["lower_bound_certificate"].endswith("eil76-m2.json")]
+    _recheck(r, reference=True)

@@ -33,21 +33,37 @@ def static_for_bounds(problem: Problem, source) -> None:
                          "this one has dynamic obstacles (f2 in seconds)")  # fmt: skip
 
 
+def _judged(problem, args):
+    """(claim, verdict, which checker): the compiled checker's, or with --reference (or where its int64
+    arithmetic cannot hold the certificate's values) the plain reference checker's."""
+    from solvers.bounds import checker, claims, fast_checker
+
+    claim = claims.read(args.check)
+    if not args.reference:
+        with contextlib.suppress(fast_checker.OutOfRange):
+            return claim, fast_checker.verify(problem, claim, args.check, args.uavs), "the fast checker"
+        note = "the reference checker: values beyond the fast checker's int64 arithmetic"
+        return claim, checker.verify(problem, claim, args.check, args.uavs), note
+    return claim, checker.verify(problem, claim, args.check, args.uavs), "the reference checker"
+
+
 def cmd_bound(args) -> int:
-    from solvers.bounds import checker, lower_bound
+    from solvers.bounds import lower_bound
     from solvers.bounds.master import _Pool
 
     inst = read_instance(args.file)
     problem = Problem.from_instance(inst, args.model)
     static_for_bounds(problem, args.file)
+    if args.reference and not args.check:
+        raise InputError("--reference", "reference", "goes with --check FILE (the checker to judge it with)")
     if args.check:
-        claim = checker.read(args.check)
-        verdict = checker.verify(problem, claim, args.check, args.uavs)
+        claim, verdict, which = _judged(problem, args)
         if verdict.proved:
             bound = float(claim.bound)
             what = f"has f2 > {bound:.6f} m" if claim.f1 is None else (
                 f"and f2 <= {bound:.6f} m has f1 > {float(claim.f1):.6f} m")  # fmt: skip
-            print(f"{args.check}: valid: every solution with N_v = {args.uavs} {what} ({verdict.reason})")
+            print(f"{args.check}: valid: every solution with N_v = {args.uavs} {what} ({verdict.reason}; "
+                  f"{which})")  # fmt: skip
             return 0
         witness = ""
         if verdict.witness:
@@ -55,7 +71,7 @@ def cmd_bound(args) -> int:
             witness = (
                 f"; route {' '.join(map(str, [problem.ids[problem.start], *ids, problem.ids[problem.end]]))}"
             )
-        print(f"{args.check}: INVALID: {verdict.reason}{witness}")
+        print(f"{args.check}: INVALID: {verdict.reason}{witness} ({which})")
         return 1
     with library_output_to_stderr():
         upper, solver = args.upper, None
@@ -260,7 +276,10 @@ def add(sub) -> None:
         help="then, unless proven, T seconds of branch-and-price at --upper (1 - 1e-9) for a proof tree",
     )
     c.add_argument(
-        "--check", metavar="FILE.json", help="judge a certificate (the independent checker; exit 0 / 1 / 2)"
+        "--check", metavar="FILE.json", help="judge a certificate (the compiled checker; exit 0 / 1 / 2)"
+    )
+    c.add_argument(
+        "--reference", action="store_true", help="with --check: judge it with the plain reference checker"
     )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(run=cmd_bound)

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from . import checker
+from . import checker, fast_checker
 from .pricing import INF, CutTables, min_reduced_cost, ng_min_reduced_cost
 
 MARGIN = 1e-12  # relative trust in the matrix entries
@@ -239,18 +239,29 @@ def _floor(x: np.ndarray, scale: Fraction) -> np.ndarray:
     return np.where(np.isfinite(out), out, INF).astype(np.int64)
 
 
-def judge(problem: Problem, cert: Certificate, max_labels: int | None = None) -> tuple[str, str]:
-    """The independent checker's (`solvers.bounds.checker`) word on the certificate for this problem, as
-    (kind, reason): "accepted", "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more than
-    `max_labels` labels, default the checker's MAX_LABELS)."""
+def judge(
+    problem: Problem, cert: Certificate, max_labels: int | None = None, reference: bool = False
+) -> tuple[str, str]:
+    """An independent checker's word on the certificate for this problem, as (kind, reason): "accepted",
+    "wrong" (it rejects it) or "beyond" (it cannot take it, e.g. more than `max_labels` labels, default
+    the checker's MAX_LABELS). The compiled checker's (`solvers.bounds.fast_checker`), or the plain
+    reference's (`solvers.bounds.checker`) with `reference` or where the compiled one's int64 arithmetic
+    cannot hold the certificate's values."""
     try:
-        verdict = checker.verify(problem, checker.parse(cert.fields(), "certificate"), max_labels=max_labels)
+        claim = checker.parse(cert.fields(), "certificate")
+        if not reference:
+            try:
+                verdict = fast_checker.verify(problem, claim, max_labels=max_labels)
+            except fast_checker.OutOfRange:
+                reference = True
+        if reference:
+            verdict = checker.verify(problem, claim, max_labels=max_labels)
     except InputError as e:
         return "beyond", str(e)
     return ("accepted", "") if verdict.proved else ("wrong", verdict.reason)
 
 
-def check(problem: Problem, cert: Certificate) -> bool:
-    """True when the independent checker accepts the certificate on this problem; False when it rejects
-    it or cannot take it."""
-    return judge(problem, cert)[0] == "accepted"
+def check(problem: Problem, cert: Certificate, reference: bool = False) -> bool:
+    """True when the independent checker (the compiled one; the plain one with `reference`) accepts the
+    certificate on this problem; False when it rejects it or cannot take it."""
+    return judge(problem, cert, reference=reference)[0] == "accepted"

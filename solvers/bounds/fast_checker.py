@@ -23,8 +23,8 @@ dropped when
    class of predecessor (one inside N_j, which the memory already holds, or each one outside): each entry
    holds the least v_A + P_A (P_A >= P_AB: the charges of all cuts set at A) and the least v_A over the
    labels taken with a memory inside it, updated over the supersets as a label is taken, read in one look;
-   where only the least v_A is low enough, P_AB is summed exactly over the labels taken with the same
-   memory and predecessor class and up to 2^10 of its subsets;
+   where only the least v_A is low enough, P_AB is summed exactly over up to SCAN labels taken with the
+   same predecessor class and the same memory or a subset of it (fewer looks only keep more labels);
 2. its v plus a lower bound on every completion from j after p within the units left reaches the best
    closed value (or the cutoff + 1): the least reduced cost of a walk j -> ... -> end without 2-cycles and
    cut penalties, first step not p, counted in grains of `grain` units (a table of the best and second
@@ -62,7 +62,7 @@ MAX_LABELS = 64_000_000  # labels made in one leaf (about 50 bytes each)
 LIMIT = 2**60  # every value of a label or table entry lies below it in absolute value (checked first)
 CLAMP = 2**61  # the cutoff, clamped: beyond every value
 INF = 2**62  # no walk (a table entry), no route
-EXACT = 10  # the exact check of rule 1 reads up to 2^EXACT subsets of a memory
+SCAN = 16  # the exact check of rule 1 reads up to SCAN labels
 
 
 class OutOfRange(InputError):
@@ -601,18 +601,19 @@ def _dominated_in(s, offsets, least_owed, least_v, first, lv, lc, lnext, table, 
         return True
     if not with_cuts or least_v[base + key] > v:  # every v_A > v: none dominates (P_AB >= 0)
         return False
-    sub, seen = key, 0  # P_AB summed exactly over the labels taken with `key` and up to 2^EXACT subsets
-    while seen < (1 << EXACT):
+    sub, seen = key, 0  # P_AB summed exactly over up to SCAN labels taken with `key` or its subsets
+    while True:
         a = first[base + sub]
         while a >= 0:
             if lv[a] <= v and lv[a] + _owed(table, words, lc[a], counters) <= v:
                 return True
+            seen += 1
+            if seen >= SCAN:
+                return False
             a = lnext[a]
         if sub == 0:
-            break
+            return False
         sub = (sub - 1) & key
-        seen += 1
-    return False
 
 
 @njit(cache=True)
