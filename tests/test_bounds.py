@@ -753,11 +753,12 @@ def test_neighbourhoods_grow_where_cycles_are_and_those_cycles_stop_being_ng_rou
 def test_certificates_too_large_for_the_checker_are_counted_apart_from_rejected_ones(monkeypatch):
     """A certificate the checker cannot take (more labels than it may create) is not used, and is counted
     as unchecked, not as rejected (which would mean a bug in the fast pricing)."""
-    from solvers.bounds import checker
+    from solvers.bounds import checker, fast_checker
 
     p = tiny_problem(8, False, 5)
     optimum = optimum_f2(p, 2)
-    monkeypatch.setattr(checker, "MAX_LABELS", 0)  # a first step from any one-task label is past it
+    for module in (checker, fast_checker):  # a first step from any one-task label is past it, in both
+        monkeypatch.setattr(module, "MAX_LABELS", 0)
     r = lower_bound(p, 2, upper=optimum, time_limit=20)
     assert r.unchecked > 0 and r.rejected == 0
     highest = max(s["bound"] for s in r.steps if s["certified"])

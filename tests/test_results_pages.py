@@ -93,7 +93,12 @@ def test_perf_only_runs_the_named_tables_and_json_out_keeps_them(monkeypatch, tm
     assert d["sections"] == ["colony"] and d["rows"] == [
         {"section": "colony", "instance": "x", "static_ms": 1.0, "cold_ms": 3.0, "warm_ms": 2.0}
     ]
-    assert "| dynamic, first solve (cold memo) | 3.0 | 3.0 |" in render.perf_colony({"perf": d}, ROOT)
+    assert "| dynamic, first solve after loading | 3.0 | 3.0 |" in render.perf_colony({"perf": d}, ROOT)
+    d["rows"].append({"section": "colony", "figure": "fresh processes", "static_ms": 2.0, "dynamic_ms": 5.0,
+                      "ratio": 2.5})  # fmt: skip
+    assert "| dynamic | 5.0 | 2.5 |" in render.perf_colony({"perf": d}, ROOT)
+    d["rows"].append({"section": "kernel", "aco_ms": 15.0, "plain_ms": 30.0, "ratio": 0.5, "runs": 21})
+    assert "| 15.0 | 30.0 | 0.50 | 21 |" in render.perf_kernel({"perf": d}, ROOT)
 
 
 def test_json_out_must_name_a_json_file_in_an_existing_folder(tmp_path):
