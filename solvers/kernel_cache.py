@@ -1,0 +1,37 @@
+"""Where numba keeps uavbench's compiled kernels: one folder per version of their sources.
+
+numba's own cache checks only the stamp of the file that defines a function, while a kernel carries the
+code of every kernel it calls from other files: after an edit of `costs/sipp.py`, the colony's cached
+code would still run the old search. So the cache folder is named by a digest of every source file that
+defines kernels (any edit starts a fresh folder; earlier ones are left for their own versions), under
+the user's cache (`UAVBENCH_KERNELS`, default ~/.cache/uavbench/kernels), never in the checkout. A
+NUMBA_CACHE_DIR set by the user is respected. Imported before any kernel is defined (`solvers`,
+`benchmark`)."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def kernel_sources() -> list[Path]:
+    """The project's files that define numba kernels, in a fixed order."""
+    files = sorted(p for pkg in ("solvers", "benchmark") for p in (ROOT / pkg).rglob("*.py"))
+    return [p for p in files if any(k in p.read_text(encoding="utf-8") for k in ("@njit", "@intrinsic"))]
+
+
+def folder() -> Path:
+    digest = hashlib.sha256()
+    for p in kernel_sources():
+        digest.update(p.relative_to(ROOT).as_posix().encode() + b"\0" + p.read_bytes())
+    base = Path(os.environ.get("UAVBENCH_KERNELS", Path.home() / ".cache" / "uavbench" / "kernels"))
+    return base / digest.hexdigest()[:16]
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = str(folder())
