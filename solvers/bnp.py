@@ -24,7 +24,7 @@ from .errors import InputError
 from .greedy import greedy_routes
 from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
-from .starts import ACO_ITERATIONS, check_warm, start_routes
+from .starts import ACO_ITERATIONS, check_start, check_warm, start_routes
 
 STARTS = ("aco-ls", "greedy")
 DEFAULT_LIMIT = 60.0  # seconds, when the budget names none
@@ -43,6 +43,12 @@ class BnpSolver(Solver):
         check_param(self.name, "ng_size", ng_size, 1, 16, integer=True)
         self.warm, self.gap, self.resolution, self.ng_size = warm_start, gap, resolution, ng_size
 
+    def data_params(self) -> dict[str, object]:
+        return {} if isinstance(self.warm, str) else {"warm_start": self.warm}
+
+    def _check_data(self, problem: Problem, n_uavs: int) -> None:
+        check_start(self.name, problem, n_uavs, self.warm)  # what `start_routes` checks at the solve
+
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult:
@@ -51,7 +57,7 @@ class BnpSolver(Solver):
         if problem.balance:
             raise InputError(self.name, "balance", "bnp does not take eq. 9 (--balance): use ilp-highs")
         limit = budget.time_limit if budget.time_limit is not None else DEFAULT_LIMIT
-        start = start_routes(problem, n_uavs, "max", self.warm, limit, rng)
+        start = start_routes(self.name, problem, n_uavs, "max", self.warm, limit, rng)
         if start is None and problem.max_route_length is None:
             start = greedy_routes(problem, n_uavs, rng)  # any solution is feasible without a limit
         proof = prove(problem, n_uavs, start, max(0.01, 0.9 * limit), self.gap, self.resolution, self.ng_size)
@@ -79,7 +85,8 @@ class BnpSolver(Solver):
             found = AcoLsSolver().solve(problem, n_uavs, "max", Budget(0.1 * limit, ACO_ITERATIONS), seed)
             seeds = found.archive
         else:
-            seeds = [start_routes(problem, n_uavs, "max", self.warm, limit, np.random.default_rng(seed))]
+            rng = np.random.default_rng(seed)
+            seeds = [start_routes(self.name, problem, n_uavs, "max", self.warm, limit, rng)]
         cap = problem.route_cap
         seeds = [r for r in seeds if r and (cap is None or problem.objectives(r)[1] <= cap)]
         if not seeds and cap is None:

@@ -131,6 +131,33 @@ class Solver(ABC):
         r.info.update(info, static_variant=best)
         return r
 
+    def data_params(self) -> dict[str, object]:
+        """The parameters whose values are data about one mission (routes given as a start), by name: what
+        `check_data` checks. None by default."""
+        return {}
+
+    def check_data(self, problem: Problem, n_uavs: int) -> None:
+        """Check the data-valued parameters against `problem` for `n_uavs` UAVs, on each mission `_solve`
+        plans on (a dynamic mission's static variants, for a solver without time-dependent legs), by the
+        check its solve makes (`_check_data`): an `InputError` whose field names the parameter. An
+        experiment calls it for every instance and fleet size before any job runs."""
+        if not self.data_params():
+            return
+        if not problem.dynamic or self.time_dependent:
+            self._check_data(problem, n_uavs)
+            return
+        for kind, variant in static_variants(problem).items():
+            try:
+                self._check_data(variant, n_uavs)
+            except InputError as e:
+                where = f"{e.reason} (in the static variant with every dynamic obstacle {kind})"
+                raise InputError(e.source, e.field, where) from None
+
+    def _check_data(self, problem: Problem, n_uavs: int) -> None:
+        """`check_data` on one mission that `_solve` plans on: overridden by a solver with data-valued
+        parameters."""
+        return None
+
     def setup(self, dynamic: bool = False) -> float:
         """Pay this process's one-off costs for the solver class by solving a tiny problem once (a tiny
         dynamic mission too, when it is to solve one: numba compiles its code in time apart); the

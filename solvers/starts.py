@@ -27,6 +27,20 @@ def check_warm(solver: str, warm, names: tuple[str, ...]) -> None:
         raise InputError(solver, "warm_start", why)
 
 
+def check_start(solver: str, problem: Problem, n_uavs: int, routes) -> None:
+    """Routes given as a start (a `warm_start` that `check_warm` passed): a solution of `problem` for
+    `n_uavs` UAVs by the validator (N_v routes from depot to depot, every task once, no depot inside a
+    route, the flight-time limit, eq. 9), else one `InputError` naming the first violation. The one check
+    of such routes: at the solve (`start_routes`) and when an experiment loads (`Solver.check_data`)."""
+    if max(map(max, routes)) >= problem.n:
+        why = f"an index beyond the {problem.n} waypoints (0 to {problem.n - 1})"
+    else:
+        report = validate(problem, routes, n_uavs, check_paths=False)
+        why = None if report.valid else report.violations[0]
+    if why is not None:
+        raise InputError(solver, "warm_start", f"not a solution of this mission: {why}")
+
+
 def _route(r) -> bool:
     """A route as given: a non-empty list of waypoint indices (ints >= 0, not bools)."""
     return (
@@ -37,9 +51,15 @@ def _route(r) -> bool:
 
 
 def start_routes(
-    problem: Problem, n_uavs: int, objective: str, warm, time_limit: float | None, rng: np.random.Generator
+    solver: str,
+    problem: Problem,
+    n_uavs: int,
+    objective: str,
+    warm,
+    time_limit: float | None,
+    rng: np.random.Generator,
 ) -> list[Route] | None:
-    """`warm`: "none", "greedy", "aco-ls" or routes (waypoint indices)."""
+    """`solver`'s start, `warm`: "none", "greedy", "aco-ls" or routes (waypoint indices)."""
     if warm == "none":
         return None
     if warm == "greedy":
@@ -49,13 +69,7 @@ def start_routes(
         budget = Budget(share, ACO_ITERATIONS)
         routes = AcoLsSolver().solve(problem, n_uavs, objective, budget, int(rng.integers(2**31))).routes
     else:  # routes given: a solution of this mission, or one line saying why not
-        if max(map(max, warm)) >= problem.n:
-            why = f"an index beyond the {problem.n} waypoints (0 to {problem.n - 1})"
-        else:
-            report = validate(problem, warm, n_uavs, check_paths=False)
-            why = None if report.valid else report.violations[0]
-        if why is not None:
-            raise InputError("warm_start", "routes", f"not a solution of this mission: {why}")
+        check_start(solver, problem, n_uavs, warm)
         routes = warm
     if not routes:
         return None

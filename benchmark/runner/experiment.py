@@ -21,10 +21,11 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
-from solvers.costs import model_conflict
+from solvers.costs import load_costs, model_conflict
 from solvers.errors import InputError
 from solvers.instance import MAX_UAVS, MODELS
 from solvers.interface import MAX_SECONDS
+from solvers.problem import Problem
 from solvers.registry import exact_front, front_solvers, get_solver
 
 from .. import ROOT, __version__
@@ -171,6 +172,40 @@ def resolve_path(text: str | Path) -> Path:
     return named if named.is_file() else p
 
 
+def _grid_hint(sol: _SolverSpec, grid: dict, key: str) -> str:
+    """Where the list that expanded into a grid at `key` is a good value as a whole (routes, a list of
+    strategies): a hint that a list value is a grid, so that one list value is written inside another."""
+    values = sol.params.get(key)
+    if not isinstance(values, list) or len(values) < 2:
+        return ""
+    try:
+        get_solver(sol.name, **{**grid, key: values})
+    except InputError:
+        return ""
+    one = json.dumps(values)
+    return f" (a list value is a grid of values: write {key} = [{one}] for the list as one value)"
+
+
+def _check_data(src: str, g: int, rel: str, inst, model: str, fleets, with_data) -> None:
+    """Every data-valued solver parameter (`Solver.data_params`: routes given as a start) of group `g`,
+    checked against the instance `rel` under `model` for every fleet size by the solver's own check
+    (`Solver.check_data`, what its solve checks): one `InputError` naming the experiment file, the
+    parameter's field, the instance and the reason."""
+    with_data = [w for w in with_data if w[1].max_waypoints is None or inst.n <= w[1].max_waypoints]
+    if not with_data:
+        return
+    problem = Problem(inst, load_costs(inst, model))  # cached on disk for the jobs (no legs in time)
+    for m, (s, sol, grid, solver) in itertools.product(fleets, with_data):
+        try:
+            solver.check_data(problem, m)
+        except InputError as e:
+            where = f"group[{g}].solvers[{s}].params.{e.field}"
+            values = sol.params.get(e.field)
+            if isinstance(values, list) and len(values) > 1:  # a grid of values: which one
+                where += f"[{values.index(grid[e.field])}]"
+            raise InputError(src, where, f"{rel} ({model} model, N_v = {m}): {e.reason}") from None
+
+
 def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
     path = resolve_path(path)
     src = str(path)
@@ -179,7 +214,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
     spec = load_toml(path, _Experiment)
     jobs: list[Job] = []
     for g, group in enumerate(spec.group):
-        files = []
+        files, with_data = [], []  # with_data: (index, spec, grid point, solver) with data-valued params
         for i, pattern in enumerate(group.instances):
             here = glob.escape(str(path.parent.resolve()))  # a relative pattern: from the file's folder
             hits = sorted(glob.glob(pattern if Path(pattern).is_absolute() else os.path.join(here, pattern)))
@@ -192,9 +227,12 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
                 raise InputError(src, f"group[{g}].solvers[{s}]", too_many)
             for grid in _grid(sol.params):
                 try:
-                    get_solver(sol.name, **grid)
+                    solver = get_solver(sol.name, **grid)
                 except InputError as e:
-                    raise InputError(src, f"group[{g}].solvers[{s}]", f"{e.field}: {e.reason}") from None
+                    why = f"{e.field}: {e.reason}{_grid_hint(sol, grid, e.field)}"
+                    raise InputError(src, f"group[{g}].solvers[{s}]", why) from None
+                if solver.data_params():  # checked against each instance and fleet size below
+                    with_data.append((s, sol, grid, solver))
             if "pareto" in (sol.objectives or group.objectives) and not exact_front(sol.name):
                 raise InputError(
                     src,
@@ -221,6 +259,7 @@ def load_experiment(path: str | Path) -> tuple[_Experiment, list[Job]]:
 
                     check_state_space(inst, memory=False)
                 fleets = group.fleet or inst.fleet.sizes
+                _check_data(src, g, rel, inst, model, fleets, with_data)
                 for m, (s, sol) in itertools.product(fleets, enumerate(group.solvers)):
                     if sol.max_waypoints is not None and inst.n > sol.max_waypoints:
                         continue

@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import InputError
 from ..interface import Budget, Solver, SolveResult, check_param, free_front
 from ..problem import Problem
-from ..starts import check_warm, start_routes
+from ..starts import check_start, check_warm, start_routes
 from . import backends
 from .formulations import build, decode, encode
 
@@ -55,11 +55,17 @@ class IlpSolver(Solver):
             lexicographic,
         )
 
+    def data_params(self) -> dict[str, object]:
+        return {} if isinstance(self.warm, str) else {"warm_start": self.warm}
+
+    def _check_data(self, problem: Problem, n_uavs: int) -> None:
+        check_start(self.name, problem, n_uavs, self.warm)  # what `start_routes` checks at the solve
+
     def _solve(
         self, problem: Problem, n_uavs: int, objective: str, budget: Budget, rng: np.random.Generator
     ) -> SolveResult:
         t0 = time.perf_counter()
-        start = start_routes(problem, n_uavs, objective, self.warm, budget.time_limit, rng)
+        start = start_routes(self.name, problem, n_uavs, objective, self.warm, budget.time_limit, rng)
         route_ub = None
         if start is not None:  # some optimum has every route no longer than the start's objective
             f1, f2 = problem.objectives(start)
