@@ -103,10 +103,10 @@ PLUGIN = DOCS / "tutorials" / "score-your-heuristic.md"
 
 
 SLOW_PAGES = {
-    "how-to/dynamic-missions.md",
-    "how-to/geographic-missions.md",
-    "how-to/pareto-fronts.md",
-}  # 8-30 s
+    "docs/how-to/dynamic-missions.md",
+    "docs/how-to/geographic-missions.md",
+    "docs/how-to/pareto-fronts.md",
+}  # 8-30 s; paths from the project's root, as `_page` compares them
 
 
 def _page(page: Path):
