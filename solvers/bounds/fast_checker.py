@@ -401,6 +401,13 @@ def _grow(a, n):
 
 
 @njit(cache=True)
+def _grown(cap, lu, lv, lj, lp, lm, lparent, lnext, lc, hu, hl):
+    """The label store and the heap at `cap` entries (when full: the rare path)."""
+    store = (_grow(lu, cap), _grow(lv, cap), _grow(lj, cap), _grow(lp, cap), _grow(lm, cap))
+    return (*store, _grow(lparent, cap), _grow(lnext, cap), _grow(lc, cap), _grow(hu, cap), _grow(hl, cap))
+
+
+@njit(cache=True)
 def _owed(table, words, x, y):
     """The charges of the cuts set in x and not in y (counter words)."""
     total = 0
@@ -458,15 +465,9 @@ def _label(c, r, cs, rs, ce, re, idle, pi, units, grain, bounds, order, steps, n
         heap += 1
         if n == cap:
             cap *= 2
-            lu, lv, lj, lp, lm = (
-                _grow(lu, cap),
-                _grow(lv, cap),
-                _grow(lj, cap),
-                _grow(lp, cap),
-                _grow(lm, cap),
+            lu, lv, lj, lp, lm, lparent, lnext, lc, hu, hl = _grown(
+                cap, lu, lv, lj, lp, lm, lparent, lnext, lc, hu, hl
             )
-            lparent, lnext, lc = _grow(lparent, cap), _grow(lnext, cap), _grow(lc, cap)
-            hu, hl = _grow(hu, cap), _grow(hl, cap)
     while heap > 0:
         a = hl[0]
         heap = _pop(hu, hl, heap)
@@ -567,15 +568,9 @@ def _label(c, r, cs, rs, ce, re, idle, pi, units, grain, bounds, order, steps, n
             n += 1
             if n == cap:
                 cap *= 2
-                lu, lv, lj, lp, lm = (
-                    _grow(lu, cap),
-                    _grow(lv, cap),
-                    _grow(lj, cap),
-                    _grow(lp, cap),
-                    _grow(lm, cap),
+                lu, lv, lj, lp, lm, lparent, lnext, lc, hu, hl = _grown(
+                    cap, lu, lv, lj, lp, lm, lparent, lnext, lc, hu, hl
                 )
-                lparent, lnext, lc = _grow(lparent, cap), _grow(lnext, cap), _grow(lc, cap)
-                hu, hl = _grow(hu, cap), _grow(hl, cap)
     return bar, best, n, lparent, lj
 
 
