@@ -147,11 +147,29 @@ def sipp(free, ny, r, speed, node_ptr, node_iv, mv_ptr, mv_iv, s, t0, goal, g, s
             sv = _first_ending(node_iv, node_ptr[v], node_ptr[v + 1], gu + d)
             if sv == node_ptr[v + 1] or node_iv[sv, 0] > eu + d:
                 continue
+            # the first interval the move reaches at once, as its candidate's pop would (most nodes have
+            # one interval: no candidate then); a candidate only for v's later intervals
+            cm = m * n + u if m < 4 else (m - 4) * n + v
+            t = _clear_departure(mv_ptr, mv_iv, cm, max(gu, node_iv[sv, 0] - d), d)
+            if t > eu:
+                continue
+            if t + d <= node_iv[sv, 1]:
+                arr = t + d
+                if shut[sv] != gen and (stamp[sv] != gen or arr < g[sv]):
+                    g[sv], stamp[sv], parent[sv], pdep[sv] = arr, gen, su, t
+                    if size == len(hf):
+                        hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
+                    size = heap_push(hf, hg, hn, size, arr + _h(v, gi, gj, ny, r, speed), arr, sv)
+                sv += 1
+            else:
+                sv = _first_ending(node_iv, sv + 1, node_ptr[v + 1], t + d)
+            if sv == node_ptr[v + 1] or node_iv[sv, 0] > eu + d:
+                continue
             if n_cand == len(cand_su):
                 cand_su, cand_m = _grown(cand_su, n_cand), _grown(cand_m, n_cand)
                 cand_sv, cand_t = _grown(cand_sv, n_cand), _grown(cand_t, n_cand)
-            cand_su[n_cand], cand_m[n_cand], cand_sv[n_cand], cand_t[n_cand] = su, m, sv, gu
-            key = max(gu + d, node_iv[sv, 0])
+            cand_su[n_cand], cand_m[n_cand], cand_sv[n_cand], cand_t[n_cand] = su, m, sv, t
+            key = max(t + d, node_iv[sv, 0])
             if size == len(hf):
                 hf, hg, hn = _grown(hf, size), _grown(hg, size), _grown(hn, size)
             size = heap_push(hf, hg, hn, size, key + _h(v, gi, gj, ny, r, speed), key, -1 - n_cand)
