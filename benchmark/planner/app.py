@@ -343,12 +343,17 @@ def server(planner: Planner, port: int) -> uvicorn.Server:
     return uvicorn.Server(config)
 
 
+def plain_name(name: str, field: str) -> None:
+    """A file name from the page has no control character (NUL, newline, bidi overrides)."""
+    if any(unicodedata.category(c) in ("Cc", "Cf") for c in name):
+        raise InputError("request", field, f"{name!r}: no control characters in a file name")
+
+
 def inside(folder: Path, name, field: str, suffix: str | None = None) -> Path:
     """`name` (from the page) as a path inside `folder`: relative, no "..", optionally with `suffix`."""
     if not isinstance(name, str) or not name.strip():
         raise InputError("request", field, "a relative path inside the planner's folder is needed")
-    if any(unicodedata.category(c) in ("Cc", "Cf") for c in name):  # NUL, newline, bidi overrides
-        raise InputError("request", field, f"{name!r}: no control characters in a file name")
+    plain_name(name, field)
     path = Path(name)
     if path.is_absolute() or name.startswith(("/", "\\")) or ".." in path.parts or ":" in name:
         raise InputError("request", field, f"{name!r}: only relative paths inside {folder}, without ..")
@@ -832,11 +837,20 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
             body = await _json(request)
             if not isinstance(body.get("mission"), dict):
                 raise InputError("request", "mission", 'expected {"version": N, "mission": {...}}')
-            version, verdict = await run_in_threadpool(planner.write, body.get("version"), body["mission"])
-        except Stale as e:
-            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
-        except InputError as e:  # refused: the mission held stays
-            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=422)
+        except InputError as e:
+            return _refused(e)
+        return await _replace(planner.write, body.get("version"), body["mission"])
+
+    def _refused(e: Exception) -> JSONResponse:  # the mission held stays; 409 if another tab wrote first
+        status = 409 if isinstance(e, Stale) else 422
+        return JSONResponse({"error": _error(e), "version": planner.version}, status_code=status)
+
+    async def _replace(write, *args):
+        """A new mission through `write` (Planner.write, Planner.open): checked, then swapped in."""
+        try:
+            version, verdict = await run_in_threadpool(write, *args)
+        except InputError as e:  # Stale among them
+            return _refused(e)
         return {"ok": True, "version": version, "key": planner.key(version), "summary": verdict["summary"]}
 
     @app.post("/api/open")
@@ -848,17 +862,15 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
             name, text = body.get("name"), body.get("text")
             if not isinstance(name, str) or not isinstance(text, str):
                 raise InputError("request", "name", 'expected {"version": N, "name": "FILE", "text": "..."}')
-            if any(unicodedata.category(c) in ("Cc", "Cf") for c in name) or len(name) > 255:
-                raise InputError("request", "name", "a file name without control characters")
+            plain_name(name, "name")
+            if len(name) > 255:
+                raise InputError("request", "name", "a file name of at most 255 characters")
             name = Path(name.replace("\\", "/")).name
             if Path(name).suffix.lower() not in OPENED:
                 raise InputError(name, "", f"the planner opens {', '.join(OPENED)} files")
-            version, verdict = await run_in_threadpool(planner.open, body.get("version"), name, text)
-        except Stale as e:
-            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=409)
-        except InputError as e:  # refused: the mission held stays
-            return JSONResponse({"error": _error(e), "version": planner.version}, status_code=422)
-        return {"ok": True, "version": version, "key": planner.key(version), "summary": verdict["summary"]}
+        except InputError as e:
+            return _refused(e)
+        return await _replace(planner.open, body.get("version"), name, text)
 
     @app.post("/api/score")
     async def score(request: Request):
