@@ -26,8 +26,7 @@ def cmd_check(args) -> int:
     for file in args.files:
         try:
             inst = read_instance(file)
-            problem = Problem.from_instance(inst)  # builds the cost model: reachability of every waypoint
-            _ = problem.timed  # and in time: what `solve` builds on a dynamic mission (waypoints' grid nodes)
+            Problem.from_instance(inst)  # the cost model and dynamic legs: every waypoint reachable
         except InputError as e:
             print(e, file=sys.stderr)
             failed += 1
@@ -76,9 +75,7 @@ def cmd_generate(args) -> int:
         with open(args.out, "w") as f:
             f.write(text)
         inst = read_instance(args.out)  # check what was written, reachability included
-        problem = Problem.from_instance(inst)
-        if problem.dynamic:
-            problem.timed  # noqa: B018 -- builds the legs: every waypoint's node clear at all times
+        Problem.from_instance(inst)  # dynamic legs included: every waypoint's node clear at all times
         print(f"{args.out}: {inst.n} waypoints, {len(inst.obstacles)} obstacles, {len(inst.dynamic)} dynamic")
     else:
         sys.stdout.write(text)
