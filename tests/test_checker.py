@@ -50,16 +50,18 @@ def claim(p: Problem, n_uavs, bound, unit, delta, pi, ng=(), cuts=(), grain=1) -
 
 
 @st.composite
-def cases(draw):
+def cases(draw, cut_heavy=False):
     """(problem, unit, T, delta, pi, ng, cuts, grain): a small mission, a claim's T, a resource unit
     leaving a few steps, duals from an adversary's repertoire, subset-row cuts (tasks, memory, sigma) on
-    random triples with random memories, and the completion table's grain."""
+    random triples with random memories, and the completion table's grain. `cut_heavy`: at least three
+    tasks, one cut and equal duals (labels that tie but for the cuts' charges, which then decide a
+    dominance)."""
     kind = draw(st.sampled_from(["open", "closed", "obstacles", "limit"]))
     seed = draw(st.integers(0, 10**6))
     if kind == "obstacles":
         p = obstacle_map(seed % 6)
     else:
-        p = tiny_problem(draw(st.integers(2, 6)), kind == "closed", seed)
+        p = tiny_problem(draw(st.integers(4 if cut_heavy else 2, 6)), kind == "closed", seed)
     if kind == "limit":
         p = with_limit(p, p.round_trip * draw(st.floats(1.0, 1.6)))
     m, c, t = len(p.tasks), p.matrix, p.tasks
@@ -69,7 +71,8 @@ def cases(draw):
     delta = route_limit(p, bound) / units
     scale = int(p.round_trip * unit) + 1
     far = int(np.argmax([c[p.start, k] + c[k, p.end] for k in t]))
-    repertoire = draw(st.sampled_from(["one", "far", "ties", "random", "signed", "huge"]))
+    repertoires = ["ties"] if cut_heavy else ["one", "far", "ties", "random", "signed", "huge"]
+    repertoire = draw(st.sampled_from(repertoires))
     if repertoire == "one":  # all zero but one large dual on the task farthest from the depots
         pi = [0] * m
         pi[far] = draw(st.integers(1, 8 * scale))
@@ -93,7 +96,7 @@ def cases(draw):
         others = [st.lists(st.sampled_from([k for k in range(m) if k != j]), unique=True) for j in range(m)]
         ng = tuple((j, *draw(others[j])) for j in range(m))
     cuts = []
-    for _ in range(draw(st.integers(0, 4)) if m >= 3 else 0):
+    for _ in range(draw(st.integers(1 if cut_heavy else 0, 4)) if m >= 3 else 0):
         tasks = draw(st.permutations(range(m)))[:3]
         memory = sorted(set(tasks) | set(draw(st.lists(st.integers(0, m - 1), max_size=m))))
         cuts.append((tuple(tasks), tuple(memory), -draw(st.integers(0, 2 * scale))))

@@ -77,9 +77,16 @@ def test_both_checkers_agree_on_random_and_adversarial_certificates(case, n_uavs
     same(p, claim(p, n_uavs, bound, unit, delta, pi, ng, cuts, grain))
 
 
+@QUICK
+@given(cases(cut_heavy=True), st.integers(1, 4))
+def test_both_checkers_agree_where_subset_row_cuts_charge_the_routes(case, n_uavs):
+    p, unit, bound, delta, pi, ng, cuts, grain = case
+    same(p, claim(p, n_uavs, bound, unit, delta, pi, ng, cuts, grain))
+
+
 @pytest.mark.slow
 @MANY
-@given(cases(), st.integers(1, 4))
+@given(st.one_of(cases(), cases(cut_heavy=True)), st.integers(1, 4))
 def test_both_checkers_agree_on_thousands_of_certificates(case, n_uavs):
     p, unit, bound, delta, pi, ng, cuts, grain = case
     same(p, claim(p, n_uavs, bound, unit, delta, pi, ng, cuts, grain))
@@ -214,11 +221,17 @@ def caught(module) -> bool:
             return True
         return False
 
-    try:
-        find(st.tuples(cases(), st.integers(1, 4)), differs, settings=settings(QUICK, max_examples=400))
-    except NoSuchExample:
-        return False
-    return True
+    for strategy, examples in ((cases(), 600), (cases(cut_heavy=True), 3000)):  # about 1 in 300 catches
+        try:  # a cut's mutation: 3000 draws miss it with odds of e^-10
+            find(
+                st.tuples(strategy, st.integers(1, 4)),
+                differs,
+                settings=settings(QUICK, max_examples=examples, database=None),
+            )  # as on a fresh clone
+            return True
+        except NoSuchExample:
+            pass
+    return False
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[] if k == 0 else pytest.mark.slow)
