@@ -20,7 +20,7 @@ from tiny import tiny_problem
 from benchmark.cli import main
 from benchmark.library.generate import generated_problem
 from benchmark.library.readers import read_instance
-from solvers.bounds import check, checker, lower_bound
+from solvers.bounds import check, checker, fast_checker, lower_bound
 from solvers.bounds.certificate import Certificate, IntegerData, matrix_hash, route_limit
 from solvers.bounds.master import _Pool, _unit, certify_at
 from solvers.bounds.pricing import hood_array, ng_neighbourhoods
@@ -214,12 +214,19 @@ def test_forged_certificates_above_the_optimum_are_rejected(n_waypoints, seed, c
 @pytest.mark.parametrize("name, n_uavs, optimum", [("eil51", 7, 112.0714), ("berlin52", 5, 2440.922),
                                                     ("berlin52", 7, 2440.922)])  # fmt: skip
 def test_forged_mtsplib_certificates_are_rejected(name, n_uavs, optimum):
-    """The referee's forgeries: f2 > T for T above a proven optimum (the round-trip bound)."""
+    """The referee's forgeries: f2 > T for T above a proven optimum (the round-trip bound). The compiled
+    checker judges all of them, this one those at T = the round trip (each about 10 s here), and both
+    give the same verdict."""
     p = Problem.from_instance(read_instance(f"instances/mtsplib/{name}.tsp"))
     assert p.round_trip == pytest.approx(optimum, abs=1e-3)  # proven: some route is that long
-    for bound in (Fraction(p.round_trip).limit_denominator(10**6), Fraction(optimum * 1.0001)):
-        for forged in _forgeries(p, n_uavs, bound, (64000,), (1.0, 1.01)):  # fine resource units
-            assert not checker.verify(p, forged).proved
+    for at_round_trip, bound in ((True, Fraction(p.round_trip).limit_denominator(10**6)),
+                                 (False, Fraction(optimum * 1.0001))):  # fmt: skip
+        for k, forged in enumerate(_forgeries(p, n_uavs, bound, (64000,), (1.0, 1.01))):  # fine units
+            fast = fast_checker.verify(p, forged)
+            assert not fast.proved
+            if at_round_trip and k % 3 == 0:  # the far task's dual N_v T + 1, on q-routes and ng-routes
+                plain = checker.verify(p, forged)
+                assert not plain.proved and plain.reason == fast.reason
 
 
 def test_duals_near_the_integer_limits_prove_nothing():

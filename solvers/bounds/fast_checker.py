@@ -369,27 +369,43 @@ def _completions(c, r, ce, re, pi, layers, grain):
     first steps (INF: none), as out[rho, j] = (b1, s1, b2). A completion after p costs at least b1 if
     s1 != p, else b2."""
     m = c.shape[0]
-    out = np.empty((layers + 1, m, 3), dtype=np.int64)  # b1, s1, b2 side by side: one look a label
-    for rho in range(layers + 1):
+    d = np.where(r >= 0, r // grain, -1)  # >= 1 grain a task step (minimum refuses less)
+    size = max(1, d.max() + 1)
+    for j in range(m):
+        for k in range(m):
+            if d[j, k] >= 0:
+                size = min(size, d[j, k])
+    # layers in blocks of `size`, the least step: a block reads only the blocks below it, so each step
+    # j -> k is one run through k's layers (work[k, field, rho]) for the whole block
+    work = np.empty((m, 3, layers + 1), dtype=np.int64)
+    for lo in range(0, layers + 1, size):
+        hi = min(lo + size, layers + 1)
         for j in range(m):
-            best, first, second = INF, -2, INF
-            if re[j] >= 0 and re[j] // grain <= rho:
-                best, first = ce[j], m
+            best, first, second = work[j, 0, lo:hi], work[j, 1, lo:hi], work[j, 2, lo:hi]
+            best[:], first[:], second[:] = INF, -2, INF
+            if re[j] >= 0:
+                for rho in range(max(lo, re[j] // grain), hi):
+                    best[rho - lo], first[rho - lo] = ce[j], m
             for k in range(m):
-                if r[j, k] < 0:
+                if d[j, k] < 0:
                     continue
-                back = rho - r[j, k] // grain  # >= 1 grain a task step: an earlier layer
-                if back < 0:
-                    continue
-                after = out[back, k, 0] if out[back, k, 1] != j else out[back, k, 2]
-                if after >= INF:
-                    continue
-                value = c[j, k] - pi[k] + after
-                if value < best:
-                    second, best, first = best, value, k
-                elif value < second:
-                    second = value
-            out[rho, j, 0], out[rho, j, 1], out[rho, j, 2] = best, first, second
+                step = c[j, k] - pi[k]
+                b1, s1, b2 = work[k, 0], work[k, 1], work[k, 2]
+                for rho in range(max(lo, d[j, k]), hi):
+                    back = rho - d[j, k]
+                    after = b1[back] if s1[back] != j else b2[back]
+                    if after >= INF:
+                        continue
+                    value = step + after
+                    x = rho - lo
+                    if value < best[x]:
+                        second[x], best[x], first[x] = best[x], value, k
+                    elif value < second[x]:
+                        second[x] = value
+    out = np.empty((layers + 1, m, 3), dtype=np.int64)  # b1, s1, b2 side by side: one look a label
+    for j in range(m):
+        for field in range(3):
+            out[:, j, field] = work[j, field]
     return out
 
 
