@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from .costs.memory import check_memory
-from .costs.sipp import known_leg, leg_time
+from .costs.sipp import has_legs, known_leg, leg_time, no_legs
 from .errors import InputError
 from .interface import Budget, Solver, SolveResult, check_param, free_front
 from .problem import Problem
@@ -62,8 +62,8 @@ REL_TIE = 1e-9  # sums within this relative distance count as equal in the lexic
 @njit(cache=True, inline="always")
 def _leg(c, a, b, t, legs, scratch):
     """Where a route that reached a at t (or after length t) is at b: t + c[a, b] on a static mission,
-    A_ab(t) on a dynamic one (`legs` not None: `solvers.costs.sipp.leg_time`)."""
-    if legs is None:
+    A_ab(t) on a dynamic one (`has_legs(legs)`: `solvers.costs.sipp.leg_time`)."""
+    if not has_legs(legs):
         return t + c[a, b]
     arrival = known_leg(a, b, t, legs[0])  # most queries: no call (`leg_time`) with all of legs
     return arrival if arrival >= 0.0 else leg_time(a, b, t, legs, scratch)
@@ -294,9 +294,7 @@ class DpSolver(Solver):
         if problem.dynamic and problem.instance.fleet.battery is not None:
             return _timed_tables(problem, tasks)
         c = np.ascontiguousarray(problem.matrix, dtype=np.float64)
-        legs = scratch = None
-        if problem.dynamic:
-            legs, scratch = problem.timed.compiled
+        legs, scratch = problem.timed.compiled if problem.dynamic else no_legs()
         path, best = _held_karp(c, problem.start, problem.end, tasks, legs, scratch)
         return best, lambda s: _route(path, c, problem.start, problem.end, tasks, s, legs, scratch).tolist()
 

@@ -59,7 +59,8 @@ def pytest_sessionstart(session):
     if hasattr(config, "workerinput") or config.option.collectonly or not config.getoption("numprocesses", 0):
         return
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_compile, [("aco", "aco-ls"), ("dp", "grid", "bounds", "dynamic")]))
+        # the colony (with the SIPP calls it compiles once for both kinds of mission) beside the rest
+        list(pool.map(_compile, [("aco", "aco-ls"), ("grid", "bounds", "dp", "dynamic")]))
 
 
 REQUIRED = set(filter(None, os.environ.get("UAVBENCH_REQUIRE", "").split(",")))  # what .ci/run provides

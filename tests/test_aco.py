@@ -8,6 +8,7 @@ from tiny import enumerated, tiny_problem
 from benchmark.library.readers import read_instance
 from solvers.aco import colony, construction, kernels, local_search, solver
 from solvers.aco import hooks as solver_hooks
+from solvers.costs.sipp import no_legs
 from solvers.errors import InputError
 from solvers.interface import Budget
 from solvers.problem import Problem
@@ -105,7 +106,7 @@ def _construct(p, m, q0, q1, p0, tau_scale=1.0, bias=None, rho=0.5, cand=None):
     cand = np.zeros((p.n, 0), dtype=np.int64) if cand is None else cand
     construction._construct.py_func(
         c, tasks, 0, 0, m, eta_b, eta_b * tau1 * tau2, tau1, tau2, prm, rt, cnt, length, np.ones(1, np.bool_),
-        free, values, pos, can, arr, near, where, cand, kernels._seed_state(0), None, None, 1.0, 2.0
+        free, values, pos, can, arr, near, where, cand, kernels._seed_state(0), *no_legs(), 1.0, 2.0
     )  # fmt: skip
     rt, cnt, length = rt[0], cnt[0], length[0]
     return [list(rt[a, : cnt[a]]) for a in range(m)], length, tau1

@@ -170,6 +170,29 @@ def test_compiled_leg_memo_equals_a_fresh_search(seed):
     assert 0 < scratch[8][0] < own[8][0]  # searches run
 
 
+def test_a_static_mission_passes_legs_of_the_dynamic_type_so_each_kernel_compiles_once():
+    """`no_legs()` has the numba type of a dynamic mission's compiled legs, and the kernels that take
+    legs hold one signature after a static and a dynamic solve (two would mean two compiles)."""
+    import numba
+
+    from solvers import dp
+    from solvers.aco import colony
+    from solvers.costs.sipp import has_legs, no_legs
+
+    rng = np.random.default_rng(5)
+    inst = None
+    while inst is None:
+        inst = _grid_instance(rng, _random_schedules(rng, 7, 4), n=7, tasks=3)
+    dynamic = Problem.from_instance(inst, cache=False)
+    assert numba.typeof(no_legs()) == numba.typeof(dynamic.timed.compiled)
+    assert not has_legs(no_legs()[0]) and has_legs(dynamic.timed.compiled[0])
+    static = Problem.from_instance(replace(inst, dynamic=()), cache=False)
+    for p in (static, dynamic):
+        for name in ("dp", "aco"):
+            get_solver(name).solve(p, 2, "max", Budget(iterations=3))
+    assert len(colony._colony.signatures) == len(dp._held_karp.signatures) == 1
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_known_leg_tables_are_conservative_at_the_ends_of_blocked_departures(seed):
     """`known_leg` answers a clear free path from its duration alone when the departure lies outside

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..costs.sipp import has_legs
 from .construction import _construct
 from .hooks import _clock, _descend, _report
 from .kernels import _fly, _fly_one, _random, _seed_state, _weight
@@ -82,7 +83,7 @@ def _colony(
     energy,
 ):
     rs = _seed_state(seed)
-    timed = legs is not None
+    timed = has_legs(legs)
     n, nt = c.shape[0], len(tasks)
     eta_b = np.empty_like(c)
     for i in range(n):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..costs.sipp import known_leg, leg_time
+from ..costs.sipp import has_legs, known_leg, leg_time
 from .kernels import _power, _random, _weight
 
 # numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
@@ -24,11 +24,11 @@ def _construct(
     place in the free list; rs the generator's state. cand[i]: the candidate list of node i, its nearest
     tasks (Dorigo & Gambardella's ACS): eq. 12 runs over the free ones among them, over every free
     task when none is left (or none fits the limit); with no columns, over every free task (kept in index
-    order, first on ties). On a dynamic mission (`legs`, `scratch` of `leg_time`, not None): length is
-    each ant's clock x speed v and eta of a link i -> k is 1 / (v (A_ik(t) - t)) at the ant's time t."""
+    order, first on ties). On a dynamic mission (`legs`, `scratch` of `leg_time`; a static one passes
+    `no_legs()`): length is each ant's clock x speed v and eta of a link i -> k is 1 / (v (A_ik(t) - t))
+    at the ant's time t."""
     q0, q1, a1, a2, p0, rho, tau0_1, tau0_2, limit = prm
-    if legs is not None:
-        known = legs[0]  # once: `known_leg` answers most queries, `leg_time` the rest
+    timed, known = has_legs(legs), legs[0]  # `known_leg` answers most queries, `leg_time` the rest
     nt, lists = len(tasks), cand.shape[1] > 0
     for g in range(len(ok)):
         ok[g] = True
@@ -92,7 +92,7 @@ def _construct(
                 best = (
                     _random(rs) < p0
                 )  # eq. 12: the best option with probability p0, else a proportional draw
-                if legs is not None:  # the links' values at this ant's time: tau part of w times eta(t)^beta
+                if timed:  # the links' values at this ant's time: tau part of w times eta(t)^beta
                     at = g_len[g, a] / v
                     for f in range(n_opt):
                         k = near[f] if narrowed else free[f]
@@ -108,7 +108,7 @@ def _construct(
                     vmax = -1.0
                     for f in range(n_opt):
                         k = near[f] if narrowed else free[f]
-                        value = values[f] if legs is not None else w[i, k]
+                        value = values[f] if timed else w[i, k]
                         if value > vmax and (limit == np.inf or g_len[g, a] + c[i, k] + c[k, t] <= limit):
                             vmax, arg = value, f
                 else:  # one drawn in proportion to that value
@@ -134,7 +134,7 @@ def _construct(
             w[i, k] = _weight(eta_b, tau1, tau2, i, k, a1, a2)
             g_rt[g, a, g_cnt[g, a]] = k
             g_cnt[g, a] += 1
-            if legs is not None:
+            if timed:
                 g_len[g, a] = arr[arg] * v
             else:
                 g_len[g, a] += c[i, k]
@@ -150,7 +150,7 @@ def _construct(
             continue
         for a in range(m):
             i = pos[a]
-            if legs is not None:
+            if timed:
                 arrival = known_leg(i, t, g_len[g, a] / v, known)
                 g_len[g, a] = (
                     arrival if arrival >= 0.0 else leg_time(i, t, g_len[g, a] / v, legs, scratch)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, objmode
 
-from ..costs.sipp import known_leg, leg_time
+from ..costs.sipp import has_legs, known_leg, leg_time
 from .hooks import _flown
 
 # numba caches each kernel here with the sipp kernels it calls, keyed on this file: change it with them
@@ -63,12 +63,12 @@ def _power(x, beta):
 
 @njit(cache=True)
 def _fly(s, e, rt, cnt, length, which, legs, scratch, t_cap, v, energy):
-    """On a dynamic mission (`legs` not None), replace the free-world route lengths of the solutions g
+    """On a dynamic mission (`has_legs(legs)`), replace the free-world route lengths of the solutions g
     with which[g] (rt: solutions x UAVs x tasks; cnt, length: solutions x UAVs) by their routes flown in
     time from t = 0 (A_ij(t) by `known_leg` / `leg_time`, compiled), x speed; inf past the flight-time cap
     t_cap. One call for a whole iteration's groups. With a battery (`energy`), the flights' energy needs
     their distances: `scorer` flies them in Python."""
-    if legs is None:
+    if not has_legs(legs):
         return
     known = legs[0]
     for g in range(len(which)):

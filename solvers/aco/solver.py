@@ -62,6 +62,7 @@ import time
 
 import numpy as np
 
+from ..costs.sipp import no_legs
 from ..errors import InputError
 from ..greedy import greedy_routes
 from ..interface import Budget, Solver, SolveResult, check_param
@@ -190,9 +191,7 @@ class AcoSolver(Solver):
         energy = dynamic and fleet.battery is not None
         hooks.scorer = _flown_scorer(problem) if energy else None
         hooks.descender = _descender(problem) if dynamic else None
-        legs = scratch = None
-        if dynamic:
-            legs, scratch = problem.timed.compiled
+        legs, scratch = problem.timed.compiled if dynamic else no_legs()
         tasks = np.asarray(problem.tasks, dtype=np.int64)
         init_rt = np.zeros((n_uavs, max(len(tasks), 1)), dtype=np.int64)
         init_cnt = np.array([len(r) - 2 for r in init], dtype=np.int64)

@@ -458,6 +458,23 @@ def search_space(node_ptr: np.ndarray) -> tuple[tuple, tuple]:
     return work, (np.empty(cap), np.empty(cap), np.empty(cap, np.int64))
 
 
+def no_legs() -> tuple:
+    """(legs, scratch) of a static mission, typed as `TimedLegs.compiled`'s with no waypoints (n = 0,
+    what `has_legs` reads): the kernels that take legs then compile once for static and dynamic missions."""
+    f, i = np.zeros(0), np.zeros(0, dtype=np.int64)
+    known = (f, i, 0, 0, (0,) * 8)
+    ptr, iv = np.zeros(1, dtype=np.int64), np.zeros((0, 2))
+    legs = (known, np.zeros((4, 0, 0), dtype=np.uint8), 0, 0.0, 1.0, ptr, iv, i, i, i, f, ptr, iv)
+    work, heap = search_space(ptr)
+    return legs, (*work, *heap, np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True)
+def has_legs(legs) -> bool:
+    """Whether `legs` are a dynamic mission's (`TimedLegs.compiled`), not `no_legs()`."""
+    return legs[0][2] > 0
+
+
 # Bytes a SIPP state costs: its safe interval (16), the search labels g, stamp, shut, parent, pdep (32),
 # 8 heap entries of 24 and 8 successor candidates of 24; per grid node also its 4 moves' conflict
 # pointers (32) and its own pointer (8).
