@@ -1,5 +1,7 @@
 import json
 import os
+import re
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -38,17 +40,30 @@ def _experiment(tmp_path, name="small", grace=60.0, extra=""):
     return path
 
 
+SHARED = pytest.mark.xdist_group("small-bench")  # the tests that read `small`: one worker builds it
+
+
 def _rows(results, name):
     with sqlite3.connect(results / f"{name}.sqlite") as db:
         return pd.read_sql_query("SELECT * FROM results", db)
 
 
-@pytest.mark.slow
-def test_local_and_dask_give_identical_results(tmp_path):
-    exp = _experiment(tmp_path)
-    a, b = tmp_path / "local", tmp_path / "dask"
-    r = run_cli("bench", exp, "--results", a, "--no-progress", "-j", "2")
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The results folder of one local bench of SMALL_EXPERIMENT (28 jobs, 2 at a time), read by several
+    tests: a test that writes to it works on a copy."""
+    tmp = tmp_path_factory.mktemp("small")
+    r = run_cli("bench", _experiment(tmp), "--results", tmp / "results", "--no-progress", "-j", "2")
     assert r.returncode == 0, r.stderr
+    assert "small: 28 jobs, 0 already stored, 28 to run" in r.stdout
+    return tmp / "results"
+
+
+@SHARED
+@pytest.mark.slow
+def test_local_and_dask_give_identical_results(tmp_path, small):
+    exp = _experiment(tmp_path)
+    a, b = small, tmp_path / "dask"
     r = run_cli("bench", exp, "--results", b, "--no-progress", "--executor", "dask", "-j", "2")
     assert r.returncode == 0, r.stderr
     x, y = _rows(a, "small").set_index("key"), _rows(b, "small").set_index("key")
@@ -59,13 +74,27 @@ def test_local_and_dask_give_identical_results(tmp_path):
     assert "best f2" in r.stdout
 
 
-def test_rerun_skips_stored_jobs_and_force_reruns(tmp_path):
+@SHARED
+def test_rerun_skips_stored_jobs_and_force_reruns(tmp_path, small):
+    shutil.copy(small / "small.sqlite", tmp_path)
     exp = _experiment(tmp_path)
-    run_cli("bench", exp, "--results", tmp_path, "--no-progress")
     again = run_cli("bench", exp, "--results", tmp_path, "--no-progress")
     assert "28 already stored, 0 to run" in again.stdout
-    forced = run_cli("bench", exp, "--results", tmp_path, "--no-progress", "--force")
-    assert "28 to run" in forced.stdout and len(_rows(tmp_path, "small")) == 28
+    before = _rows(tmp_path, "small").set_index("key")
+    # the same experiment cut to its greedy jobs: the same 8 keys, rerun in place, the other 20 untouched
+    greedy = tmp_path / "greedy" / "small.toml"
+    greedy.parent.mkdir()
+    greedy.write_text(re.sub(r"solvers = \[.*?\n\]", 'solvers = [{ name = "greedy", repetitions = 2 }]',
+                             exp.read_text(), flags=re.S))  # fmt: skip
+    forced = run_cli("bench", greedy, "--results", tmp_path, "--no-progress", "--force")
+    assert "28 jobs" not in forced.stdout and "8 jobs, 0 already stored, 8 to run" in forced.stdout
+    after = _rows(tmp_path, "small").set_index("key")
+    assert len(after) == 28 and after.index.is_unique and set(after.index) == set(before.index)
+    rerun = after.index[after.solver == "greedy"]
+    kept = after.index.difference(rerun)
+    assert len(rerun) == 8 and (after.run_id[rerun] > before.run_id.max()).all()  # stored by the forced run
+    for col in ("run_id", "finished", "f2", "routes"):
+        assert after.loc[kept, col].tolist() == before.loc[kept, col].tolist(), col
 
 
 def test_kill_minus_nine_loses_no_finished_result(tmp_path):
@@ -123,7 +152,8 @@ solvers = [{{ name = "aco", repetitions = 3, time_limit = 0.4 }}]
 def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
     """A solver that aborts the process and one that never returns cost their own jobs only: each is
     recorded (error with the signal, timeout at the hard limit) and every other job runs and is valid."""
-    monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)
+    monkeypatch.setenv("UAVBENCH_EXTRA_SOLVERS", FAULTY)  # read anew by the registry, here and in workers
+    monkeypatch.syspath_prepend(str(ROOT))  # tests.faulty_solvers, for this process's experiment checks
     exp = tmp_path / "faulty.toml"
     exp.write_text(
         SMALL_EXPERIMENT.format(name="faulty", grace=3.0, extra="", SEED=SEED)
@@ -132,7 +162,7 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
         + 'solvers = [{ name = "greedy", repetitions = 2, time_limit = 60.0 }, { name = "test-crash" }, '
         '{ name = "test-hang" }, { name = "aco", iterations = 50, time_limit = 60.0 }]\n'
     )  # the healthy jobs' hard limit is then 78 s, whatever the load; the hanging one's 3 s (the grace)
-    r = run_cli("bench", exp, "--results", tmp_path, "--no-progress", isolated=True)  # solvers from the env
+    r = run_cli("bench", exp, "--results", tmp_path, "--no-progress")
     assert r.returncode == 0, r.stderr
     df = _rows(tmp_path, "faulty")
     crash, hang, rest = (
@@ -150,11 +180,12 @@ def test_crashing_and_hanging_solvers_are_isolated(tmp_path, monkeypatch):
 
 
 def test_worker_start_up_is_not_charged_to_the_job(tmp_path, monkeypatch):
-    """A worker that takes 3 s to import still gives its first job the whole 1.5 s hard limit."""
+    """A worker that takes 2 s to import (more than the hard limit) still gives its first job the whole 1.5 s
+    hard limit."""
     from benchmark.runner.experiment import load_experiment
     from benchmark.runner.worker import WorkerProcess
 
-    (tmp_path / "sitecustomize.py").write_text("import time\ntime.sleep(3.0)\n")
+    (tmp_path / "sitecustomize.py").write_text("import time\ntime.sleep(2.0)\n")
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     exp = tmp_path / "one.toml"
     exp.write_text(f"""
@@ -173,7 +204,7 @@ solvers = [{{ name = "greedy" }}]
         result = worker.run(jobs[0].to_dict())
     finally:
         worker.stop()
-    assert jobs[0].hard_limit == 1.5 and time.perf_counter() - t0 > 3.0
+    assert jobs[0].hard_limit == 1.5 and time.perf_counter() - t0 > 2.0
     assert result["status"] == "feasible", result
 
 
@@ -239,12 +270,11 @@ def test_bad_experiment_files_fail_before_any_job(tmp_path, edit, expected):
     assert sorted(os.listdir(tmp_path)) == ["bad.toml"]  # nothing written, inside or outside
 
 
-def test_export_csv_and_parquet(tmp_path):
-    exp = _experiment(tmp_path)
-    run_cli("bench", exp, "--results", tmp_path, "--no-progress")
+@SHARED
+def test_export_csv_and_parquet(tmp_path, small):
     for fmt in ("csv", "parquet"):
         out = tmp_path / f"x.{fmt}"
-        r = run_cli("export", "--experiment", "small", "--format", fmt, "--out", out, "--results", tmp_path)
+        r = run_cli("export", "--experiment", "small", "--format", fmt, "--out", out, "--results", small)
         assert r.returncode == 0, r.stderr
         df = pd.read_csv(out) if fmt == "csv" else pd.read_parquet(out)
         assert len(df) == 28 and {"f1", "f2", "t_max", "routes", "seed"} <= set(df.columns)
