@@ -1,3 +1,4 @@
+import functools
 from dataclasses import replace
 
 import pytest
@@ -21,11 +22,17 @@ CASES = [
 ]
 
 
+@functools.cache
+def _front(n_tasks, n_uavs, closed, seed):
+    """The enumerated Pareto front of a tiny case (the referee, 0.1-1 s): computed once per process for
+    the lexicographic and the epsilon-constraint tests."""
+    return enumerated(tiny_problem(n_tasks, closed, seed), n_uavs)[2]
+
+
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", CASES)
 def test_every_backend_and_model_gives_the_lexicographic_optimum(n_tasks, n_uavs, closed, seed):
     # sum: min f1, then min f2 among those (the front's first point); max: min f2, then min f1 (its last)
-    p = tiny_problem(n_tasks, closed, seed)
-    _, _, front = enumerated(p, n_uavs)
+    p, front = tiny_problem(n_tasks, closed, seed), _front(n_tasks, n_uavs, closed, seed)
     for name in BACKENDS:
         for model in ("compact", "paper"):
             for objective, want in (("sum", front[0]), ("max", front[-1])):
@@ -53,8 +60,7 @@ def test_seed_map_min_max_optimum_has_the_least_total_distance():
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", CASES[:3])
 @pytest.mark.parametrize("name", BACKENDS)
 def test_epsilon_constraint_front_is_the_enumerated_front(n_tasks, n_uavs, closed, seed, name):
-    p = tiny_problem(n_tasks, closed, seed)
-    _, _, front = enumerated(p, n_uavs)
+    p, front = tiny_problem(n_tasks, closed, seed), _front(n_tasks, n_uavs, closed, seed)
     points, complete = get_solver(name).pareto(p, n_uavs)
     assert complete and len(points) == len(front)
     for (a, b, routes), want in zip(points, front):

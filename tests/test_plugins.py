@@ -7,7 +7,7 @@ import sqlite3
 import textwrap
 
 import pytest
-from conftest import SEED, run_cli
+from conftest import SEED, SMALL, run_cli
 
 from benchmark.library.readers import read_instance
 from solvers.errors import InputError
@@ -107,7 +107,7 @@ def test_experiment_paths_resolve_against_the_experiment_folder(tmp_path):
     exp.write_text('name = "study"\n[[group]]\ninstances = ["gen12.toml"]\nsolvers = [{ name = "greedy" }]\n')
     r = run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress")
     assert r.returncode == 2 and "'gen12.toml' matches no file" in r.stderr
-    (tmp_path / "gen12.toml").write_text(SEED.read_text())
+    (tmp_path / "gen12.toml").write_text(SMALL)  # four waypoints, two fleet sizes: a short bench and report
     r = run_cli("bench", exp, "--results", tmp_path / "r", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "r" / "study.sqlite").is_file()
