@@ -1,6 +1,7 @@
 """Both certificate checkers on the shipped certificates (`instances/bounds/`): labels made, seconds and
 labels per second of the compiled checker on each whole certificate, and of the plain reference checker
-on its first `--plain-labels` labels (its rate; the whole of the small ones).
+on its first `--plain-labels` labels (its rate; the whole of the small ones, then the ratio of the
+times).
 
     python -m benchmark.checkers [--plain-labels N] [NAME ...]
 """
@@ -36,7 +37,7 @@ def _plain(problem, claim, cap: int) -> tuple[str, float, float]:
     t0 = time.perf_counter()
     try:
         checker.verify(problem, claim, max_labels=cap)
-        return "all", time.perf_counter() - t0, float("nan")
+        return "all", time.perf_counter() - t0, None
     except InputError:
         seconds = time.perf_counter() - t0
         return f"{cap:,}", seconds, cap / seconds
@@ -60,7 +61,10 @@ def main(argv=None) -> int:
         row = [name, f"{verdict.labels:,}", f"{seconds:.1f}", f"{rate:,.0f}"]
         if args.plain_labels:
             labels, plain_seconds, plain_rate = _plain(problem, claim, args.plain_labels)
-            row += [labels, f"{plain_seconds:.1f}", f"{plain_rate:,.0f}", f"{rate / plain_rate:.0f}x"]
+            if plain_rate is None:  # the whole certificate: the ratio of the times
+                row += [labels, f"{plain_seconds:.1f}", "", f"{plain_seconds / seconds:.0f}x (whole)"]
+            else:
+                row += [labels, f"{plain_seconds:.1f}", f"{plain_rate:,.0f}", f"{rate / plain_rate:.0f}x"]
         assert verdict.proved, (name, verdict.reason)
         print("| " + " | ".join(row) + " |", flush=True)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
