@@ -75,11 +75,43 @@ def require(what: str, present: bool, reason: str) -> None:
     pytest.skip(reason)
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def chromium() -> str:
     """Headless Chromium's path for the browser tests (Debian's package, which .ci/run installs)."""
     require("chromium", Path(CHROMIUM).exists(), f"headless Chromium not installed at {CHROMIUM}")
     return CHROMIUM
+
+
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def browser(chromium):
+    """One headless Chromium for a module's page tests; each test opens contexts of its own
+    (`new_context`), so no cookie, storage or page is shared between tests."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=chromium, args=FLAGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def new_context(browser):
+    """`new_context(**options)`: a fresh context of the module's Chromium (a browser of its own: its own
+    cookies and storage; a 1300 x 900 viewport unless `options` say otherwise), closed after the test."""
+    made = []
+
+    def new(**options):
+        context = browser.new_context(**{"viewport": {"width": 1300, "height": 900}, **options})
+        made.append(context)
+        return context
+
+    yield new
+    for context in made:
+        context.close()
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ARTIFACTS, CHROMIUM, ROOT, SEED, run_cli
+from conftest import ARTIFACTS, ROOT, SEED, run_cli
 from fastapi.testclient import TestClient
 
 from benchmark.library.readers import read_instance
@@ -229,19 +229,13 @@ def _link(planner, url: str) -> str:
     return f"{url.split('?')[0]}?token={planner.login}"
 
 
-needs_chromium = pytest.mark.usefixtures("chromium")  # a skip without it, a failure in CI
-FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
-
-
-def _open(p, url):
-    """Headless Chromium on the planner's page: (browser, page, the page's uncaught errors)."""
-    browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-    page = browser.new_page(viewport={"width": 1300, "height": 900})
-    errors = []
+def _open(new_context, url):
+    """The planner's page in a fresh context of the module's headless Chromium: (page, the page's
+    uncaught errors)."""
+    page, errors = new_context().new_page(), []
     page.on("pageerror", lambda e: errors.append(str(e)))
     _goto(page, url)
-    return browser, page, errors
+    return page, errors
 
 
 def _goto(page, link: str) -> None:
@@ -250,70 +244,63 @@ def _goto(page, link: str) -> None:
     page.wait_for_url(link.split("?")[0])
 
 
-@needs_chromium
-def test_build_the_seed_map_by_clicks_solve_and_save(server):
-    from playwright.sync_api import sync_playwright
-
+def test_build_the_seed_map_by_clicks_solve_and_save(server, new_context):
     url, folder = server
     seed = read_instance(SEED)
-    with sync_playwright() as p:
-        browser, page, errors = _open(p, url)
-        page.wait_for_function("() => document.querySelectorAll('#solver option').length > 0")
-        for field, value in (
-            ("#bounds", "0,0,14,10"),
-            ("#model", "grid"),
-            ("#sizes", "2,4,5,6,8"),
-            ("#name", "drawn"),
-        ):
-            (page.select_option if field == "#model" else page.fill)(field, value)
-            page.dispatch_event(field, "change")
-        box = page.locator("#map").bounding_box()
+    page, errors = _open(new_context, url)
+    page.wait_for_function("() => document.querySelectorAll('#solver option').length > 0")
+    for field, value in (
+        ("#bounds", "0,0,14,10"),
+        ("#model", "grid"),
+        ("#sizes", "2,4,5,6,8"),
+        ("#name", "drawn"),
+    ):
+        (page.select_option if field == "#model" else page.fill)(field, value)
+        page.dispatch_event(field, "change")
+    box = page.locator("#map").bounding_box()
 
-        def click(x, y):
-            px, py = page.evaluate(
-                f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); return [q.x, q.y] }})()"
-            )
-            page.mouse.click(box["x"] + px, box["y"] + py)
-
-        def tool(name):
-            page.check(f"input[name=tool][value={name}]")
-
-        tool("waypoint")
-        for k, (x, y) in enumerate(seed.xy):
-            click(x, y)
-            page.wait_for_function(f"() => mission.waypoints.length === {k + 1}")  # this click handled
-        tool("wall")
-        for k, g in enumerate(seed.obstacles):
-            coords = list(g.coords)
-            click(*coords[0])
-            page.wait_for_function("() => layers.draft.getLayers().length === 1")  # the wall's first end
-            click(*coords[-1])
-            page.wait_for_function(f"() => mission.obstacles.length === {k + 1} && draft.length === 0")
-        tool("end")
-        click(*seed.xy[seed.end])
-        page.wait_for_function(
-            "() => document.getElementById('mission-ok').textContent.includes('16 waypoints, 8 obstacles')"
+    def click(x, y):
+        px, py = page.evaluate(
+            f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); return [q.x, q.y] }})()"
         )
-        page.fill("#uavs", "4")
-        t0 = time.perf_counter()
-        page.click("#solve")
-        page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
-        shown = time.perf_counter() - t0
-        assert page.locator("path.route").count() == 4
-        page.click("#front")
-        page.wait_for_function(
-            "() => document.getElementById('chart-caption').textContent.includes('points')"
-        )
-        points, _ = get_solver("dp").pareto(Problem.from_instance(seed), 4)
-        assert page.locator("circle.front-point").count() == len(points)
-        page.locator("circle.front-point").first.click()
-        assert page.locator("path.route").count() >= 1
-        page.fill("#save-path", "drawn.toml")
-        page.click("#save")
-        page.wait_for_function("() => document.getElementById('keep').textContent.startsWith('saved')")
-        ARTIFACTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(ARTIFACTS / "planner.png"))
-        browser.close()
+        page.mouse.click(box["x"] + px, box["y"] + py)
+
+    def tool(name):
+        page.check(f"input[name=tool][value={name}]")
+
+    tool("waypoint")
+    for k, (x, y) in enumerate(seed.xy):
+        click(x, y)
+        page.wait_for_function(f"() => mission.waypoints.length === {k + 1}")  # this click handled
+    tool("wall")
+    for k, g in enumerate(seed.obstacles):
+        coords = list(g.coords)
+        click(*coords[0])
+        page.wait_for_function("() => layers.draft.getLayers().length === 1")  # the wall's first end
+        click(*coords[-1])
+        page.wait_for_function(f"() => mission.obstacles.length === {k + 1} && draft.length === 0")
+    tool("end")
+    click(*seed.xy[seed.end])
+    page.wait_for_function(
+        "() => document.getElementById('mission-ok').textContent.includes('16 waypoints, 8 obstacles')"
+    )
+    page.fill("#uavs", "4")
+    t0 = time.perf_counter()
+    page.click("#solve")
+    page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
+    shown = time.perf_counter() - t0
+    assert page.locator("path.route").count() == 4
+    page.click("#front")
+    page.wait_for_function("() => document.getElementById('chart-caption').textContent.includes('points')")
+    points, _ = get_solver("dp").pareto(Problem.from_instance(seed), 4)
+    assert page.locator("circle.front-point").count() == len(points)
+    page.locator("circle.front-point").first.click()
+    assert page.locator("path.route").count() >= 1
+    page.fill("#save-path", "drawn.toml")
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('keep').textContent.startsWith('saved')")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "planner.png"))
     assert errors == []
     saved = folder / "drawn.toml"
     assert run_cli("check", saved).returncode == 0
@@ -351,10 +338,7 @@ def test_project_endpoint_round_trips(tmp_path):
         assert client.post("/api/project", json={"to": "geo", "points": []}).status_code == 422
 
 
-@needs_chromium
-def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
-    from playwright.sync_api import sync_playwright
-
+def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path, new_context):
     path = ROOT / "instances" / "geo" / "powerline.geojson"
     inst = read_instance(path)
     lonlat = {
@@ -365,41 +349,32 @@ def test_a_geographic_mission_is_shown_in_lon_lat(tmp_path):
     planner = Planner(from_instance(inst), inst.origin, tmp_path)
     srv, thread, url = _serve(planner)
     try:
-        with sync_playwright() as p:
-            browser, page, errors = _open(p, url)
-            page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
-            shown = page.evaluate(
-                "layers.waypoints.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])"
-            )
-            for (lon, lat), w in zip(shown, inst.ids):
-                assert (lon, lat) == pytest.approx(lonlat[w], abs=1e-9)  # lon/lat as the file gives them
-            page.fill("#uavs", "3")
-            page.select_option("#solver", "greedy")
-            page.click("#solve")
-            page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
-            assert page.locator("path.route").count() == 3
-            browser.close()
+        page, errors = _open(new_context, url)
+        page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
+        shown = page.evaluate("layers.waypoints.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])")
+        for (lon, lat), w in zip(shown, inst.ids):
+            assert (lon, lat) == pytest.approx(lonlat[w], abs=1e-9)  # lon/lat as the file gives them
+        page.fill("#uavs", "3")
+        page.select_option("#solver", "greedy")
+        page.click("#solve")
+        page.wait_for_function("() => document.getElementById('job').textContent.includes('shown after')")
+        assert page.locator("path.route").count() == 3
         assert errors == []
     finally:
         srv.should_exit = True
         thread.join(10)
 
 
-@needs_chromium
-def test_a_dynamic_mission_shows_its_dynamic_obstacles(tmp_path):
-    from playwright.sync_api import sync_playwright
-
+def test_a_dynamic_mission_shows_its_dynamic_obstacles(tmp_path, new_context):
     inst = read_instance(Path(__file__).resolve().parents[1] / "instances" / "dynamic" / "dyn-n9-s1.toml")
     planner = Planner(from_instance(inst), folder=tmp_path)
     srv, thread, url = _serve(planner)
     try:
-        with sync_playwright() as p:
-            browser, page, errors = _open(p, url)
-            page.wait_for_selector("path.obstacle")
-            dashed = page.locator("path.obstacle[stroke-dasharray]")
-            assert dashed.count() == len(inst.dynamic) and not errors
-            assert page.locator("path.obstacle").count() == len(inst.obstacles) + len(inst.dynamic)
-            browser.close()
+        page, errors = _open(new_context, url)
+        page.wait_for_selector("path.obstacle")
+        dashed = page.locator("path.obstacle[stroke-dasharray]")
+        assert dashed.count() == len(inst.dynamic) and not errors
+        assert page.locator("path.obstacle").count() == len(inst.obstacles) + len(inst.dynamic)
     finally:
         srv.should_exit = True
         thread.join(10)

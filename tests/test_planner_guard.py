@@ -19,7 +19,7 @@ from pathlib import Path
 import httpx
 import pytest
 from conftest import ROOT, SEED
-from test_planner import CHROMIUM, FLAGS, _client, _free_port, _serve, needs_chromium
+from test_planner import _client, _free_port, _serve
 
 from benchmark.library.readers import read_instance
 from benchmark.planner import app as planner_app
@@ -458,10 +458,7 @@ VIOLATIONS = """window.__csp = [];
 document.addEventListener("securitypolicyviolation", (e) => window.__csp.push(e.violatedDirective));"""
 
 
-@needs_chromium
-def test_the_page_shows_mission_data_as_text_and_cannot_be_framed(plan):
-    from playwright.sync_api import sync_playwright
-
+def test_the_page_shows_mission_data_as_text_and_cannot_be_framed(plan, new_context):
     static = ROOT / "benchmark" / "planner" / "static"
     js = (static / "planner.js").read_text()
     assert not re.search(r"(innerHTML|outerHTML)\s*=|insertAdjacentHTML|document\.write", js)
@@ -469,46 +466,43 @@ def test_the_page_shows_mission_data_as_text_and_cannot_be_framed(plan):
     html = (static / "index.html").read_text()
     assert not re.search(r"<script(?![^>]*\bsrc=)|\son[a-z]+=|\sstyle=", html)  # nothing inline
     hostile = "<img src=x onerror=window.__xss=1>"
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        context = browser.new_context(viewport={"width": 1300, "height": 900})
-        context.add_init_script(VIOLATIONS)
-        page, errors = context.new_page(), []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        # opened as `uavbench plan` opens it: the private file, which moves on to the link, then the page
-        page.goto(plan.opened[0])
-        page.wait_for_url(f"{plan.base}/")
-        page.wait_for_function("() => document.getElementById('mission-ok')?.textContent.includes('16 way')")
-        plan.used.update(re.findall(r"url=(\S+)\"", Path(plan.opened[0].removeprefix("file://")).read_text()))
-        # a hostile waypoint id and dynamic-obstacle strings, sent by the page: refused, shown as text
-        r = page.evaluate(f"""async () => {{ const m = JSON.parse(JSON.stringify(mission));
-            m.waypoints[3].id = {json.dumps(hostile)}; m.obstacles[0].active = [[{json.dumps(hostile)}, 5]];
-            try {{ await api("PUT", "/api/mission", {{ version, mission: m }}); return 200; }}
-            catch (err) {{ say("mission-error", err); return err.status; }} }}""")
-        assert r == 422 and page.evaluate("mission.waypoints[3].id") == 4
-        # and drawn as text when they are in the page's mission (the page never parses them as markup)
-        page.evaluate(f"""async () => {{ mission.waypoints[3].id = {json.dumps(hostile)};
-            mission.obstacles[0].active = [[{json.dumps(hostile)}, 5]];
-            mission.obstacles[0].track = [[0, 0, 0], [{json.dumps(hostile)}, 1, 1]];
-            await drawMission(null); layers.dynamic.eachLayer((l) => l.openTooltip()); }}""")
-        shown = page.evaluate("""() => ({
-            tips: [...document.querySelectorAll('.leaflet-tooltip')].map((t) => [t.textContent,
-                   t.querySelectorAll('*').length]),
-            cells: [...document.querySelectorAll('#items td')].map((c) => c.textContent),
-            imgs: document.querySelectorAll('img[src="x"]').length, xss: window.__xss === undefined,
-            error: document.getElementById('mission-error').textContent })""")
-        tips = dict(shown["tips"])
-        assert tips[hostile] == 1 and all(n == 1 for n in tips.values())  # one <span>, no markup inside
-        assert any(hostile in t and "active" in t for t in tips)  # the dynamic obstacle's tooltip
-        assert hostile in shown["cells"] and shown["imgs"] == 0 and shown["xss"]
-        # framed by a page of the same site (another port of 127.0.0.1): the browser refuses to show it
-        framer = _framer(f"{plan.base}/")
-        try:
-            evil = context.new_page()
-            evil.goto(f"http://127.0.0.1:{framer.server_address[1]}/")
-            evil.wait_for_function("() => document.body.dataset.loaded")  # the frame is done loading
-            assert evil.frame_locator("#f").locator("#solve").count() == 0  # the page is not shown in it
-        finally:
-            framer.shutdown()
-        assert page.evaluate("window.__csp") == [] and errors == []  # the page runs under its own CSP
-        browser.close()
+    context = new_context()
+    context.add_init_script(VIOLATIONS)
+    page, errors = context.new_page(), []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    # opened as `uavbench plan` opens it: the private file, which moves on to the link, then the page
+    page.goto(plan.opened[0])
+    page.wait_for_url(f"{plan.base}/")
+    page.wait_for_function("() => document.getElementById('mission-ok')?.textContent.includes('16 way')")
+    plan.used.update(re.findall(r"url=(\S+)\"", Path(plan.opened[0].removeprefix("file://")).read_text()))
+    # a hostile waypoint id and dynamic-obstacle strings, sent by the page: refused, shown as text
+    r = page.evaluate(f"""async () => {{ const m = JSON.parse(JSON.stringify(mission));
+        m.waypoints[3].id = {json.dumps(hostile)}; m.obstacles[0].active = [[{json.dumps(hostile)}, 5]];
+        try {{ await api("PUT", "/api/mission", {{ version, mission: m }}); return 200; }}
+        catch (err) {{ say("mission-error", err); return err.status; }} }}""")
+    assert r == 422 and page.evaluate("mission.waypoints[3].id") == 4
+    # and drawn as text when they are in the page's mission (the page never parses them as markup)
+    page.evaluate(f"""async () => {{ mission.waypoints[3].id = {json.dumps(hostile)};
+        mission.obstacles[0].active = [[{json.dumps(hostile)}, 5]];
+        mission.obstacles[0].track = [[0, 0, 0], [{json.dumps(hostile)}, 1, 1]];
+        await drawMission(null); layers.dynamic.eachLayer((l) => l.openTooltip()); }}""")
+    shown = page.evaluate("""() => ({
+        tips: [...document.querySelectorAll('.leaflet-tooltip')].map((t) => [t.textContent,
+               t.querySelectorAll('*').length]),
+        cells: [...document.querySelectorAll('#items td')].map((c) => c.textContent),
+        imgs: document.querySelectorAll('img[src="x"]').length, xss: window.__xss === undefined,
+        error: document.getElementById('mission-error').textContent })""")
+    tips = dict(shown["tips"])
+    assert tips[hostile] == 1 and all(n == 1 for n in tips.values())  # one <span>, no markup inside
+    assert any(hostile in t and "active" in t for t in tips)  # the dynamic obstacle's tooltip
+    assert hostile in shown["cells"] and shown["imgs"] == 0 and shown["xss"]
+    # framed by a page of the same site (another port of 127.0.0.1): the browser refuses to show it
+    framer = _framer(f"{plan.base}/")
+    try:
+        evil = context.new_page()
+        evil.goto(f"http://127.0.0.1:{framer.server_address[1]}/")
+        evil.wait_for_function("() => document.body.dataset.loaded")  # the frame is done loading
+        assert evil.frame_locator("#f").locator("#solve").count() == 0  # the page is not shown in it
+    finally:
+        framer.shutdown()
+    assert page.evaluate("window.__csp") == [] and errors == []  # the page runs under its own CSP

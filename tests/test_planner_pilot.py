@@ -5,11 +5,10 @@ to the solved mission, routes edited on a leg; then the page itself in real head
 
 import json
 import time
-from pathlib import Path
 
 import pytest
-from conftest import ARTIFACTS, ROOT, SEED, require
-from test_planner import CHROMIUM, FLAGS, _client, _put, _serve, _wait
+from conftest import ARTIFACTS, ROOT, SEED
+from test_planner import _client, _put, _serve, _wait
 
 from benchmark.geo.plans import export_plans
 from benchmark.library.readers import read_instance
@@ -165,18 +164,6 @@ def test_undo_to_the_solved_mission_exports_and_an_edited_route_is_scored(tmp_pa
 # ---------------------------------------------------------------- the page, as a pilot uses it
 
 
-@pytest.fixture(scope="module")
-def browser():
-    """One headless Chromium for the module's page tests (each opens a context of its own)."""
-    from playwright.sync_api import sync_playwright
-
-    require("chromium", Path(CHROMIUM).exists(), f"headless Chromium not installed at {CHROMIUM}")
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        yield b
-        b.close()
-
-
 def _server_until(holds, timeout: float = 30.0) -> None:
     deadline = time.monotonic() + timeout
     while not holds():
@@ -199,12 +186,12 @@ def _at(page, x: float, y: float) -> tuple[float, float]:
     return box["x"] + q[0], box["y"] + q[1]
 
 
-def test_build_solve_edit_resolve_and_export_a_geographic_mission(browser, tmp_path):
+def test_build_solve_edit_resolve_and_export_a_geographic_mission(new_context, tmp_path):
     inst = read_instance(GEO)
     planner = Planner(from_instance(inst), inst.origin, tmp_path, tiles=None)
     planner.warm()
     srv, thread, url = _serve(planner)
-    context = browser.new_context(viewport={"width": 1366, "height": 768})
+    context = new_context(viewport={"width": 1366, "height": 768})
     page, errors = context.new_page(), []
     page.on("pageerror", lambda e: errors.append(str(e)))
     try:

@@ -17,8 +17,6 @@ import pytest
 from conftest import ROOT, SEED
 from test_planner import (
     ARTIFACTS,
-    CHROMIUM,
-    FLAGS,
     _client,
     _free_port,
     _goto,
@@ -28,7 +26,6 @@ from test_planner import (
     _serve,
     _until_in_worker,
     _wait,
-    needs_chromium,
 )
 
 from benchmark.library.readers import read_instance
@@ -263,110 +260,95 @@ def seed_page(tmp_path):
     thread.join(10)
 
 
-@needs_chromium
-def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page):
-    from playwright.sync_api import sync_playwright
-
+def test_an_edit_makes_the_result_stale_and_undo_restores_the_mission(seed_page, new_context):
     planner, url = seed_page
     seed = planner.mission
-    with sync_playwright() as p:
-        browser, page, errors = _open(p, url)
-        failed = []
-        page.on("response", lambda r: failed.append((r.url, r.status, r.text())) if r.status >= 400 else None)
-        _until(page, "mission-ok", "16 waypoints")
-        _solve(page)
-        s = _shot(page, "solved")
-        assert (s["routes"], s["legend"], s["stale_routes"], s["export_disabled"]) == (4, 4, 0, False)
-        assert s["uavs"] == 4 and s["scale"] == 1 and s["grid"] > 0 and s["items"] == 16
-        text = page.inner_text("#result")
-        f1 = float(text.split("f1 = ")[1].split()[0])
-        lengths = page.eval_on_selector_all(
-            "#legend tr.legend-row", "rs => rs.map(r => +r.cells[1].textContent)"
-        )
-        # the legend adds up to f1: each length printed to 0.1 (off by <= 0.05), f1 to 4 decimals
-        assert sum(lengths) == pytest.approx(f1, abs=0.05 * len(lengths) + 1e-4)
-        colours = page.eval_on_selector_all("path.route", "ps => ps.map(p => p.getAttribute('stroke'))")
-        swatches = page.eval_on_selector_all("#legend .swatch", "ss => ss.map(s => s.style.background)")
-        assert len(set(colours)) == 4 and len(swatches) == 4
-        # an edit (a wall drawn across the map) makes all of it stale, and the export refuses
-        page.check("input[name=tool][value=wall]")
-        box = page.locator("#map").bounding_box()
-        taken = {(w["x"], w["y"]) for w in seed["waypoints"]}
-        x0, y0 = next(
-            (x, y) for y in range(1, 10) for x in range(13) if not {(x, y), (x + 1, y), (x + 2, y)} & taken
-        )  # a short wall on free grid nodes
-        done = (  # what each click has done once the page has handled it
-            "() => layers.draft.getLayers().length === 1",
-            f"() => mission.obstacles.length === {len(seed['obstacles']) + 1} && draft.length === 0",
-        )
-        for (x, y), handled in zip(((x0, y0), (x0 + 2, y0)), done):
-            px, py = page.evaluate(f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); "
-                                   "return [q.x, q.y] })()")  # fmt: skip
-            page.mouse.click(box["x"] + px, box["y"] + py)
-            page.wait_for_function(handled)
-        page.wait_for_function("() => document.getElementById('stale-note').textContent.startsWith('stale')")
-        s = _shot(page, "stale")
-        assert s["stale_routes"] == 4 and s["export_disabled"] and "solve again" in s["stale_note"]
-        assert len(planner.mission["obstacles"]) == len(seed["obstacles"]) + 1
-        # undo brings the mission back, on the server too
-        page.click("#undo")
-        page.wait_for_function(f"() => layers.obstacles.getLayers().length === {len(seed['obstacles']) + 1}")
-        _server_until(lambda: len(planner.mission["obstacles"]) == len(seed["obstacles"]))
-        browser.close()
+    page, errors = _open(new_context, url)
+    failed = []
+    page.on("response", lambda r: failed.append((r.url, r.status, r.text())) if r.status >= 400 else None)
+    _until(page, "mission-ok", "16 waypoints")
+    _solve(page)
+    s = _shot(page, "solved")
+    assert (s["routes"], s["legend"], s["stale_routes"], s["export_disabled"]) == (4, 4, 0, False)
+    assert s["uavs"] == 4 and s["scale"] == 1 and s["grid"] > 0 and s["items"] == 16
+    text = page.inner_text("#result")
+    f1 = float(text.split("f1 = ")[1].split()[0])
+    lengths = page.eval_on_selector_all("#legend tr.legend-row", "rs => rs.map(r => +r.cells[1].textContent)")
+    # the legend adds up to f1: each length printed to 0.1 (off by <= 0.05), f1 to 4 decimals
+    assert sum(lengths) == pytest.approx(f1, abs=0.05 * len(lengths) + 1e-4)
+    colours = page.eval_on_selector_all("path.route", "ps => ps.map(p => p.getAttribute('stroke'))")
+    swatches = page.eval_on_selector_all("#legend .swatch", "ss => ss.map(s => s.style.background)")
+    assert len(set(colours)) == 4 and len(swatches) == 4
+    # an edit (a wall drawn across the map) makes all of it stale, and the export refuses
+    page.check("input[name=tool][value=wall]")
+    box = page.locator("#map").bounding_box()
+    taken = {(w["x"], w["y"]) for w in seed["waypoints"]}
+    x0, y0 = next(
+        (x, y) for y in range(1, 10) for x in range(13) if not {(x, y), (x + 1, y), (x + 2, y)} & taken
+    )  # a short wall on free grid nodes
+    done = (  # what each click has done once the page has handled it
+        "() => layers.draft.getLayers().length === 1",
+        f"() => mission.obstacles.length === {len(seed['obstacles']) + 1} && draft.length === 0",
+    )
+    for (x, y), handled in zip(((x0, y0), (x0 + 2, y0)), done):
+        px, py = page.evaluate(f"(() => {{ const q = map.latLngToContainerPoint(L.latLng({y}, {x})); "
+                               "return [q.x, q.y] })()")  # fmt: skip
+        page.mouse.click(box["x"] + px, box["y"] + py)
+        page.wait_for_function(handled)
+    page.wait_for_function("() => document.getElementById('stale-note').textContent.startsWith('stale')")
+    s = _shot(page, "stale")
+    assert s["stale_routes"] == 4 and s["export_disabled"] and "solve again" in s["stale_note"]
+    assert len(planner.mission["obstacles"]) == len(seed["obstacles"]) + 1
+    # undo brings the mission back, on the server too
+    page.click("#undo")
+    page.wait_for_function(f"() => layers.obstacles.getLayers().length === {len(seed['obstacles']) + 1}")
+    _server_until(lambda: len(planner.mission["obstacles"]) == len(seed["obstacles"]))
     assert errors == [] and failed == []
 
 
-@needs_chromium
-def test_tabs_see_each_other_and_a_reload_reattaches(seed_page):
-    from playwright.sync_api import sync_playwright
-
+def test_tabs_see_each_other_and_a_reload_reattaches(seed_page, new_context):
     planner, url = seed_page
-    with sync_playwright() as p:
-        browser, a, errors = _open(p, url)
-        b = browser.new_page(viewport={"width": 1300, "height": 900})  # another browser: the next link
-        _goto(b, _link(planner, url))
-        for page in (a, b):
-            page.wait_for_function(
-                "() => document.getElementById('mission-ok').textContent.includes('16 waypoints')"
-            )
-        a.fill("#speed", "12")
-        a.dispatch_event("#speed", "change")
-        b.wait_for_function("() => document.getElementById('speed').value === '12'", timeout=5000)
-        assert "another tab" in b.inner_text("#sync") and planner.mission["fleet"]["speed"] == 12
-        # a long solve started in A, B reloads mid-solve and reattaches; A shows the result too
-        a.fill("#time-limit", "3")
-        a.fill("#iterations", "10000000")
-        a.fill("#uavs", "4")
-        a.click("#solve")
-        _until(a, "job", "running")
-        b.reload()
-        b.wait_for_function(
-            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
+    a, errors = _open(new_context, url)
+    b = new_context().new_page()  # another browser (a context of its own): the next link
+    _goto(b, _link(planner, url))
+    for page in (a, b):
+        page.wait_for_function(
+            "() => document.getElementById('mission-ok').textContent.includes('16 waypoints')"
         )
-        a.wait_for_function(
-            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
-        )
-        assert _structure(b)["routes"] == 4 and _structure(a)["routes"] == 4
-        assert a.inner_text("#result") == b.inner_text("#result")  # the same validated numbers
-        # a solve from B replaces A's: A says so and follows B's job
-        a.fill("#time-limit", "20")
-        a.click("#solve")
-        _until(a, "job", "running")
-        b.fill("#time-limit", "")
-        b.fill("#iterations", "50")
-        b.click("#solve")
-        a.wait_for_function(
-            "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
-        )
-        _shot(a, "tabs")
-        browser.close()
+    a.fill("#speed", "12")
+    a.dispatch_event("#speed", "change")
+    b.wait_for_function("() => document.getElementById('speed').value === '12'", timeout=5000)
+    assert "another tab" in b.inner_text("#sync") and planner.mission["fleet"]["speed"] == 12
+    # a long solve started in A, B reloads mid-solve and reattaches; A shows the result too
+    a.fill("#time-limit", "3")
+    a.fill("#iterations", "10000000")
+    a.fill("#uavs", "4")
+    a.click("#solve")
+    _until(a, "job", "running")
+    b.reload()
+    b.wait_for_function(
+        "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
+    )
+    a.wait_for_function(
+        "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
+    )
+    assert _structure(b)["routes"] == 4 and _structure(a)["routes"] == 4
+    assert a.inner_text("#result") == b.inner_text("#result")  # the same validated numbers
+    # a solve from B replaces A's: A says so and follows B's job
+    a.fill("#time-limit", "20")
+    a.click("#solve")
+    _until(a, "job", "running")
+    b.fill("#time-limit", "")
+    b.fill("#iterations", "50")
+    b.click("#solve")
+    a.wait_for_function(
+        "() => document.getElementById('job').textContent.includes('shown after')", timeout=30000
+    )
+    _shot(a, "tabs")
     assert errors == []
 
 
-@needs_chromium
-def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
-    from playwright.sync_api import sync_playwright
-
+def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch, new_context):
     planner = Planner(from_instance(_front_map(tmp_path)), folder=tmp_path, tiles=None)
     srv, thread, url = _serve(planner)
     speed = planner.mission["fleet"]["speed"]
@@ -374,82 +356,71 @@ def test_front_points_and_a_timed_out_solve(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", str(ROOT / "tests"))
     monkeypatch.setitem(registry.SOLVERS, "test-hang", "faulty_solvers:Hang")
     monkeypatch.setattr(planner_app, "GRACE", 0.5)
-    with sync_playwright() as p:
-        browser, page, errors = _open(p, url)
-        _until(page, "mission-ok", "12 waypoints")
-        _solve(page, uavs=3, button="#front")
-        s = _shot(page, "front")
-        assert s["points"] >= 2 and s["ticks"] >= 4 and s["titles"] == 2
-        assert page.locator("#chart text.axis-title").first.text_content() == "f1 (m)"
-        for k in range(s["points"]):
-            point = page.locator("circle.front-point").nth(k)
-            page.evaluate("window.before = shown")
-            point.dispatch_event("click")
-            page.wait_for_function("() => shown !== window.before")  # the point drawn (result text with it)
-            text = page.inner_text("#result")
-            f2 = float(text.split("f2 = ")[1].split()[0])
-            assert f2 == pytest.approx(float(point.text_content().split()[-1]), abs=1e-3)  # the one clicked
-            t_max = float(text.split("T_max = ")[1].split()[0])
-            # this point's T_max, not the run's: printed to 2 decimals (off by <= 0.005), f2 to 4
-            assert t_max == pytest.approx(f2 / speed, abs=0.005 + 1e-4 / speed)
-        planner.worker.stop()  # the next worker sees the test solver
-        planner.spare = None
-        page.fill("#time-limit", "0.5")
-        page.select_option("#solver", "test-hang")
-        page.click("#solve")
-        page.wait_for_function(
-            "() => document.getElementById('result').textContent.includes('timed out')", timeout=60000
-        )
-        assert page.locator("#result pre.timed-out").count() == 1 and _structure(page)["routes"] == 0
-        browser.close()
+    page, errors = _open(new_context, url)
+    _until(page, "mission-ok", "12 waypoints")
+    _solve(page, uavs=3, button="#front")
+    s = _shot(page, "front")
+    assert s["points"] >= 2 and s["ticks"] >= 4 and s["titles"] == 2
+    assert page.locator("#chart text.axis-title").first.text_content() == "f1 (m)"
+    for k in range(s["points"]):
+        point = page.locator("circle.front-point").nth(k)
+        page.evaluate("window.before = shown")
+        point.dispatch_event("click")
+        page.wait_for_function("() => shown !== window.before")  # the point drawn (result text with it)
+        text = page.inner_text("#result")
+        f2 = float(text.split("f2 = ")[1].split()[0])
+        assert f2 == pytest.approx(float(point.text_content().split()[-1]), abs=1e-3)  # the one clicked
+        t_max = float(text.split("T_max = ")[1].split()[0])
+        # this point's T_max, not the run's: printed to 2 decimals (off by <= 0.005), f2 to 4
+        assert t_max == pytest.approx(f2 / speed, abs=0.005 + 1e-4 / speed)
+    planner.worker.stop()  # the next worker sees the test solver
+    planner.spare = None
+    page.fill("#time-limit", "0.5")
+    page.select_option("#solver", "test-hang")
+    page.click("#solve")
+    page.wait_for_function(
+        "() => document.getElementById('result').textContent.includes('timed out')", timeout=60000
+    )
+    assert page.locator("#result pre.timed-out").count() == 1 and _structure(page)["routes"] == 0
     srv.should_exit = True
     thread.join(10)
     assert errors == []
 
 
-@needs_chromium
-def test_a_dynamic_mission_plays_in_time(tmp_path):
-    from playwright.sync_api import sync_playwright
-
+def test_a_dynamic_mission_plays_in_time(tmp_path, new_context):
     inst = read_instance(DYNAMIC)
     problem = Problem.from_instance(inst)
     planner = Planner(from_instance(inst), folder=tmp_path, tiles=None)
     srv, thread, url = _serve(planner)
     try:
-        with sync_playwright() as p:
-            browser, page, errors = _open(p, url)
-            page.wait_for_selector("path.obstacle.dynamic")
-            _solve(page, solver="aco", uavs=2)
-            text = page.inner_text("#result")
-            assert " s  f2 = " in text and text.split("f2 = ")[1].split()[1] == "s"  # seconds, not m
-            horizon = float(page.get_attribute("#time", "max"))
-            run_routes = [
-                [int(w) for w in line.split(":")[1].split()]
-                for line in text.splitlines()
-                if line.startswith("UAV ")
-            ]
-            routes = problem.from_ids(run_routes)
-            for frac in (0.0, 0.3, 0.6, 1.0):
-                t = frac * horizon
-                # evaluate returns once drawTime's promise has resolved: the layers are drawn for t
-                page.evaluate(f"(async () => {{ $('time').value = {t}; await drawTime(); }})()")
-                s = _shot(page, f"dynamic-{int(100 * frac)}")
-                present = [d.present(t) for d in inst.dynamic]
-                assert s["dynamic"] == len(inst.dynamic) and s["inactive"] == present.count(False)
-                shown = page.evaluate(
-                    "layers.uavs.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])"
-                )
-                for (x, y), route in zip(shown, routes):
-                    rows = problem.timed_path(route)
-                    k = min(np.searchsorted(rows[:, 2], t, side="right"), len(rows) - 1)
-                    assert np.hypot(*(rows[max(k - 1, 0), :2] - (x, y))) <= np.hypot(
-                        *(rows[max(k - 1, 0), :2] - rows[k, :2])) + 1e-6  # fmt: skip
-            page.click("#play")
-            page.wait_for_function(
-                "() => document.getElementById('play').textContent === 'Play'", timeout=20000
-            )
-            assert float(page.input_value("#time")) == pytest.approx(horizon)
-            browser.close()
+        page, errors = _open(new_context, url)
+        page.wait_for_selector("path.obstacle.dynamic")
+        _solve(page, solver="aco", uavs=2)
+        text = page.inner_text("#result")
+        assert " s  f2 = " in text and text.split("f2 = ")[1].split()[1] == "s"  # seconds, not m
+        horizon = float(page.get_attribute("#time", "max"))
+        run_routes = [
+            [int(w) for w in line.split(":")[1].split()]
+            for line in text.splitlines()
+            if line.startswith("UAV ")
+        ]
+        routes = problem.from_ids(run_routes)
+        for frac in (0.0, 0.3, 0.6, 1.0):
+            t = frac * horizon
+            # evaluate returns once drawTime's promise has resolved: the layers are drawn for t
+            page.evaluate(f"(async () => {{ $('time').value = {t}; await drawTime(); }})()")
+            s = _shot(page, f"dynamic-{int(100 * frac)}")
+            present = [d.present(t) for d in inst.dynamic]
+            assert s["dynamic"] == len(inst.dynamic) and s["inactive"] == present.count(False)
+            shown = page.evaluate("layers.uavs.getLayers().map(m => [m.getLatLng().lng, m.getLatLng().lat])")
+            for (x, y), route in zip(shown, routes):
+                rows = problem.timed_path(route)
+                k = min(np.searchsorted(rows[:, 2], t, side="right"), len(rows) - 1)
+                assert np.hypot(*(rows[max(k - 1, 0), :2] - (x, y))) <= np.hypot(
+                    *(rows[max(k - 1, 0), :2] - rows[k, :2])) + 1e-6  # fmt: skip
+        page.click("#play")
+        page.wait_for_function("() => document.getElementById('play').textContent === 'Play'", timeout=20000)
+        assert float(page.input_value("#time")) == pytest.approx(horizon)
         assert errors == []
     finally:
         srv.should_exit = True
@@ -486,10 +457,7 @@ def _tile_server():
     return srv
 
 
-@needs_chromium
-def test_a_geographic_mission_on_a_base_map(tmp_path):
-    from playwright.sync_api import sync_playwright
-
+def test_a_geographic_mission_on_a_base_map(tmp_path, new_context):
     inst = read_instance(GEO)
     tiles = _tile_server()
     closed = _free_port()
@@ -499,74 +467,72 @@ def test_a_geographic_mission_on_a_base_map(tmp_path):
         ("osm", planner_app.OSM_TILES),
     )
     try:
-        with sync_playwright() as p:
-            for name, url_template in cases:
-                planner = Planner(from_instance(inst), inst.origin, tmp_path, tiles=url_template)
-                srv, thread, url = _serve(planner)
-                try:
-                    browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-                    page, errors, asked = browser.new_page(viewport={"width": 1300, "height": 900}), [], []
-                    page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
-                    page.on("request", lambda r, asked=asked: asked.append(r.url))
-                    _goto(page, url)
-                    page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
-                    if name == "tiles":
-                        page.wait_for_selector("img.leaflet-tile-loaded")
-                        s = _shot(page, "geo-tiles")
-                        assert s["tiles"] > 0 and s["grid"] == 0 and s["scale"] == 1
-                    elif name == "offline":
-                        page.wait_for_selector(".blank-grid", state="attached")
-                        assert "unreachable" in page.inner_text("#tiles-note")
-                        _shot(page, "geo-offline")
-                    else:  # OpenStreetMap by default: its tiles with its attribution, or the grid offline
-                        page.wait_for_function("() => document.querySelector('img.leaflet-tile-loaded') || "
-                                               "document.querySelector('.blank-grid')")  # fmt: skip
-                        assert any(u.startswith("https://tile.openstreetmap.org/") for u in asked)
-                        shown = page.inner_text(".leaflet-control-attribution")
-                        assert "OpenStreetMap" in shown or "unreachable" in page.inner_text("#tiles-note")
-                        browser.close()
-                        continue
-                    bounds = page.input_value("#bounds")  # lon, lat to 7 decimals (~1 cm), not 17 digits
-                    assert all(len(v.strip().split(".")[-1]) <= 7 for v in bounds.split(","))
-                    assert _structure(page)["items"] == 27
-                    # the cursor's lon/lat is the map's
-                    box = page.locator("#map").bounding_box()
-                    page.mouse.move(box["x"] + 200, box["y"] + 150)
-                    lonlat = page.evaluate("(() => { const q = map.containerPointToLatLng([200, 150]); "
-                                           "return [q.lng, q.lat] })()")  # fmt: skip
-                    shown = page.inner_text("#cursor")
-                    assert shown == f"lon {lonlat[0]:.6f}, lat {lonlat[1]:.6f}"
-                    # a click outside the waypoints' extent adds a waypoint and grows the bounds
-                    before = list(planner.mission["map"]["bounds"])
-                    west = page.evaluate(
-                        "(() => { const b = mission.map.bounds; "
-                        "return map.latLngToContainerPoint(ll(b[0], b[1])).x })()"
-                    )
-                    page.mouse.click(box["x"] + west - 25, box["y"] + 150)  # left of the bounds
-                    page.wait_for_function(
-                        "() => document.getElementById('mission-ok').textContent.includes('28 waypoints')"
-                    )
-                    after = planner.mission["map"]["bounds"]
-                    new = planner.mission["waypoints"][-1]
-                    assert after[0] < before[0] and after[0] < new["x"] < before[0]  # grown to take it in
-                    assert after[1] <= new["y"] <= after[3] and after[2] == before[2]
-                    # an item's longitude edited in the list moves that waypoint by as much, east
-                    page.click("#items-box summary")
-                    first = page.locator("#items tr.item").first
-                    lon = float(first.locator("input.item-a").input_value())
-                    x0 = planner.mission["waypoints"][0]["x"]
-                    first.locator("input.item-a").fill(f"{lon + 0.001:.7f}")
-                    first.locator("input.item-a").dispatch_event("change")
-                    _server_until(lambda p=planner, x=x0: p.mission["waypoints"][0]["x"] != x)
-                    # 0.001 degree of longitude on the WGS84 ellipsoid at the origin's latitude (the input's
-                    # 7 decimals move it by < 6 mm of these ~76 m: rel < 1e-4)
-                    a, e2, phi = 6378137.0, 0.00669437999014, np.radians(inst.origin[0])
-                    east = 0.001 * np.pi / 180 * a * np.cos(phi) / np.sqrt(1 - e2 * np.sin(phi) ** 2)
-                    assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(east, rel=1e-3)
-                    browser.close()
-                    assert errors == []
-                finally:
-                    srv.should_exit = True
-                    thread.join(10)
+        for name, url_template in cases:
+            planner = Planner(from_instance(inst), inst.origin, tmp_path, tiles=url_template)
+            srv, thread, url = _serve(planner)
+            context = new_context()  # a browser of its own for each base map
+            try:
+                page, errors, asked = context.new_page(), [], []
+                page.on("pageerror", lambda e, errors=errors: errors.append(str(e)))
+                page.on("request", lambda r, asked=asked: asked.append(r.url))
+                _goto(page, url)
+                page.wait_for_function("() => layers && layers.waypoints.getLayers().length === 27")
+                if name == "tiles":
+                    page.wait_for_selector("img.leaflet-tile-loaded")
+                    s = _shot(page, "geo-tiles")
+                    assert s["tiles"] > 0 and s["grid"] == 0 and s["scale"] == 1
+                elif name == "offline":
+                    page.wait_for_selector(".blank-grid", state="attached")
+                    assert "unreachable" in page.inner_text("#tiles-note")
+                    _shot(page, "geo-offline")
+                else:  # OpenStreetMap by default: its tiles with its attribution, or the grid offline
+                    page.wait_for_function("() => document.querySelector('img.leaflet-tile-loaded') || "
+                                           "document.querySelector('.blank-grid')")  # fmt: skip
+                    assert any(u.startswith("https://tile.openstreetmap.org/") for u in asked)
+                    shown = page.inner_text(".leaflet-control-attribution")
+                    assert "OpenStreetMap" in shown or "unreachable" in page.inner_text("#tiles-note")
+                    continue
+                bounds = page.input_value("#bounds")  # lon, lat to 7 decimals (~1 cm), not 17 digits
+                assert all(len(v.strip().split(".")[-1]) <= 7 for v in bounds.split(","))
+                assert _structure(page)["items"] == 27
+                # the cursor's lon/lat is the map's
+                box = page.locator("#map").bounding_box()
+                page.mouse.move(box["x"] + 200, box["y"] + 150)
+                lonlat = page.evaluate("(() => { const q = map.containerPointToLatLng([200, 150]); "
+                                       "return [q.lng, q.lat] })()")  # fmt: skip
+                shown = page.inner_text("#cursor")
+                assert shown == f"lon {lonlat[0]:.6f}, lat {lonlat[1]:.6f}"
+                # a click outside the waypoints' extent adds a waypoint and grows the bounds
+                before = list(planner.mission["map"]["bounds"])
+                west = page.evaluate(
+                    "(() => { const b = mission.map.bounds; "
+                    "return map.latLngToContainerPoint(ll(b[0], b[1])).x })()"
+                )
+                page.mouse.click(box["x"] + west - 25, box["y"] + 150)  # left of the bounds
+                page.wait_for_function(
+                    "() => document.getElementById('mission-ok').textContent.includes('28 waypoints')"
+                )
+                after = planner.mission["map"]["bounds"]
+                new = planner.mission["waypoints"][-1]
+                assert after[0] < before[0] and after[0] < new["x"] < before[0]  # grown to take it in
+                assert after[1] <= new["y"] <= after[3] and after[2] == before[2]
+                # an item's longitude edited in the list moves that waypoint by as much, east
+                page.click("#items-box summary")
+                first = page.locator("#items tr.item").first
+                lon = float(first.locator("input.item-a").input_value())
+                x0 = planner.mission["waypoints"][0]["x"]
+                first.locator("input.item-a").fill(f"{lon + 0.001:.7f}")
+                first.locator("input.item-a").dispatch_event("change")
+                _server_until(lambda p=planner, x=x0: p.mission["waypoints"][0]["x"] != x)
+                # 0.001 degree of longitude on the WGS84 ellipsoid at the origin's latitude (the input's
+                # 7 decimals move it by < 6 mm of these ~76 m: rel < 1e-4)
+                a, e2, phi = 6378137.0, 0.00669437999014, np.radians(inst.origin[0])
+                east = 0.001 * np.pi / 180 * a * np.cos(phi) / np.sqrt(1 - e2 * np.sin(phi) ** 2)
+                assert planner.mission["waypoints"][0]["x"] - x0 == pytest.approx(east, rel=1e-3)
+                assert errors == []
+            finally:
+                context.close()
+                srv.should_exit = True
+                thread.join(10)
     finally:
         tiles.shutdown()
