@@ -270,11 +270,14 @@ def test_build_solve_edit_resolve_and_export_a_geographic_mission(new_context, t
         page.click("#export")
         _text(page, "keep", "UAV 1 (system id 1): AutoLoad1.plan, uav1.waypoints")
         assert (tmp_path / "plans" / "AutoLoad3.plan").exists()
-        # Play runs to the end and stops there
+        # Play runs to the end and stops there (in half a second: how long it takes is not checked)
+        page.evaluate("playSeconds = 0.5")
         page.click("#play")
         page.wait_for_function("() => document.getElementById('play').textContent === 'Play'", timeout=20000)
         assert float(page.input_value("#time")) == pytest.approx(float(page.get_attribute("#time", "max")))
-        # Pareto front: it says it is working, then draws its points in the results column
+        # Pareto front: it says it is working, then draws its points in the results column (27 waypoints,
+        # over dp's 16: the aco-ls archive, within the iterations given)
+        page.fill("#iterations", "20")
         page.click("#front")
         _text(page, "job", "Pareto front")
         _text(page, "chart-caption", "points", 60000)

@@ -418,6 +418,7 @@ def test_a_dynamic_mission_plays_in_time(tmp_path, new_context):
                 k = min(np.searchsorted(rows[:, 2], t, side="right"), len(rows) - 1)
                 assert np.hypot(*(rows[max(k - 1, 0), :2] - (x, y))) <= np.hypot(
                     *(rows[max(k - 1, 0), :2] - rows[k, :2])) + 1e-6  # fmt: skip
+        page.evaluate("playSeconds = 0.5")  # what is drawn is checked above; here only that Play ends
         page.click("#play")
         page.wait_for_function("() => document.getElementById('play').textContent === 'Play'", timeout=20000)
         assert float(page.input_value("#time")) == pytest.approx(horizon)

@@ -18,7 +18,7 @@ let shown = null;  // the solution drawn: {run, version, key}
 let charted = null;  // the front or fleet chart: {version, key}
 let attached = null, followed = null;  // the job this page follows now, and the last one it took up
 let saving = Promise.resolve(), pending = 0, saves = 0;  // mission writes, one at a time
-let playing = null;
+let playing = null, playSeconds = 10;  // Play runs the whole mission in playSeconds
 const geoOf = new Map();  // "x,y" -> L.latLng, for a geographic mission
 const renderers = {};  // the SVG renderers of the panes above the routes
 
@@ -667,7 +667,7 @@ $("play").onclick = () => {
   $("play").textContent = "Pause";
   const step = async (now) => {
     // the time is kept here, not read back from the slider (which rounds it): the last frame is the end
-    const t = Math.min(horizon, from + ((now - t0) / 10000) * horizon);  // the whole mission in 10 s
+    const t = Math.min(horizon, from + ((now - t0) / (1000 * playSeconds)) * horizon);
     slider.value = t >= horizon ? slider.max : t;
     await drawTime();
     if (t < horizon && playing) playing = requestAnimationFrame(step);
