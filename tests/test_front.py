@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, SEED, run_cli
 from tiny import tiny_problem
 
-from benchmark.library.generate import generated_problem
+from benchmark.library.generate import generate, generated_problem
 from benchmark.library.readers import read_instance
 from solvers.bounds.certificate import judge
 from solvers.bounds.front import BoundSet, bound_set, exact_front, hypervolume_gap, top_bound
@@ -33,7 +33,9 @@ CASES = {
     "open-12": lambda: tiny_problem(12, False, 3),
     "closed-12": lambda: tiny_problem(12, True, 4),
     "obstacles-12": lambda: generated_problem(14, 1, False),
+    "obstacles-10": lambda: generated_problem(12, 1, False),  # a front of 5 points
     "limit-11": lambda: limited(tiny_problem(11, True, 6), 0.8),
+    "limit-10": lambda: limited(tiny_problem(10, True, 6), 0.8),  # the limit takes 4 of the 8 free points
     "open-14": lambda: tiny_problem(14, False, 7),
 }
 
@@ -46,7 +48,7 @@ def same_front(a, b) -> bool:
 
 @pytest.mark.parametrize(
     "case",
-    [c if c in ("obstacles-12", "limit-11") else pytest.param(c, marks=pytest.mark.slow) for c in CASES],
+    [c if c in ("obstacles-10", "limit-10") else pytest.param(c, marks=pytest.mark.slow) for c in CASES],
 )
 def test_the_exact_front_equals_dp_s(case):  # an obstacle map and a flight-time limit here; all in test-slow
     problem = CASES[case]()
@@ -80,7 +82,8 @@ def least_f1(front, t: float) -> float:
 
 
 @pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=pytest.mark.slow) for c in ("open-12", "closed-12")] + ["limit-11"]
+    "case",
+    [pytest.param(c, marks=pytest.mark.slow) for c in ("open-12", "closed-12", "limit-11")] + ["limit-10"],
 )
 def test_bound_sets_lie_below_the_exact_front_and_are_checked(case):
     problem = CASES[case]()
@@ -148,22 +151,31 @@ def test_bnp_is_a_front_solver_and_refuses_what_it_does_not_prove():
         get_solver("bnp").pareto(replace(problem, balance=True), 2)
 
 
-def test_front_cli_exact_and_bounded():
-    exact = json.loads(run_cli("front", SEED, "--uavs", "2", "--solver", "dp", "--json").stdout)
-    bnp = run_cli("front", SEED, "--uavs", "2", "--solver", "bnp", "--time-limit", "120", "--json")
+@pytest.fixture(scope="module")
+def small_map(tmp_path_factory):
+    """A generated obstacle map of 8 tasks (the seed map has 14): the front commands' and the runner's
+    bound sets price its routes in a fraction of the seed map's time."""
+    path = tmp_path_factory.mktemp("front") / "small.toml"
+    path.write_text(generate(10, 4, 3, "uniform", 40.0, 30.0, False, (2,)))
+    return path
+
+
+def test_front_cli_exact_and_bounded(small_map):
+    exact = json.loads(run_cli("front", small_map, "--uavs", "2", "--solver", "dp", "--json").stdout)
+    bnp = run_cli("front", small_map, "--uavs", "2", "--solver", "bnp", "--time-limit", "120", "--json")
     assert bnp.returncode == 0, bnp.stderr
     out = json.loads(bnp.stdout)
     assert out["exact"] and exact["exact"] and out["bound_set"] == []
     assert same_front(exact["front"], out["front"])
-    aco = run_cli("front", SEED, "--uavs", "2", "--solver", "aco-ls", "--time-limit", "1", "--bound-time",
-                  "60", "--json")  # fmt: skip
+    aco = run_cli("front", small_map, "--uavs", "2", "--solver", "aco-ls", "--iterations", "20",
+                  "--bound-time", "60", "--json")  # fmt: skip
     assert aco.returncode == 0, aco.stderr
     got = json.loads(aco.stdout)
     assert not got["exact"] and got["bound_set"] and 0 <= got["hv_gap"]["relative_gap"] <= 1
     for t, f in got["bound_set"]:  # below the exact front
         assert f < min(a for a, b in exact["front"] if b <= t * (1 + 1e-12)) * (1 + 1e-9)
-    text = run_cli("front", SEED, "--uavs", "2", "--solver", "aco-ls", "--time-limit", "1", "--bound-time",
-                   "30")  # fmt: skip
+    text = run_cli("front", small_map, "--uavs", "2", "--solver", "aco-ls", "--iterations", "20",
+                   "--bound-time", "30")  # fmt: skip
     assert text.returncode == 0 and "bound set" in text.stdout and "hypervolume gap" in text.stdout
 
 
@@ -186,14 +198,14 @@ def test_front_cli_refuses_bnp_on_dynamic_missions():
     assert out.returncode == 2 and "static" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
-def test_an_experiment_stores_bound_sets_and_the_report_draws_them(tmp_path):
+def test_an_experiment_stores_bound_sets_and_the_report_draws_them(tmp_path, small_map):
     import sqlite3
 
     import pandas as pd
 
     exp = tmp_path / "frontcheck.toml"
     exp.write_text(
-        f'name = "frontcheck"\n[[group]]\ninstances = ["{SEED}"]\nfleet = [2]\n'
+        f'name = "frontcheck"\n[[group]]\ninstances = ["{small_map}"]\nfleet = [2]\n'
         'objectives = ["max"]\nsolvers = [{ name = "aco-ls", repetitions = 2, iterations = 100, '
         "bound_set = 30.0 }]\n"
     )
@@ -201,7 +213,7 @@ def test_an_experiment_stores_bound_sets_and_the_report_draws_them(tmp_path):
     assert r.returncode == 0, r.stderr
     with sqlite3.connect(tmp_path / "results" / "frontcheck.sqlite") as db:
         rows = pd.read_sql_query("SELECT bound_set FROM results", db)
-    problem = Problem.from_instance(read_instance(SEED))
+    problem = Problem.from_instance(read_instance(small_map))
     exact, _ = DP.pareto(problem, 2)
     for text in rows.bound_set:
         stored = json.loads(text)

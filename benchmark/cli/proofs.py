@@ -18,7 +18,7 @@ from solvers.registry import exact_front, get_solver
 from solvers.validator import validate
 
 from ..library.readers import read_instance
-from ..runner.experiment import MAX_SECONDS
+from ..runner.experiment import MAX_ITERATIONS, MAX_SECONDS
 from .args import (
     library_output_to_stderr,
     nonnegative,
@@ -197,7 +197,8 @@ def cmd_front(args) -> int:
             points, exact = solver.pareto(problem, args.uavs, args.time_limit)
             solutions = [routes for _, _, routes in points]
         else:
-            found = solver.solve(problem, args.uavs, "max", Budget(time_limit=args.time_limit), args.seed)
+            budget = Budget(time_limit=args.time_limit, iterations=args.iterations)
+            found = solver.solve(problem, args.uavs, "max", budget, args.seed)
             solutions, exact = found.archive or ([found.routes] if found.routes else []), False
         seconds = time.perf_counter() - t0
         reports = [validate(problem, routes, args.uavs) for routes in solutions]
@@ -293,6 +294,8 @@ def add(sub) -> None:
     c.add_argument(
         "--time-limit", type=positive(float, MAX_SECONDS), default=120.0, metavar="T", help="seconds (120)"
     )
+    c.add_argument("--iterations", type=positive(int, MAX_ITERATIONS), metavar="N",
+                   help="iterations of a heuristic (ACO), within --time-limit")  # fmt: skip
     c.add_argument("--bound-time", type=nonnegative(float, MAX_SECONDS), default=120.0, metavar="T",
                    help="seconds for the bound set under a front not proven (120; 0: none)")  # fmt: skip
     c.add_argument("--seed", type=nonnegative(int, 2**63 - 1), default=0, help="the heuristic's seed")
