@@ -145,7 +145,7 @@ def agree(case, n_uavs):
         assert fast - duals == by_length
 
 
-QUICK = settings(max_examples=80, deadline=None, suppress_health_check=list(HealthCheck))
+QUICK = settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))  # 1500 in test-slow
 
 
 @QUICK
@@ -346,8 +346,31 @@ def test_wrong_certificates_exit_1_with_what_failed(tmp_path, capsys, seed_certi
         assert "INVALID: L(pi) =" in out and "route" in out
 
 
-def test_the_round_trip_bound_says_at_least(capsys):
-    """Where only the round-trip bound is certified (it may equal the optimum), the output says >=."""
+FAR_TASK = """\
+name = "far"
+waypoints = [{id = 1, x = 0, y = 0}, {id = 2, x = 100, y = 0}, {id = 3, x = 1, y = 0}, {id = 4, x = 0, y = 1},
+             {id = 5, x = 1, y = 1}, {id = 6, x = 2, y = 1}]
+[map]
+model = "euclidean"
+[depots]
+start = 1
+end = 1
+[fleet]
+sizes = [2]
+"""
+
+
+def test_the_round_trip_bound_says_at_least(capsys, write_toml):
+    """Where only the round-trip bound is certified (it may equal the optimum), the output says >=: one UAV
+    flies to the far task and back (200 m), the other the four near ones, so the round trip is the optimum
+    and the bisection above it certifies nothing (eil51 with N_v = 7 in test-slow)."""
+    assert main(["bound", str(write_toml(FAR_TASK)), "--uavs", "2", "--upper", "200.0001"]) == 0
+    out = capsys.readouterr().out
+    assert "f2 >= 200.0000" in out and "f2 > " not in out
+
+
+@pytest.mark.slow
+def test_the_round_trip_bound_says_at_least_on_eil51(capsys):
     assert main(["bound", "instances/mtsplib/eil51.tsp", "--uavs", "7", "--upper", "112.0715"]) == 0
     out = capsys.readouterr().out
     assert "f2 >= 112.07" in out and "f2 > " not in out
