@@ -79,8 +79,9 @@ def _experiment(tmp_path, mission, solvers: str):
 def test_solve_and_front_answer_a_mission_of_many_windows(kind, tmp_path):
     path = _write(tmp_path, MISSIONS[kind]())
     for solver in ("greedy", "aco", "dp", "ortools"):
+        budget = ["--param", "solution_limit=20"] if solver == "ortools" else []  # not its whole second
         r = run_cli("solve", path, "--solver", solver, "--uavs", "2", "--objective", "max",
-                    "--iterations", "3", "--time-limit", "1", "--json")  # fmt: skip
+                    "--iterations", "3", "--time-limit", "1", *budget, "--json")  # fmt: skip
         assert r.returncode == 0, r.stderr
         out = json.loads(r.stdout)
         assert out["valid"] and out["violations"] == [] and out["f2"] > 0, (solver, out["violations"][:3])
