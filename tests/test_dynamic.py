@@ -80,7 +80,8 @@ def _brute_force(problem, a, b, t0):
     """Earliest arrival by Dijkstra over (node, time): from a state, fly any free move now or hover until
     the next moment anything changes (a conflict of some node or move ends, or one ends d before a move
     of duration d would land). Collisions are tested with the validator's swept shapes, not SIPP's
-    intervals."""
+    intervals, each when its state is popped and not yet reached (most moves lead to a state reached
+    before: their sweeps are never needed)."""
     legs, inst = problem.timed, problem.instance
     grid, v = legs.grid, problem.speed
     ends = set(legs.node_iv[:, 0][np.isfinite(legs.node_iv[:, 0])]) | set(legs.mv_iv[: legs.mv_ptr[-1], 1])
@@ -88,10 +89,10 @@ def _brute_force(problem, a, b, t0):
     s, goal = int(legs.nodes[a]), int(legs.nodes[b])
     xy = lambda u: grid.node_xy(np.array([u]))[0]  # noqa: E731
     clear = lambda p, q, ta, tb: dynamic_hit(inst, np.array([[*p, ta], [*q, tb]])) is None  # noqa: E731
-    heap, seen = [(t0, s)], set()
+    heap, seen = [(t0, s, -1, t0)], set()  # (arrival, node, from node, departure); -1: the start itself
     while heap:
-        t, u = heapq.heappop(heap)
-        if (u, round(t, 9)) in seen:
+        t, u, p, tp = heapq.heappop(heap)
+        if (u, round(t, 9)) in seen or (p >= 0 and not clear(xy(p), xy(u), tp, t)):
             continue
         seen.add((u, round(t, 9)))
         if u == goal:
@@ -102,12 +103,10 @@ def _brute_force(problem, a, b, t0):
             if (di, dj) == (0, 0) or not (0 <= vi < grid.nx and 0 <= vj < grid.ny):
                 continue
             w = vi * grid.ny + vj
-            d = math.hypot(di, dj) / v
-            if clear(xy(u), xy(w), t, t + d):
-                heapq.heappush(heap, (t + d, w))
+            heapq.heappush(heap, (t + math.hypot(di, dj) / v, w, u, t))
         later = [m for m in moments if m > t + 1e-12]
-        if later and clear(xy(u), xy(u), t, later[0]):
-            heapq.heappush(heap, (later[0], u))
+        if later:
+            heapq.heappush(heap, (later[0], u, u, t))
     return math.inf
 
 
