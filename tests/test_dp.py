@@ -46,17 +46,19 @@ def test_lexicographic_optima_and_front_equal_enumeration(n_tasks, n_uavs, close
 @pytest.mark.parametrize("n_tasks, n_uavs, closed, seed", TINY[:4])
 def test_flight_time_limit_excludes_longer_routes(n_tasks, n_uavs, closed, seed):
     p = tiny_problem(n_tasks, closed, seed)
-    _, f2, _ = enumerated(p, n_uavs)
+    # every solution's route lengths, enumerated once: a limit changes which solutions fly, not their lengths
+    lengths = [list(map(p.route_length, s)) for s in all_solutions(p, n_uavs)]
+    f2 = round(min(map(max, lengths)), 9)  # the min-max optimum, as `enumerated` rounds it
     for factor in (1.3, 1.0, 0.9):
         limit = f2 * factor
         inst = replace(p.instance, fleet=replace(p.instance.fleet, max_flight_time=limit / p.speed))
         q = Problem(inst, p.costs)
-        ok = [r for r in all_solutions(q, n_uavs) if max(map(q.route_length, r)) <= limit * (1 + 1e-9)]
+        ok = [sum(ls) for ls in lengths if max(ls) <= limit * (1 + 1e-9)]
         r = get_solver("dp").solve(q, n_uavs, "sum")
         if not ok:
             assert r.status == "infeasible" and not r.routes
             continue
-        best = min(sum(map(q.route_length, s)) for s in ok)
+        best = min(ok)
         assert r.status == "optimal" and r.f1 == pytest.approx(best, abs=1e-9)
         assert validate(q, r.routes, n_uavs).valid
 

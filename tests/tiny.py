@@ -1,6 +1,6 @@
 """Tiny random instances and a naive enumeration of every solution, for ground-truth tests."""
 
-from itertools import permutations
+from itertools import combinations_with_replacement, permutations
 
 import numpy as np
 
@@ -27,18 +27,13 @@ def tiny_problem(n_tasks: int, closed: bool, seed: int, obstacles=()) -> Problem
 
 
 def all_solutions(problem: Problem, n_uavs: int):
-    """Every way to order the tasks and cut the order into n_uavs routes (some maybe empty)."""
-    tasks = problem.tasks
-    for perm in permutations(list(tasks) + [-1] * (n_uavs - 1)):
-        routes, cur = [], [problem.start]
-        for k in perm:
-            if k == -1:
-                routes.append(cur + [problem.end])
-                cur = [problem.start]
-            else:
-                cur.append(k)
-        routes.append(cur + [problem.end])
-        yield routes
+    """Every way to order the tasks and cut the order into n_uavs routes (some maybe empty), each once:
+    an order of the tasks and n_uavs - 1 cut positions in it, in any order of yield."""
+    tasks, n = list(problem.tasks), len(problem.tasks)
+    for order in permutations(tasks):
+        for cuts in combinations_with_replacement(range(n + 1), n_uavs - 1):
+            ends = (0, *cuts, n)
+            yield [[problem.start, *order[a:b], problem.end] for a, b in zip(ends, ends[1:])]
 
 
 def enumerated(problem: Problem, n_uavs: int):
