@@ -11,9 +11,9 @@ SCEN = DATA / "gppc" / "dao_arena2.scen"
 
 
 def test_first_queries_and_map_changes_equal_the_kits_optima():
-    rows = replay(SCEN, queries=300)
-    patched = sum(1 for line in SCEN.read_text().split("\n")[:400] if line.startswith("P"))
-    assert len(rows) == 300 and patched > 20  # the first 300 queries span dozens of map changes
+    rows = replay(SCEN, queries=150)  # all 2000 in test-slow
+    patched = sum(1 for line in SCEN.read_text().split("\n")[:188] if line.startswith("P"))
+    assert len(rows) == 150 and patched > 20  # the first 150 queries (lines 1-188) span 32 map changes
     for line, want, got in rows:
         assert got == pytest.approx(want, rel=1e-9, abs=1e-6), line
 
