@@ -21,10 +21,18 @@ from solvers.instance import Fleet
 from solvers.problem import Problem
 from solvers.registry import get_solver
 
+_OPTIMA = {}
+
 
 def optimum_f2(problem, n_uavs):
-    r = get_solver("dp").solve(problem, n_uavs, "max")
-    return r.f2 if r.status == "optimal" else None
+    """dp's min-max optimum, solved once per mission in this process (a dozen tests share the 16-task
+    maps)."""
+    inst = problem.instance
+    key = (problem.matrix.tobytes(), problem.start, problem.end, inst.fleet, problem.balance, n_uavs)
+    if key not in _OPTIMA:
+        r = get_solver("dp").solve(problem, n_uavs, "max")
+        _OPTIMA[key] = r.f2 if r.status == "optimal" else None
+    return _OPTIMA[key]
 
 
 CASES = [(7, False, 1, 2), (7, True, 2, 3), (8, False, 3, 2), (6, True, 4, 1), (9, False, 5, 3)]

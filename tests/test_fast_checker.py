@@ -28,7 +28,7 @@ from solvers.bounds import checker, fast_checker
 from solvers.bounds.certificate import TreeCertificate, matrix_hash
 from solvers.errors import InputError
 
-QUICK = settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+QUICK = settings(max_examples=75, deadline=None, suppress_health_check=list(HealthCheck))  # MANY in test-slow
 MANY = settings(QUICK, max_examples=3000)
 
 
@@ -58,16 +58,17 @@ def minimum(module, p, c):
 
 
 def same(p, c, fast=fast_checker):
-    """The plain and the compiled checker agree on `c` (a Claim or a Tree)."""
+    """The plain and the compiled checker agree on `c` (a Claim or a Tree): the compiled one's word."""
     plain, compiled = outcome(checker, p, c), outcome(fast, p, c)
     if compiled == ("range",):  # only the int64 refusal may differ: values that large
         leaves = [c] if isinstance(c, checker.Claim) else [n for n in c.nodes if isinstance(n, checker.Claim)]
         pis = [leaf.pi for leaf in leaves]
         assert max(abs(x) for pi in pis for x in pi) > 2**50, plain
-        return
+        return compiled
     assert compiled == plain
     if isinstance(c, checker.Claim) and plain[0] == "verdict":
         assert minimum(fast, p, c) == minimum(checker, p, c)
+    return compiled
 
 
 @QUICK
@@ -119,8 +120,7 @@ def test_both_checkers_refuse_the_forged_certificates_above_the_optimum(n_waypoi
     for n_uavs in (2, 3):
         bound = Fraction(_optimum(p, n_uavs)).limit_denominator(10**9) * (1 + Fraction(1, 10**9))
         for c in _forgeries(p, n_uavs, bound):
-            assert not fast_checker.verify(p, c).proved
-            same(p, c)
+            assert same(p, c)[:2] == ("verdict", False)  # judged (no int64 refusal) and refused
 
 
 @pytest.mark.parametrize("distance", [INSIDE, OUTSIDE])
