@@ -1,4 +1,5 @@
 import os
+import sqlite3
 
 import pytest
 from conftest import CHROMIUM, ROOT, SEED, run_cli
@@ -311,8 +312,13 @@ def test_the_digest_names_the_best_solver_its_lead_and_the_proven_optima(report)
     assert set(digest.family) == {"user"}  # the seed map under another name, outside the project
     top = digest.loc["max (f2)"]
     assert top["configurations"] == 5 and top["proven optima"] == 4  # the liar's N_v = 4 is refuted
-    # coverage first: only aco-ls ran all five configurations; then dp (no gap, faster than ortools)
-    assert (top["best"], top["next"], top["lead"]) == ("aco-ls", "dp", "ran 4 of 5 configurations")
+    # coverage first: only aco-ls ran all five configurations; then dp or ortools (four each, no gap):
+    # the one of least median wall time in the store, whichever this machine made faster
+    assert (top["best"], top["lead"]) == ("aco-ls", "ran 4 of 5 configurations")
+    with sqlite3.connect(report.parent / "results" / "reportcheck.sqlite") as db:
+        runs = pd.read_sql_query("SELECT solver, wall_time FROM results WHERE objective = 'max'", db)
+    times = runs[runs.solver.isin(["dp", "ortools"])].groupby("solver").wall_time.median()
+    assert top["next"] == times.idxmin(), times
     summary = pd.read_csv(report / "tables" / "summary.csv").set_index(["solver", "objective"])
     assert top["mean gap %"] == pytest.approx(summary.loc[(top["best"], "max"), "mean gap %"])
     assert digest.loc["sum (f1)", "configurations"] == 4
