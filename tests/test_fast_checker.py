@@ -234,8 +234,8 @@ def caught(module) -> bool:
     return False
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=[] if k == 0 else pytest.mark.slow)
-                                  for k, n in enumerate(MUTATIONS)])  # fmt: skip
+@pytest.mark.slow  # each mutant is a fresh compile of the checker (15-30 s): the tests' power, not the code's
+@pytest.mark.parametrize("name", MUTATIONS)
 def test_the_differential_tests_catch_a_mutated_compiled_checker(name):
     assert caught(mutant(name)), name
 
