@@ -42,6 +42,13 @@ def _compile(names: tuple[str, ...]) -> None:
                 problem = Problem.from_instance(read_instance(path), cache=False)
             for solver in ("dp", "aco-ls"):
                 get_solver(solver).solve(problem, 2, "max", Budget(iterations=5))
+        elif name == "plain":  # make perf's yardstick, which tests/test_aco.py checks
+            import numpy as np
+
+            from benchmark.plain_moacs import plain_moacs
+
+            c, tasks = np.ones((4, 4)) - np.eye(4), np.array([1, 2], dtype=np.int64)
+            plain_moacs(c, 0, 3, tasks, 2, 2, 2, 0.9, 0.05, 1.0, 1.0, 2.0, 0.9, 0.5, 3.0, 2.0, 1)
         elif name == "grid":
             grid = Problem.from_instance(read_instance(SEED), "grid", cache=False).costs
             grid.path(0, 1)
@@ -60,7 +67,7 @@ def pytest_sessionstart(session):
         return
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         # the colony (with the SIPP calls it compiles once for both kinds of mission) beside the rest
-        list(pool.map(_compile, [("aco", "aco-ls"), ("grid", "bounds", "dp", "dynamic")]))
+        list(pool.map(_compile, [("aco", "aco-ls", "plain"), ("grid", "bounds", "dp", "dynamic")]))
 
 
 REQUIRED = set(filter(None, os.environ.get("UAVBENCH_REQUIRE", "").split(",")))  # what .ci/run provides
