@@ -904,12 +904,12 @@ def create_app(planner: Planner | None = None, port: int | None = None) -> FastA
         verdict = await run_in_threadpool(planner.verdict)
         if not verdict["ok"]:
             raise verdict["error"]
-        n_uavs = _solver_spec(body, planner.mission)["n_uavs"]
+        asked = _solver_spec(body, planner.mission)
+        n_uavs = asked["n_uavs"]
         if verdict["tasks"] <= FRONT_TASKS:
             spec = {"solver": "dp", "objective": "pareto", "n_uavs": n_uavs, "time_limit": 30.0}
         else:  # the archive within the page's time limit and iterations, 5 s where it gives neither
-            budget = {"time_limit": _number(body, "time_limit", None, float, 0.01, MAX_BUDGET),
-                      "iterations": _number(body, "iterations", None, int, 1, 10**7)}  # fmt: skip
+            budget = {"time_limit": asked["time_limit"], "iterations": asked["iterations"]}
             if budget == {"time_limit": None, "iterations": None}:
                 budget["time_limit"] = 5.0
             spec = {"solver": "aco-ls", "objective": "max", "n_uavs": n_uavs, **budget}
