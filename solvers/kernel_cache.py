@@ -19,16 +19,17 @@ import numba
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def kernel_sources() -> list[Path]:
-    """The project's files that define numba kernels, in a fixed order."""
+def kernel_sources() -> dict[Path, bytes]:
+    """The project's files that define numba kernels and their bytes, in a fixed order (each read once)."""
     files = sorted(p for pkg in ("solvers", "benchmark") for p in (ROOT / pkg).rglob("*.py"))
-    return [p for p in files if any(k in p.read_text(encoding="utf-8") for k in ("@njit", "@intrinsic"))]
+    texts = {p: p.read_bytes() for p in files}
+    return {p: b for p, b in texts.items() if b"@njit" in b or b"@intrinsic" in b}
 
 
 def folder() -> Path:
     digest = hashlib.sha256()
-    for p in kernel_sources():
-        digest.update(p.relative_to(ROOT).as_posix().encode() + b"\0" + p.read_bytes())
+    for p, text in kernel_sources().items():
+        digest.update(p.relative_to(ROOT).as_posix().encode() + b"\0" + text)
     base = Path(os.environ.get("UAVBENCH_KERNELS", Path.home() / ".cache" / "uavbench" / "kernels"))
     return base / digest.hexdigest()[:16]
 
