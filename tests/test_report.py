@@ -2,7 +2,7 @@ import os
 import sqlite3
 
 import pytest
-from conftest import CHROMIUM, ROOT, SEED, run_cli
+from conftest import ROOT, SEED, run_cli
 
 pytestmark = pytest.mark.xdist_group("report")  # one worker builds the module's fixture
 
@@ -132,51 +132,37 @@ def test_report_needs_results(tmp_path):
     assert r.returncode == 2 and "no results for experiment 'nothing-here'" in r.stderr
 
 
-@pytest.mark.usefixtures("chromium")  # a skip without it, a failure where the run provides it (CI)
-def test_report_in_a_real_headless_browser(report):
-    from playwright.sync_api import sync_playwright
-
-    flags = [
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-    ]
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=flags)
-        page = browser.new_page(viewport={"width": 1200, "height": 900})
-        errors = []
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        for html in [report / "index.html", *report.glob("instance-*.html")]:
-            page.goto(html.as_uri())
-            page.wait_for_load_state("load")
-            widths = page.eval_on_selector_all("img", "els => els.map(e => e.naturalWidth)")
-            assert widths and all(w > 0 for w in widths), html.name
-            assert page.locator("table.sortable").count() >= 1
-        assert errors == []
-        page.set_viewport_size({"width": 1280, "height": 900})
-        page.goto((report / "index.html").as_uri())
-        # the index reads first: a few screens, the long sections on their own pages
-        assert page.evaluate("document.body.scrollHeight") <= 5000
-        assert page.locator("#digest ~ table tbody tr").count() == 2  # user: max and sum
-        assert page.locator(".warning").is_visible()
-        for section in SECTIONS:
-            page.goto((report / f"{section}.html").as_uri())
-            assert page.locator(f"h1#{section}").is_visible()
-            assert page.locator("nav a").count() == 1 + len(SECTIONS)
-        page.goto((report / "summary.html").as_uri())
-        assert page.locator(".warning table").is_visible()  # the runs below a proven value
-        header = page.locator("#summary ~ table thead th").nth(3)  # sort the summary by a column
-        header.click()
-        assert "sorted-asc" in header.get_attribute("class")
-        shot = report.parent / "index.png"
-        page.goto((report / "index.html").as_uri())
-        page.screenshot(path=str(shot), full_page=True)
-        browser.close()
+def test_report_in_a_real_headless_browser(report, new_context):
+    """In conftest's Chromium (a skip without it, a failure where the run provides it: CI)."""
+    page = new_context(viewport={"width": 1200, "height": 900}).new_page()
+    errors = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    for html in [report / "index.html", *report.glob("instance-*.html")]:
+        page.goto(html.as_uri())
+        page.wait_for_load_state("load")
+        widths = page.eval_on_selector_all("img", "els => els.map(e => e.naturalWidth)")
+        assert widths and all(w > 0 for w in widths), html.name
+        assert page.locator("table.sortable").count() >= 1
+    assert errors == []
+    page.set_viewport_size({"width": 1280, "height": 900})
+    page.goto((report / "index.html").as_uri())
+    # the index reads first: a few screens, the long sections on their own pages
+    assert page.evaluate("document.body.scrollHeight") <= 5000
+    assert page.locator("#digest ~ table tbody tr").count() == 2  # user: max and sum
+    assert page.locator(".warning").is_visible()
+    for section in SECTIONS:
+        page.goto((report / f"{section}.html").as_uri())
+        assert page.locator(f"h1#{section}").is_visible()
+        assert page.locator("nav a").count() == 1 + len(SECTIONS)
+    page.goto((report / "summary.html").as_uri())
+    assert page.locator(".warning table").is_visible()  # the runs below a proven value
+    header = page.locator("#summary ~ table thead th").nth(3)  # sort the summary by a column
+    header.click()
+    assert "sorted-asc" in header.get_attribute("class")
+    shot = report.parent / "index.png"
+    page.goto((report / "index.html").as_uri())
+    page.screenshot(path=str(shot), full_page=True)
     assert shot.stat().st_size > 10_000
 
 
